@@ -1,0 +1,1 @@
+//! `rled-reports`: figures and the HTML report (issue 5).

@@ -1,0 +1,25 @@
+//! `rled init [--out FILE] [--force]`.
+
+use crate::cli::InitArgs;
+use crate::init::default_scenario_toml;
+use crate::output::write_atomic;
+use std::process::ExitCode;
+
+/// Print or write the default scenario.
+pub fn run(args: &InitArgs) -> anyhow::Result<ExitCode> {
+    let text = default_scenario_toml()?;
+    match &args.out {
+        None => print!("{text}"),
+        Some(path) => {
+            if path.exists() && !args.force {
+                anyhow::bail!(
+                    "--out {}: file exists; pass --force to overwrite it",
+                    path.display()
+                );
+            }
+            write_atomic(path, text.as_bytes())?;
+            eprintln!("wrote {}", path.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,15 @@
+//! One module per subcommand. Each returns the process exit code or an error (exit 2).
+
+pub mod init;
+pub mod simulate;
+
+use crate::scenario::Scenario;
+use std::path::Path;
+
+/// The scenario from `--config`, or the built-in paper scenario.
+pub fn load_scenario(config: Option<&Path>) -> anyhow::Result<Scenario> {
+    match config {
+        Some(p) => Scenario::from_file(p),
+        None => Ok(Scenario::default()),
+    }
+}

@@ -1,0 +1,183 @@
+//! `rled simulate`: one closed-loop run of the scenario.
+
+use crate::cli::SimulateArgs;
+use crate::output::{json_bytes, write_all_atomic};
+use crate::scenario::{ArmModel, Scenario};
+use rled_synth::{Arm, ControllerKind, Motors, TwoLinkHorizontal, VoltageLaw};
+use rled_verify::{DisturbanceSpec, Plant, RunOptions, RunSummary, Trace, simulate};
+use std::process::ExitCode;
+
+/// Apply the command-line overrides to a scenario.
+pub fn apply_overrides(s: &mut Scenario, a: &SimulateArgs) {
+    if let Some(c) = a.controller {
+        s.controller.kind = c.into();
+    }
+    if let Some(g) = a.gamma {
+        s.gains.gamma = g;
+    }
+    if let Some(ts) = a.ts {
+        s.simulation.ts = ts;
+    }
+    if let Some(n) = a.substeps {
+        s.simulation.substeps = n;
+    }
+    if let Some(h) = a.horizon {
+        s.simulation.horizon = h;
+    }
+    if let Some(m) = a.payload {
+        s.arm.payload = m;
+    }
+    if a.no_disturbance {
+        s.disturbance = DisturbanceSpec::Zero;
+    }
+}
+
+/// Run the scenario's closed loop once (validating it first).
+pub fn run_scenario(s: &Scenario, opts: RunOptions) -> anyhow::Result<(RunSummary, Option<Trace>)> {
+    s.validate()?;
+    match s.arm.model {
+        ArmModel::TwoLinkHorizontal => run_arm::<_, 2, 5>(s, TwoLinkHorizontal, opts),
+    }
+}
+
+fn run_arm<A: Arm<N, P>, const N: usize, const P: usize>(
+    s: &Scenario,
+    arm: A,
+    opts: RunOptions,
+) -> anyhow::Result<(RunSummary, Option<Trace>)> {
+    let m = &s.motors;
+    let motors = Motors::<N>::new(
+        "motors",
+        &m.inductance,
+        &m.resistance,
+        &m.back_emf,
+        &m.torque_constant,
+    )?;
+    let plant = Plant {
+        arm: arm.clone(),
+        params: s.params_at::<P>(s.arm.payload),
+        motors,
+    };
+    let law = VoltageLaw::new(
+        s.controller.kind,
+        arm,
+        motors,
+        s.params_at::<P>(s.controller.nominal_payload),
+        s.gains.clone(),
+    )?;
+    let traj = s.trajectory_for::<N>()?.trajectory;
+    let dist = s.disturbance.build::<N>()?;
+    Ok(simulate(
+        &plant,
+        &law,
+        &traj,
+        dist.as_ref(),
+        &s.simulation,
+        opts,
+    ))
+}
+
+/// `rled simulate`.
+pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
+    let mut s = super::load_scenario(args.config.as_deref())?;
+    apply_overrides(&mut s, args);
+    let opts = RunOptions {
+        trace: args.out.is_some(),
+        dissipation: args.dissipation,
+    };
+    let (summary, trace) = run_scenario(&s, opts)?;
+    if let Some(dir) = &args.out {
+        let mut files = vec![("summary.json", json_bytes(&summary)?)];
+        if let Some(t) = &trace {
+            files.push(("trace.csv", t.to_csv().into_bytes()));
+        }
+        write_all_atomic(dir, &files)?;
+    }
+    if args.json {
+        print!("{}", String::from_utf8(json_bytes(&summary)?)?);
+    } else {
+        print!("{}", human(&summary));
+        if let Some(dir) = &args.out {
+            println!(
+                "wrote {}/summary.json and {}/trace.csv",
+                dir.display(),
+                dir.display()
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn list(xs: &[f64], prec: usize) -> String {
+    let v: Vec<String> = xs.iter().map(|x| format!("{x:.prec$e}")).collect();
+    format!("[{}]", v.join(", "))
+}
+
+/// A short human-readable table of one run.
+pub fn human(r: &RunSummary) -> String {
+    let mut o = String::new();
+    let name = match r.controller {
+        ControllerKind::Rb => "RB (γ = ∞)".to_string(),
+        k => format!(
+            "{} (γ = {})",
+            k.name().to_uppercase(),
+            r.gamma.unwrap_or(f64::NAN)
+        ),
+    };
+    let outcome = match r.diverged_at {
+        Some(t) => format!(
+            "DIVERGED at t = {t:.4} s ({})",
+            r.divergence_reason.as_deref().unwrap_or("unknown")
+        ),
+        None => "completed".to_string(),
+    };
+    o.push_str(&format!(
+        "{name}, ts = {} s, {} substeps, horizon {} s: {outcome}\n",
+        r.ts, r.substeps, r.horizon
+    ));
+    let l = &r.l2;
+    o.push_str(&format!(
+        "  ‖z‖_T = {:.4e}   ‖w‖_T = {:.4e}   ratio = {}\n",
+        l.z_norm,
+        l.w_norm,
+        l.ratio.map_or("n/a (w = 0)".into(), |x| format!("{x:.4e}"))
+    ));
+    match (l.eps0_required, r.spec_holds) {
+        (Some(req), Some(holds)) => o.push_str(&format!(
+            "  ε0 = {:.4e}   ε0 required = {:.4e}   γ_eff = {:.4e}   ‖z‖_T ≤ γ‖w‖_T + ε0 for all T: {}\n",
+            l.eps0,
+            req,
+            l.gamma_eff,
+            if holds { "holds" } else { "FAILS" }
+        )),
+        _ => o.push_str(&format!("  ε0 = {:.4e}   γ_eff = {:.4e}   (RB has no γ to test)\n", l.eps0, l.gamma_eff)),
+    }
+    let ss = &r.steady_state;
+    o.push_str(&format!(
+        "  steady state (t ≥ {} s): max|e| = {} rad, rms e = {} rad\n",
+        ss.from,
+        list(&ss.max_abs_e, 3),
+        list(&ss.rms_e, 3)
+    ));
+    o.push_str(&format!(
+        "  peak voltage = {} V\n",
+        list(&r.peak_voltage, 3)
+    ));
+    if let Some(p) = &r.final_params {
+        o.push_str(&format!("  final estimate â = {}\n", list(p, 4)));
+    }
+    if let Some(d) = &r.dissipation {
+        o.push_str(&format!(
+            "  dissipation (30): {} of {} periods violate it (worst excess {:.3e} at t = {:.4} s); integrated from 0: worst excess {:.3e} at t = {:.4} s\n",
+            d.violating_periods, d.periods, d.worst_period_excess, d.worst_period_t, d.worst_cumulative_excess, d.worst_cumulative_t
+        ));
+        o.push_str(&format!(
+            "  premises: ‖Δf‖ > ρΔf on {:.1}% of the grid (worst {:.3e}); ‖İ_d‖ > ρId on {:.1}% (worst {:.3e})\n",
+            100.0 * d.df_violated_fraction,
+            d.df_worst_excess,
+            100.0 * d.id_violated_fraction,
+            d.id_worst_excess
+        ));
+    }
+    o
+}

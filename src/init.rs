@@ -1,0 +1,248 @@
+//! `rled init`: the default scenario as commented TOML. The values come from serialising
+//! `Scenario::default()` (so they live only in `rled_synth::paper` and the `Default`
+//! impls); this module adds only the comments.
+
+use crate::scenario::Scenario;
+
+/// One comment per table header and key (`table.key`), in the order they appear.
+const DOCS: &[(&str, &str)] = &[
+    (
+        "arm",
+        "The arm. Parameters are affine in the payload: a(m) = a(0) + (m / payload_max) (a(max) - a(0)).",
+    ),
+    (
+        "arm.model",
+        "\"two-link-horizontal\": the paper's arm (section 5), a = [j1, j2, j3, d1, d2]",
+    ),
+    (
+        "arm.params_empty",
+        "a(0 g), Table 2: j1, j2, j3 in kg m^2, d1, d2 in N m s/rad",
+    ),
+    ("arm.params_loaded", "a(250 g), Table 2"),
+    (
+        "arm.payload_max",
+        "kg: the payload at which params_loaded was identified",
+    ),
+    (
+        "arm.payload",
+        "kg: the payload the plant carries (the plant runs with a(payload))",
+    ),
+    (
+        "motors",
+        "One DC motor per joint, Table 1: L dI/dt + R I + K_e dtheta/dt = v, torque K_N I.",
+    ),
+    ("motors.inductance", "H"),
+    ("motors.resistance", "Ohm"),
+    ("motors.back_emf", "V s/rad"),
+    ("motors.torque_constant", "N m/A"),
+    (
+        "trajectory",
+        "Reference (64): theta_d = offset + amplitude sin(2 pi f t).",
+    ),
+    ("trajectory.kind", "\"sinusoid\""),
+    ("trajectory.amplitude", "rad per joint (pi/4, -pi/4)"),
+    ("trajectory.offset", "rad per joint"),
+    (
+        "trajectory.frequency_hz",
+        "Hz (0.4 Hz: omega = 0.8 pi rad/s)",
+    ),
+    (
+        "controller",
+        "Which law, and what it is told about the arm.",
+    ),
+    (
+        "controller.kind",
+        "\"rb\" (Dawson et al.: RBL with gamma = inf), \"rbl\" (Theorem 1) or \"ral\" (Theorem 2)",
+    ),
+    (
+        "controller.nominal_payload",
+        "kg: RB/RBL use a(nominal_payload); RAL starts its estimate there",
+    ),
+    (
+        "gains",
+        "Gains of section 5. rho_df = zeta2 s^2 + zeta1 s + zeta0, rho_id = xi4 s^3 + xi3 s^2 + xi2 s + xi1 |eta| + xi0, s = |[e; de]|.",
+    ),
+    ("gains.q1", "weight of e in the penalty z = [q1 e; q2 de]"),
+    ("gains.q2", "weight of de in the penalty"),
+    ("gains.alpha1", "1/s: y = de + alpha1 e"),
+    ("gains.alpha2", "1/s: damping of y"),
+    ("gains.alpha3", "1/s: damping of the current error eta"),
+    (
+        "gains.eps1",
+        "smoothing of u1's robust term; eps0 = sqrt(2 max(eps1, eps2) / min(beta1, beta2))",
+    ),
+    ("gains.eps2", "smoothing of u2's robust term"),
+    ("gains.beta1", "1/s: decay of eps1 exp(-beta1 t)"),
+    ("gains.beta2", "1/s: decay of eps2 exp(-beta2 t)"),
+    (
+        "gains.gamma",
+        "attenuation level of RBL and RAL (RB ignores it); the paper tests 1.0, 0.3, 0.15",
+    ),
+    (
+        "gains.zeta",
+        "[zeta0, zeta1, zeta2]; the paper sets zeta0 = 0 on purpose (NOTES.md)",
+    ),
+    (
+        "gains.xi",
+        "[xi0, xi1, xi2, xi3, xi4]; the paper sets xi0 = 0",
+    ),
+    (
+        "gains.lambda_max",
+        "kg m^2: largest eigenvalue of M (Assumption 3), used by RAL",
+    ),
+    (
+        "gains.adaptation",
+        "diagonal of Gamma, one per parameter (the paper's diag{0.01, 0.01} read as 0.01 I5)",
+    ),
+    (
+        "gains.param_min",
+        "RAL's projection box, lower corner: [0.5, 0.15, 0.2, 0.4, 0.1] * a(250 g)",
+    ),
+    (
+        "gains.param_max",
+        "upper corner: [1.5, 1.85, 1.8, 1.6, 1.9] * a(250 g)",
+    ),
+    (
+        "disturbance",
+        "Torque disturbance w (65), N m, entering as M ddtheta + C dtheta + D + G + w = K_N I.",
+    ),
+    ("disturbance.kind", "\"zero\" or \"sinusoid\""),
+    ("disturbance.amplitude", "N m per joint"),
+    (
+        "disturbance.frequency_hz",
+        "Hz per joint (0.75 Hz: 1.5 pi rad/s)",
+    ),
+    ("disturbance.phase", "rad per joint"),
+    (
+        "simulation",
+        "Sampled-data loop: zero-order hold every ts, RK4 with `substeps` steps per period.",
+    ),
+    ("simulation.ts", "s: sampling period (the paper: 1 ms)"),
+    ("simulation.substeps", "RK4 steps per sampling period"),
+    (
+        "simulation.horizon",
+        "s: simulated time, at least one period of the reference",
+    ),
+    (
+        "simulation.trace_every",
+        "write a trace row every this many sampling periods",
+    ),
+    (
+        "simulation.measurement",
+        "Measurement and actuator models, all off by default.",
+    ),
+    (
+        "simulation.measurement.velocity",
+        "Velocity: kind = \"exact\", or \"backward-difference\" with cutoff_hz = the low-pass cut-off.",
+    ),
+    (
+        "simulation.measurement.velocity.kind",
+        "\"exact\" or \"backward-difference\"",
+    ),
+    (
+        "simulation.divergence",
+        "A run whose state leaves these bounds ends as \"diverged\".",
+    ),
+    (
+        "simulation.divergence.max_error",
+        "rad (or rad/s): largest |e_i| or |de_i|",
+    ),
+    ("simulation.divergence.max_current", "A: largest |I_i|"),
+];
+
+/// Keys that are optional and off by default: shown commented out after their table.
+const OPTIONAL: &[(&str, &str)] = &[
+    (
+        "simulation",
+        "# steady_from = 5.0        # s: start of the steady-state window (default: half the horizon)",
+    ),
+    (
+        "simulation",
+        "# eps0 = 0.1414           # eps0 of the spec (default: sqrt(2 eps / beta))",
+    ),
+    (
+        "simulation.measurement",
+        "# voltage_limit = [24.0, 24.0]   # V per motor, symmetric",
+    ),
+];
+
+fn doc(path: &str) -> Option<&'static str> {
+    DOCS.iter().find(|(k, _)| *k == path).map(|(_, d)| *d)
+}
+
+/// The default scenario as commented TOML.
+pub fn default_scenario_toml() -> anyhow::Result<String> {
+    let body = toml::to_string(&Scenario::default())?;
+    let mut out = String::from(
+        "# rled scenario: the paper's experiment (Ishii, Shen and Qu, section 5).\n\
+         # Units are SI. Every key is optional: a key left out takes the value shown here.\n",
+    );
+    let mut table = String::new();
+    let mut pending_optional: Option<String> = None;
+    let mut seen: Vec<String> = Vec::new();
+    let flush = |out: &mut String, t: &Option<String>| {
+        if let Some(t) = t {
+            for (tab, line) in OPTIONAL {
+                if tab == t {
+                    out.push_str(line);
+                    out.push('\n');
+                }
+            }
+        }
+    };
+    for line in body.lines() {
+        let trimmed = line.trim();
+        if let Some(name) = trimmed.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+            flush(&mut out, &pending_optional);
+            // The serialiser leaves out a parent table with no keys of its own; write its
+            // header when it has documentation or optional keys to show.
+            let mut parent = String::new();
+            for part in name.split('.').take(name.split('.').count() - 1) {
+                if !parent.is_empty() {
+                    parent.push('.');
+                }
+                parent.push_str(part);
+                let has_optional = OPTIONAL.iter().any(|(t, _)| *t == parent);
+                if !seen.contains(&parent)
+                    && (has_optional || doc(&parent).is_some())
+                    && parent.contains('.')
+                {
+                    out.push('\n');
+                    if let Some(d) = doc(&parent) {
+                        out.push_str(&format!("# {d}\n"));
+                    }
+                    out.push_str(&format!("[{parent}]\n"));
+                    flush(&mut out, &Some(parent.clone()));
+                    seen.push(parent.clone());
+                }
+            }
+            seen.push(name.to_string());
+            table = name.to_string();
+            pending_optional = Some(table.clone());
+            out.push('\n');
+            if let Some(d) = doc(&table) {
+                out.push_str(&format!("# {d}\n"));
+            }
+            out.push_str(line);
+            out.push('\n');
+        } else if let Some((key, _)) = trimmed.split_once(" = ") {
+            let path = if table.is_empty() {
+                key.to_string()
+            } else {
+                format!("{table}.{key}")
+            };
+            match doc(&path) {
+                Some(d) => out.push_str(&format!("{line:<48} # {d}\n")),
+                None => {
+                    out.push_str(line);
+                    out.push('\n');
+                }
+            }
+        } else if !trimmed.is_empty() {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    flush(&mut out, &pending_optional);
+    Ok(out)
+}

@@ -1,0 +1,10 @@
+//! The `rled` command line as a library: the scenario file and one module per subcommand.
+//! `main.rs` only parses arguments, prints and exits.
+
+pub mod cli;
+pub mod commands;
+pub mod init;
+pub mod output;
+pub mod scenario;
+
+pub use scenario::Scenario;

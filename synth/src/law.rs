@@ -1,0 +1,452 @@
+//! The voltage laws RB, RBL (Theorem 1) and RAL (Theorem 2), as `shared/paper/NOTES.md`
+//! writes them out. With `k_e = (α1 + q1² + α1² q2²)/α1 − 2α1 q2²` and
+//! `k_y = 1/(4γ²) + q2²`:
+//!
+//! **RBL**
+//! ```text
+//! u1  = −α1 M ė − α1 C e − k_e e − k_y y − α2 M y − y ρΔf² / (‖y‖ ρΔf + ε1 e^{−β1 t})   (18)
+//! I_d = K_N⁻¹ { M θ̈d + C θ̇d + D(θ̇) + G + u1 }                                       (9)
+//! u2  = R η + K_e ė − K_Nᵀ y − α3 L η − L Lᵀ η ρId² / (‖ηᵀL‖ ρId + ε2 e^{−β2 t})      (28)
+//! v   = R I_d + K_e θ̇d + u2                                                            (23)
+//! ```
+//! with `M`, `C`, `D`, `G` at the measured state and the *nominal* parameters.
+//!
+//! **RAL**, with `θ̇r = θ̇d − α1 e`, `θ̈r = θ̈d − α1 ė`:
+//! ```text
+//! u1  = −k_e e − k_y y − α2 λmax y − y ρΔf² / (‖y‖ ρΔf + ε1 e^{−β1 t})                  (50)
+//! I_d = K_N⁻¹ { Φ(θ, θ̇, θ̈r, θ̇r) â + u1 }                                             (37)
+//! dâ/dt = Proj(â, −Γ Φᵀ y)                                                              (43)
+//! ```
+//! and `u2`, `v` as for RBL (53), (55).
+//!
+//! **RB** (Dawson et al. 1992) is, as the paper says, the RBL law with `γ = ∞`: the same
+//! law with the `1/(4γ²)` term of `k_y` removed (`k_y = q2²`).
+//!
+//! The bounding functions take `s = ‖ē‖ = ‖[eᵀ ėᵀ]‖` (NOTES.md correction 1):
+//! `ρΔf = ζ2 s² + ζ1 s + ζ0`, `ρId = ξ4 s³ + ξ3 s² + ξ2 s + ξ1 ‖η‖ + ξ0`.
+
+use crate::arm::{Arm, Params, Vector};
+use crate::error::{SynthError, length, non_negative, positive};
+use crate::motor::Motors;
+use crate::trajectory::Reference;
+use serde::{Deserialize, Serialize};
+
+/// Which voltage law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerKind {
+    /// Dawson et al.'s robust law: RBL with `γ = ∞`.
+    Rb,
+    /// Robust law with L2-gain performance (Theorem 1).
+    Rbl,
+    /// Robust adaptive law with L2-gain performance (Theorem 2).
+    Ral,
+}
+
+impl ControllerKind {
+    /// All three, in the paper's order.
+    pub const ALL: [ControllerKind; 3] =
+        [ControllerKind::Rb, ControllerKind::Rbl, ControllerKind::Ral];
+
+    /// The lowercase name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Rb => "rb",
+            ControllerKind::Rbl => "rbl",
+            ControllerKind::Ral => "ral",
+        }
+    }
+
+    /// Whether the law has an attenuation level `γ` (RB has none).
+    pub fn has_gamma(self) -> bool {
+        !matches!(self, ControllerKind::Rb)
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The gains of all three laws, as plain data. `Default` is the paper's §5 design at
+/// `γ = 0.15`; [`VoltageLaw::new`] validates them once.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gains {
+    /// Weight `q1 > 0` of `e` in the penalty `z = [q1 e; q2 ė]`.
+    pub q1: f64,
+    /// Weight `q2 > 0` of `ė` in the penalty.
+    pub q2: f64,
+    /// `α1 > 0`, 1/s: the filtered error `y = ė + α1 e`.
+    pub alpha1: f64,
+    /// `α2 > 0`, 1/s: damping of `y` in `u1`.
+    pub alpha2: f64,
+    /// `α3 > 0`, 1/s: damping of the current error `η` in `u2`.
+    pub alpha3: f64,
+    /// `ε1 > 0`: smoothing of the robust term of `u1` (enters `ε0 = √(2 max(ε1, ε2)/min(β1, β2))`).
+    pub eps1: f64,
+    /// `ε2 > 0`: smoothing of the robust term of `u2`.
+    pub eps2: f64,
+    /// `β1 > 0`, 1/s: decay rate of `ε1 e^{−β1 t}`.
+    pub beta1: f64,
+    /// `β2 > 0`, 1/s: decay rate of `ε2 e^{−β2 t}`.
+    pub beta2: f64,
+    /// Attenuation level `γ > 0` of RBL and RAL (RB ignores it).
+    pub gamma: f64,
+    /// `[ζ0, ζ1, ζ2]` of `ρΔf = ζ2 s² + ζ1 s + ζ0`, all `≥ 0`.
+    pub zeta: [f64; 3],
+    /// `[ξ0, ξ1, ξ2, ξ3, ξ4]` of `ρId = ξ4 s³ + ξ3 s² + ξ2 s + ξ1 ‖η‖ + ξ0`, all `≥ 0`.
+    pub xi: [f64; 5],
+    /// `λmax` of `M(θ)` (Assumption 3), kg·m², used by RAL.
+    pub lambda_max: f64,
+    /// Diagonal of the adaptation gain `Γ` (one entry per parameter), used by RAL.
+    pub adaptation: Vec<f64>,
+    /// Lower corner of RAL's projection box `Π`, one entry per parameter.
+    pub param_min: Vec<f64>,
+    /// Upper corner of RAL's projection box `Π`.
+    pub param_max: Vec<f64>,
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        crate::paper::gains()
+    }
+}
+
+impl Gains {
+    /// Check every gain; `p` is the number of model parameters. Fields are named
+    /// `gains.<field>` in errors.
+    pub fn validate(&self, p: usize) -> Result<(), SynthError> {
+        for (name, x) in [
+            ("q1", self.q1),
+            ("q2", self.q2),
+            ("alpha1", self.alpha1),
+            ("alpha2", self.alpha2),
+            ("alpha3", self.alpha3),
+            ("eps1", self.eps1),
+            ("eps2", self.eps2),
+            ("beta1", self.beta1),
+            ("beta2", self.beta2),
+            ("gamma", self.gamma),
+            ("lambda_max", self.lambda_max),
+        ] {
+            positive(&format!("gains.{name}"), x)?;
+        }
+        for (i, &z) in self.zeta.iter().enumerate() {
+            non_negative(&format!("gains.zeta[{i}]"), z)?;
+        }
+        for (i, &x) in self.xi.iter().enumerate() {
+            non_negative(&format!("gains.xi[{i}]"), x)?;
+        }
+        length("gains.adaptation", self.adaptation.len(), p)?;
+        length("gains.param_min", self.param_min.len(), p)?;
+        length("gains.param_max", self.param_max.len(), p)?;
+        for i in 0..p {
+            positive(&format!("gains.adaptation[{i}]"), self.adaptation[i])?;
+            crate::error::finite(&format!("gains.param_min[{i}]"), self.param_min[i])?;
+            crate::error::finite(&format!("gains.param_max[{i}]"), self.param_max[i])?;
+            if self.param_min[i] > self.param_max[i] {
+                return Err(SynthError::new(
+                    format!("gains.param_min[{i}]"),
+                    self.param_min[i],
+                    format!(
+                        "must not exceed gains.param_max[{i}] = {}",
+                        self.param_max[i]
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// `ε = max(ε1, ε2)` of (30).
+    pub fn eps(&self) -> f64 {
+        self.eps1.max(self.eps2)
+    }
+
+    /// `β = min(β1, β2)` of (30).
+    pub fn beta(&self) -> f64 {
+        self.beta1.min(self.beta2)
+    }
+
+    /// `α = min{α1²/(α1 + q1² + α1² q2²), α2, α3}` of (30).
+    pub fn alpha(&self) -> f64 {
+        let a1 = self.alpha1;
+        (a1 * a1 / (a1 + self.q1 * self.q1 + a1 * a1 * self.q2 * self.q2))
+            .min(self.alpha2)
+            .min(self.alpha3)
+    }
+
+    /// `ε0 = √(2ε/β)`: the constant of `‖z‖_T ≤ γ‖w‖_T + ε0` that the proof gives.
+    pub fn eps0(&self) -> f64 {
+        (2.0 * self.eps() / self.beta()).sqrt()
+    }
+}
+
+/// What the controller measures at a sample instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement<const N: usize> {
+    /// Joint positions, rad.
+    pub q: Vector<N>,
+    /// Joint velocities (exact or estimated), rad/s.
+    pub qd: Vector<N>,
+    /// Armature currents, A.
+    pub current: Vector<N>,
+}
+
+/// The controller's memory: RAL's estimate `â` (unused by RB and RBL). The simulator
+/// carries it; the law itself is pure.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawState<const P: usize> {
+    /// Parameter estimate `â` (RAL) or the nominal parameters (RB, RBL).
+    pub a_hat: Params<P>,
+}
+
+/// Everything one evaluation of the law computes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawOutput<const N: usize, const P: usize> {
+    /// Armature voltage `v`, V.
+    pub v: Vector<N>,
+    /// Desired current `I_d`, A.
+    pub i_d: Vector<N>,
+    /// Current error `η = I − I_d`, A.
+    pub eta: Vector<N>,
+    /// Position error `e = θ − θd`, rad.
+    pub e: Vector<N>,
+    /// Velocity error `ė`, rad/s.
+    pub ed: Vector<N>,
+    /// Filtered error `y = ė + α1 e`, rad/s.
+    pub y: Vector<N>,
+    /// `ρΔf` at this state.
+    pub rho_df: f64,
+    /// `ρId` at this state.
+    pub rho_id: f64,
+    /// RAL's unprojected update direction `−Γ Φᵀ y` (zero for RB and RBL).
+    pub a_hat_rate: Params<P>,
+}
+
+/// One of the three voltage laws bound to an arm, its motors, nominal parameters and
+/// validated gains.
+#[derive(Debug, Clone)]
+pub struct VoltageLaw<A, const N: usize, const P: usize> {
+    arm: A,
+    motors: Motors<N>,
+    kind: ControllerKind,
+    nominal: Params<P>,
+    gains: Gains,
+    k_e: f64,
+    k_y: f64,
+    adaptation: Params<P>,
+    param_min: Params<P>,
+    param_max: Params<P>,
+}
+
+impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
+    /// Bind a law. `nominal` is what RB and RBL believe the parameters are and RAL's
+    /// initial estimate, which must lie in the projection box.
+    pub fn new(
+        kind: ControllerKind,
+        arm: A,
+        motors: Motors<N>,
+        nominal: Params<P>,
+        gains: Gains,
+    ) -> Result<Self, SynthError> {
+        gains.validate(P)?;
+        let adaptation = Params::<P>::from_column_slice(&gains.adaptation);
+        let param_min = Params::<P>::from_column_slice(&gains.param_min);
+        let param_max = Params::<P>::from_column_slice(&gains.param_max);
+        if kind == ControllerKind::Ral {
+            for i in 0..P {
+                if !(param_min[i] <= nominal[i] && nominal[i] <= param_max[i]) {
+                    return Err(SynthError::new(
+                        format!("initial estimate {}", arm.param_names()[i]),
+                        nominal[i],
+                        format!(
+                            "RAL's initial estimate must lie in the projection box [{}, {}] (gains.param_min/param_max)",
+                            param_min[i], param_max[i]
+                        ),
+                    ));
+                }
+            }
+        }
+        let (a1, q1, q2) = (gains.alpha1, gains.q1, gains.q2);
+        let k_e = (a1 + q1 * q1 + a1 * a1 * q2 * q2) / a1 - 2.0 * a1 * q2 * q2;
+        let k_y = match kind {
+            ControllerKind::Rb => q2 * q2,
+            _ => 1.0 / (4.0 * gains.gamma * gains.gamma) + q2 * q2,
+        };
+        Ok(Self {
+            arm,
+            motors,
+            kind,
+            nominal,
+            gains,
+            k_e,
+            k_y,
+            adaptation,
+            param_min,
+            param_max,
+        })
+    }
+
+    /// Which law this is.
+    pub fn kind(&self) -> ControllerKind {
+        self.kind
+    }
+
+    /// The validated gains.
+    pub fn gains(&self) -> &Gains {
+        &self.gains
+    }
+
+    /// The arm structure the law uses.
+    pub fn arm(&self) -> &A {
+        &self.arm
+    }
+
+    /// The motors the law assumes (Assumption 4: known exactly).
+    pub fn motors(&self) -> &Motors<N> {
+        &self.motors
+    }
+
+    /// `γ`, or `None` for RB (`γ = ∞`).
+    pub fn gamma(&self) -> Option<f64> {
+        self.kind.has_gamma().then_some(self.gains.gamma)
+    }
+
+    /// The initial controller state: `â(0) = nominal`.
+    pub fn initial_state(&self) -> LawState<P> {
+        LawState {
+            a_hat: self.nominal,
+        }
+    }
+
+    /// `ρΔf = ζ2 s² + ζ1 s + ζ0` at `s = ‖ē‖`.
+    #[inline]
+    pub fn rho_df(&self, s: f64) -> f64 {
+        let z = &self.gains.zeta;
+        (z[2] * s + z[1]) * s + z[0]
+    }
+
+    /// `ρId = ξ4 s³ + ξ3 s² + ξ2 s + ξ1 ‖η‖ + ξ0` at `s = ‖ē‖`.
+    #[inline]
+    pub fn rho_id(&self, s: f64, eta_norm: f64) -> f64 {
+        let x = &self.gains.xi;
+        ((x[4] * s + x[3]) * s + x[2]) * s + x[1] * eta_norm + x[0]
+    }
+
+    /// Evaluate the law at time `t` on a measurement, the reference at `t` and the
+    /// controller state.
+    #[inline]
+    pub fn step(
+        &self,
+        t: f64,
+        meas: &Measurement<N>,
+        r: &Reference<N>,
+        state: &LawState<P>,
+    ) -> LawOutput<N, P> {
+        let g = &self.gains;
+        let a1 = g.alpha1;
+        let e = meas.q - r.q;
+        let ed = meas.qd - r.qd;
+        let y = ed + e * a1;
+        let s = (e.norm_squared() + ed.norm_squared()).sqrt();
+        let y_norm = y.norm();
+
+        // The part of u1 shared by both laws, and the feed-forward torque.
+        let mut u1 = -(e * self.k_e) - y * self.k_y;
+        let (torque, a_hat_rate) = match self.kind {
+            ControllerKind::Rb | ControllerKind::Rbl => {
+                let t_ = self.arm.terms(&self.nominal, &meas.q, &meas.qd);
+                u1 -= t_.m * (ed * a1 + y * g.alpha2) + t_.c * (e * a1);
+                (
+                    t_.m * r.qdd + t_.c * r.qd + t_.d + t_.g,
+                    Params::<P>::zeros(),
+                )
+            }
+            ControllerKind::Ral => {
+                let qd_r = r.qd - e * a1;
+                let qdd_r = r.qdd - ed * a1;
+                let phi = self.arm.regressor(&meas.q, &meas.qd, &qdd_r, &qd_r);
+                u1 -= y * (g.alpha2 * g.lambda_max);
+                let rate = -(phi.transpose() * y).component_mul(&self.adaptation);
+                (phi * state.a_hat, rate)
+            }
+        };
+        // ρId needs ‖η‖, which needs I_d, which needs all of u1: the order below matters.
+        let rho_df = self.rho_df(s);
+        let den1 = y_norm * rho_df + g.eps1 * (-g.beta1 * t).exp();
+        u1 -= y * (rho_df * rho_df / den1);
+
+        let m = &self.motors;
+        let i_d = (torque + u1).component_div(&m.torque_constant);
+        let eta = meas.current - i_d;
+        let rho_id = self.rho_id(s, eta.norm());
+        let l_eta = m.inductance.component_mul(&eta);
+        let den2 = l_eta.norm() * rho_id + g.eps2 * (-g.beta2 * t).exp();
+        let u2 = m.resistance.component_mul(&eta) + m.back_emf.component_mul(&ed)
+            - m.torque_constant.component_mul(&y)
+            - l_eta * g.alpha3
+            - m.inductance.component_mul(&l_eta) * (rho_id * rho_id / den2);
+        let v = m.resistance.component_mul(&i_d) + m.back_emf.component_mul(&r.qd) + u2;
+        LawOutput {
+            v,
+            i_d,
+            eta,
+            e,
+            ed,
+            y,
+            rho_df,
+            rho_id,
+            a_hat_rate,
+        }
+    }
+
+    /// Advance the controller state by one sample period `ts` after a step: RAL's Euler
+    /// step of (43) followed by clamping to the box, which is the projection operator of
+    /// (42) at a sample rate (NOTES.md correction 4). RB and RBL have no state to advance.
+    #[inline]
+    pub fn advance(&self, state: &LawState<P>, out: &LawOutput<N, P>, ts: f64) -> LawState<P> {
+        match self.kind {
+            ControllerKind::Ral => {
+                let mut a = state.a_hat + out.a_hat_rate * ts;
+                for i in 0..P {
+                    a[i] = a[i].clamp(self.param_min[i], self.param_max[i]);
+                }
+                LawState { a_hat: a }
+            }
+            _ => *state,
+        }
+    }
+
+    /// The storage function of the proof,
+    /// `V2 = ((α1 + q1² + α1² q2²)/(2α1)) ‖e‖² + ½ yᵀ M y + ½ ηᵀ L η` (+ `½ ãᵀ Γ⁻¹ ã` for RAL),
+    /// evaluated with the exact state. `M` is the model the proof's error equation uses:
+    /// the nominal `M` for RB/RBL (whose model error is `Δf`), the true `M` for RAL
+    /// (whose model error is `ã`); `a_true` supplies the true parameters.
+    pub fn storage(
+        &self,
+        q: &Vector<N>,
+        out: &LawOutput<N, P>,
+        state: &LawState<P>,
+        a_true: &Params<P>,
+    ) -> f64 {
+        let g = &self.gains;
+        let a1 = g.alpha1;
+        let c0 = (a1 + g.q1 * g.q1 + a1 * a1 * g.q2 * g.q2) / (2.0 * a1);
+        let a_m = match self.kind {
+            ControllerKind::Ral => a_true,
+            _ => &self.nominal,
+        };
+        let m = self.arm.mass_matrix(a_m, q);
+        let mut v2 = c0 * out.e.norm_squared()
+            + 0.5 * out.y.dot(&(m * out.y))
+            + 0.5 * out.eta.dot(&self.motors.inductance.component_mul(&out.eta));
+        if self.kind == ControllerKind::Ral {
+            let a_tilde = state.a_hat - a_true;
+            v2 += 0.5 * a_tilde.component_div(&self.adaptation).dot(&a_tilde);
+        }
+        v2
+    }
+}

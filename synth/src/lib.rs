@@ -1,0 +1,30 @@
+//! `rled-synth`: the models and control laws of Ishii, Shen and Qu, *Lyapunov recursive
+//! design of robust adaptive tracking control with L2-gain performance for
+//! electrically-driven robot manipulators* (read `shared/paper/NOTES.md` for the
+//! corrected equations).
+//!
+//! * [`arm`] — the manipulator model trait ([`Arm`]): inertia `M(θ)`, Coriolis matrix
+//!   `C(θ, θ̇)` with `Ṁ − 2C` skew-symmetric, friction `D(θ̇)`, gravity `G(θ)` and the
+//!   regressor `Φ` with `Mφ + Cψ + D + G = Φ a` (Property 3).
+//! * [`two_link`] — the paper's horizontal two-link arm (§5, (56), (57)).
+//! * [`motor`] — armature-controlled DC motors, one per joint.
+//! * [`trajectory`] — reference trajectories with three derivatives.
+//! * [`law`] — the RB, RBL (Theorem 1) and RAL (Theorem 2) voltage laws.
+//! * [`paper`] — the paper's constants, in exactly one place.
+//!
+//! Units are SI throughout: rad, rad/s, N·m, kg·m², A, V, Ω, H, s.
+
+pub mod arm;
+pub mod error;
+pub mod law;
+pub mod motor;
+pub mod paper;
+pub mod trajectory;
+pub mod two_link;
+
+pub use arm::{Arm, InertiaStructure, Matrix, Params, Regressor, Terms, Vector};
+pub use error::SynthError;
+pub use law::{ControllerKind, Gains, LawOutput, LawState, Measurement, VoltageLaw};
+pub use motor::Motors;
+pub use trajectory::{Reference, Sinusoid, Trajectory};
+pub use two_link::TwoLinkHorizontal;

@@ -1,0 +1,123 @@
+//! The paper's horizontal two-link arm (§5): `G = 0` and
+//!
+//! ```text
+//! M(θ) = [ j1 + j2 + 2 j3 cos θ2   j2 + j3 cos θ2 ]
+//!        [ j2 + j3 cos θ2          j2             ]
+//! C(θ, θ̇) = j3 sin θ2 [ −θ̇2   −θ̇1 − θ̇2 ]
+//!                     [  θ̇1    0        ]
+//! D(θ̇) = [d1 θ̇1, d2 θ̇2]ᵀ,   a = [j1 j2 j3 d1 d2]ᵀ  (57)
+//! ```
+//!
+//! with `j1 = m1 s1² + m2 l1² + I1`, `j2 = m2 s2² + I2`, `j3 = m2 l1 s2` (kg·m²) and the
+//! viscous friction coefficients `d1`, `d2` (N·m·s/rad). The regressor is (56).
+
+use crate::arm::{Arm, InertiaStructure, Matrix, Params, Regressor, Terms, Vector};
+
+/// The horizontal two-link arm of the paper's experiment. It has no fields: its
+/// dynamics are fixed by the parameter vector `a = [j1, j2, j3, d1, d2]`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TwoLinkHorizontal;
+
+impl TwoLinkHorizontal {
+    #[inline]
+    fn mass_from_cos(a: &Params<5>, c2: f64) -> Matrix<2> {
+        let (j1, j2, j3) = (a[0], a[1], a[2]);
+        let m12 = j2 + j3 * c2;
+        Matrix::<2>::new(j1 + j2 + 2.0 * j3 * c2, m12, m12, j2)
+    }
+
+    #[inline]
+    fn coriolis_from_sin(a: &Params<5>, s2: f64, qd: &Vector<2>) -> Matrix<2> {
+        let k = a[2] * s2;
+        Matrix::<2>::new(-k * qd[1], -k * (qd[0] + qd[1]), k * qd[0], 0.0)
+    }
+}
+
+impl Arm<2, 5> for TwoLinkHorizontal {
+    #[inline]
+    fn mass_matrix(&self, a: &Params<5>, q: &Vector<2>) -> Matrix<2> {
+        Self::mass_from_cos(a, q[1].cos())
+    }
+
+    #[inline]
+    fn coriolis_matrix(&self, a: &Params<5>, q: &Vector<2>, qd: &Vector<2>) -> Matrix<2> {
+        Self::coriolis_from_sin(a, q[1].sin(), qd)
+    }
+
+    #[inline]
+    fn friction(&self, a: &Params<5>, qd: &Vector<2>) -> Vector<2> {
+        Vector::<2>::new(a[3] * qd[0], a[4] * qd[1])
+    }
+
+    #[inline]
+    fn gravity_torque(&self, _a: &Params<5>, _q: &Vector<2>) -> Vector<2> {
+        Vector::<2>::zeros()
+    }
+
+    #[inline]
+    fn regressor(
+        &self,
+        q: &Vector<2>,
+        qd: &Vector<2>,
+        phi: &Vector<2>,
+        psi: &Vector<2>,
+    ) -> Regressor<2, 5> {
+        let (s2, c2) = q[1].sin_cos();
+        let s13 =
+            (2.0 * phi[0] + phi[1]) * c2 - (qd[1] * psi[0] + qd[0] * psi[1] + qd[1] * psi[1]) * s2;
+        let s23 = phi[0] * c2 + qd[0] * psi[0] * s2;
+        #[rustfmt::skip]
+        let phi_m = Regressor::<2, 5>::new(
+            phi[0], phi[0] + phi[1], s13, qd[0], 0.0,
+            0.0,    phi[0] + phi[1], s23, 0.0,   qd[1],
+        );
+        phi_m
+    }
+
+    fn inertia_structure(&self) -> InertiaStructure {
+        InertiaStructure::MultiAffineInCos { joints: vec![1] }
+    }
+
+    fn param_names(&self) -> [&'static str; 5] {
+        ["j1", "j2", "j3", "d1", "d2"]
+    }
+
+    #[inline]
+    fn terms(&self, a: &Params<5>, q: &Vector<2>, qd: &Vector<2>) -> Terms<2> {
+        let (s2, c2) = q[1].sin_cos();
+        Terms {
+            m: Self::mass_from_cos(a, c2),
+            c: Self::coriolis_from_sin(a, s2, qd),
+            d: self.friction(a, qd),
+            g: Vector::<2>::zeros(),
+        }
+    }
+
+    #[inline]
+    fn forward_dynamics(
+        &self,
+        a: &Params<5>,
+        q: &Vector<2>,
+        qd: &Vector<2>,
+        tau: &Vector<2>,
+    ) -> Option<Vector<2>> {
+        let (s2, c2) = q[1].sin_cos();
+        let (j1, j2, j3, d1, d2) = (a[0], a[1], a[2], a[3], a[4]);
+        let m11 = j1 + j2 + 2.0 * j3 * c2;
+        let m12 = j2 + j3 * c2;
+        let m22 = j2;
+        let k = j3 * s2;
+        // τ − C θ̇ − D (G = 0).
+        let r1 = tau[0] + k * qd[1] * (2.0 * qd[0] + qd[1]) - d1 * qd[0];
+        let r2 = tau[1] - k * qd[0] * qd[0] - d2 * qd[1];
+        let det = m11 * m22 - m12 * m12;
+        if !(det > 0.0 && m22 > 0.0) {
+            return None;
+        }
+        let inv = 1.0 / det;
+        Some(Vector::<2>::new(
+            (m22 * r1 - m12 * r2) * inv,
+            (m11 * r2 - m12 * r1) * inv,
+        ))
+    }
+}
