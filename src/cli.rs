@@ -20,6 +20,12 @@ pub enum Command {
     Init(InitArgs),
     /// Run the sampled-data closed loop once and report its L2 figures.
     Simulate(SimulateArgs),
+    /// Compute ζ, ξ and λmin/λmax of M from the model, with LP fits and SDP certificates.
+    Bounds(crate::commands::bounds::BoundsArgs),
+    /// Test ‖z‖_T ≤ γ‖w‖_T + ε0 by Monte Carlo and worst-case search; exit 1 if falsified.
+    Verify(crate::commands::verify::VerifyArgs),
+    /// Combine shard reports of `rled verify --shard` into the report one run makes.
+    Merge(crate::commands::merge::MergeArgs),
 }
 
 /// `rled init`.

@@ -19,6 +19,9 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Init(a) => commands::init::run(a),
         Command::Simulate(a) => commands::simulate::run(a),
+        Command::Bounds(a) => commands::bounds::run(a),
+        Command::Verify(a) => commands::verify::run(a),
+        Command::Merge(a) => commands::merge::run(a),
     };
     match result {
         Ok(code) => code,

@@ -3,9 +3,10 @@
 //! their numbers from `rled_synth::paper`). Unknown keys are errors.
 
 use anyhow::Context;
+use rled_bounds::BoundsSettings;
 use rled_synth::error::{SynthError, finite, length, non_negative, positive};
 use rled_synth::{Arm, ControllerKind, Gains, Params, TwoLinkHorizontal, paper};
-use rled_verify::{DisturbanceSpec, SimSettings};
+use rled_verify::{DisturbanceSpec, SimSettings, VerifySettings};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -135,6 +136,10 @@ pub struct Scenario {
     pub disturbance: DisturbanceSpec,
     /// The sampled-data simulation.
     pub simulation: SimSettings,
+    /// How `rled bounds` samples and fits.
+    pub bounds: BoundsSettings,
+    /// How `rled verify` tests the L2 spec.
+    pub verify: VerifySettings,
 }
 
 impl Scenario {

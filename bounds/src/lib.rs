@@ -1,1 +1,5 @@
-//! `rled-bounds`: the constants ζ, ξ and λmax the laws need, computed from the model (issue 3).
+//! `rled-bounds`: the constants ζ, ξ and λmax the laws need, computed from the model.
+
+pub mod settings;
+
+pub use settings::BoundsSettings;

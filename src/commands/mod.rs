@@ -1,7 +1,10 @@
 //! One module per subcommand. Each returns the process exit code or an error (exit 2).
 
+pub mod bounds;
 pub mod init;
+pub mod merge;
 pub mod simulate;
+pub mod verify;
 
 use crate::scenario::Scenario;
 use std::path::Path;

@@ -230,16 +230,18 @@ pub struct LawOutput<const N: usize, const P: usize> {
 /// validated gains.
 #[derive(Debug, Clone)]
 pub struct VoltageLaw<A, const N: usize, const P: usize> {
-    arm: A,
-    motors: Motors<N>,
-    kind: ControllerKind,
-    nominal: Params<P>,
-    gains: Gains,
-    k_e: f64,
-    k_y: f64,
-    adaptation: Params<P>,
-    param_min: Params<P>,
-    param_max: Params<P>,
+    pub(crate) arm: A,
+    pub(crate) motors: Motors<N>,
+    pub(crate) kind: ControllerKind,
+    pub(crate) nominal: Params<P>,
+    pub(crate) gains: Gains,
+    /// `k_e = (α1 + q1² + α1² q2²)/α1 − 2α1 q2²`.
+    pub(crate) k_e: f64,
+    /// `k_y = 1/(4γ²) + q2²` (RB: `q2²`).
+    pub(crate) k_y: f64,
+    pub(crate) adaptation: Params<P>,
+    pub(crate) param_min: Params<P>,
+    pub(crate) param_max: Params<P>,
 }
 
 impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
@@ -313,6 +315,16 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
     /// `γ`, or `None` for RB (`γ = ∞`).
     pub fn gamma(&self) -> Option<f64> {
         self.kind.has_gamma().then_some(self.gains.gamma)
+    }
+
+    /// The nominal parameters (RB/RBL's model, RAL's initial estimate).
+    pub fn nominal(&self) -> &Params<P> {
+        &self.nominal
+    }
+
+    /// RAL's projection box `(a_min, a_max)`.
+    pub fn param_box(&self) -> (&Params<P>, &Params<P>) {
+        (&self.param_min, &self.param_max)
     }
 
     /// The initial controller state: `â(0) = nominal`.

@@ -3,10 +3,12 @@
 //! [`sim::simulate`].
 
 pub mod disturbance;
+pub mod mc;
 pub mod settings;
 pub mod sim;
 
 pub use disturbance::{Disturbance, DisturbanceSpec};
+pub use mc::VerifySettings;
 pub use settings::{DivergenceSettings, MeasurementSettings, SimSettings, VelocityMeasurement};
 pub use sim::{
     Dissipation, L2Figures, Outcome, Plant, RunOptions, RunSummary, SteadyState, Trace, simulate,
