@@ -16,6 +16,16 @@ pub type Params<const P: usize> = SVector<f64, P>;
 /// The regressor `Φ ∈ R^{N×P}` of Property 3.
 pub type Regressor<const N: usize, const P: usize> = SMatrix<f64, N, P>;
 
+/// Step (in s) of the default central-difference `*_rate` methods of [`Arm`].
+pub const RATE_STEP: f64 = 1e-6;
+
+/// `(sin x, cos x)` with one shared range reduction (musl's `sincos` via the `libm`
+/// crate): about the cost of one `sin`, and the same bits on every platform.
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    libm::sincos(x)
+}
+
 /// The model terms at one state, computed together so that shared trigonometry is done once.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Terms<const N: usize> {
@@ -88,6 +98,78 @@ pub trait Arm<const N: usize, const P: usize>: Clone + Send + Sync + std::fmt::D
             d: self.friction(a, qd),
             g: self.gravity_torque(a, q),
         }
+    }
+
+    /// Whether the `*_rate` methods below are exact derivatives (an implementation that
+    /// overrides them with analytic formulas says `true`). The defaults are central
+    /// differences along the motion, accurate to about 1e-7 relative.
+    fn has_exact_rates(&self) -> bool {
+        false
+    }
+
+    /// `Ṁ = (d/dt) M(θ(t))` along a motion with velocity `θ̇`.
+    fn mass_matrix_rate(&self, a: &Params<P>, q: &Vector<N>, qd: &Vector<N>) -> Matrix<N> {
+        let h = RATE_STEP;
+        (self.mass_matrix(a, &(q + qd * h)) - self.mass_matrix(a, &(q - qd * h))) / (2.0 * h)
+    }
+
+    /// `Ċ = (d/dt) C(θ(t), θ̇(t))` along a motion with velocity `θ̇` and acceleration `θ̈`.
+    fn coriolis_matrix_rate(
+        &self,
+        a: &Params<P>,
+        q: &Vector<N>,
+        qd: &Vector<N>,
+        qdd: &Vector<N>,
+    ) -> Matrix<N> {
+        let h = RATE_STEP;
+        (self.coriolis_matrix(a, &(q + qd * h), &(qd + qdd * h))
+            - self.coriolis_matrix(a, &(q - qd * h), &(qd - qdd * h)))
+            / (2.0 * h)
+    }
+
+    /// `Ḋ = (d/dt) D(θ̇(t))` along a motion with acceleration `θ̈`.
+    fn friction_rate(&self, a: &Params<P>, qd: &Vector<N>, qdd: &Vector<N>) -> Vector<N> {
+        let h = RATE_STEP;
+        (self.friction(a, &(qd + qdd * h)) - self.friction(a, &(qd - qdd * h))) / (2.0 * h)
+    }
+
+    /// `Ġ = (d/dt) G(θ(t))` along a motion with velocity `θ̇`.
+    fn gravity_torque_rate(&self, a: &Params<P>, q: &Vector<N>, qd: &Vector<N>) -> Vector<N> {
+        let h = RATE_STEP;
+        (self.gravity_torque(a, &(q + qd * h)) - self.gravity_torque(a, &(q - qd * h))) / (2.0 * h)
+    }
+
+    /// `Φ̇ = (d/dt) Φ(θ(t), θ̇(t), φ(t), ψ(t))` along a motion (`θ̇`, `θ̈`) with the rates
+    /// `φ̇`, `ψ̇` of the two vector arguments, so that
+    /// `(d/dt)[M φ + C ψ + D + G] = Φ̇ a` for constant `a`.
+    ///
+    /// The default builds each column from the rates above by Property 3 (every term is
+    /// linear in `a`, so column `i` is the rate of the terms at the unit parameter `eᵢ`):
+    /// exact whenever those rates are.
+    #[allow(clippy::too_many_arguments)]
+    fn regressor_rate(
+        &self,
+        q: &Vector<N>,
+        qd: &Vector<N>,
+        qdd: &Vector<N>,
+        phi: &Vector<N>,
+        phi_rate: &Vector<N>,
+        psi: &Vector<N>,
+        psi_rate: &Vector<N>,
+    ) -> Regressor<N, P> {
+        let mut out = Regressor::<N, P>::zeros();
+        for i in 0..P {
+            let mut e = Params::<P>::zeros();
+            e[i] = 1.0;
+            let col = self.mass_matrix_rate(&e, q, qd) * phi
+                + self.mass_matrix(&e, q) * phi_rate
+                + self.coriolis_matrix_rate(&e, q, qd, qdd) * psi
+                + self.coriolis_matrix(&e, q, qd) * psi_rate
+                + self.friction_rate(&e, qd, qdd)
+                + self.gravity_torque_rate(&e, q, qd);
+            out.set_column(i, &col);
+        }
+        out
     }
 
     /// Forward dynamics `θ̈ = M⁻¹ (τ − C θ̇ − D − G)`, or `None` if `M` is not positive-definite

@@ -19,6 +19,7 @@ pub mod error;
 pub mod law;
 pub mod motor;
 pub mod paper;
+pub mod rate;
 pub mod trajectory;
 pub mod two_link;
 

@@ -62,7 +62,7 @@ impl Arm<2, 5> for TwoLinkHorizontal {
         phi: &Vector<2>,
         psi: &Vector<2>,
     ) -> Regressor<2, 5> {
-        let (s2, c2) = q[1].sin_cos();
+        let (s2, c2) = crate::arm::sin_cos(q[1]);
         let s13 =
             (2.0 * phi[0] + phi[1]) * c2 - (qd[1] * psi[0] + qd[0] * psi[1] + qd[1] * psi[1]) * s2;
         let s23 = phi[0] * c2 + qd[0] * psi[0] * s2;
@@ -72,6 +72,79 @@ impl Arm<2, 5> for TwoLinkHorizontal {
             0.0,    phi[0] + phi[1], s23, 0.0,   qd[1],
         );
         phi_m
+    }
+
+    fn has_exact_rates(&self) -> bool {
+        true
+    }
+
+    /// `Ṁ = −j3 sin θ2 θ̇2 [2 1; 1 0]`.
+    #[inline]
+    fn mass_matrix_rate(&self, a: &Params<5>, q: &Vector<2>, qd: &Vector<2>) -> Matrix<2> {
+        let k = -a[2] * q[1].sin() * qd[1];
+        Matrix::<2>::new(2.0 * k, k, k, 0.0)
+    }
+
+    /// `Ċ = j3 cos θ2 θ̇2 [−θ̇2 −θ̇1−θ̇2; θ̇1 0] + j3 sin θ2 [−θ̈2 −θ̈1−θ̈2; θ̈1 0]`.
+    #[inline]
+    fn coriolis_matrix_rate(
+        &self,
+        a: &Params<5>,
+        q: &Vector<2>,
+        qd: &Vector<2>,
+        qdd: &Vector<2>,
+    ) -> Matrix<2> {
+        let (s2, c2) = crate::arm::sin_cos(q[1]);
+        Self::coriolis_from_sin(a, c2 * qd[1], qd) + Self::coriolis_from_sin(a, s2, qdd)
+    }
+
+    /// `Ḋ = [d1 θ̈1, d2 θ̈2]ᵀ`.
+    #[inline]
+    fn friction_rate(&self, a: &Params<5>, _qd: &Vector<2>, qdd: &Vector<2>) -> Vector<2> {
+        Vector::<2>::new(a[3] * qdd[0], a[4] * qdd[1])
+    }
+
+    /// `Ġ = 0` (horizontal arm).
+    #[inline]
+    fn gravity_torque_rate(&self, _a: &Params<5>, _q: &Vector<2>, _qd: &Vector<2>) -> Vector<2> {
+        Vector::<2>::zeros()
+    }
+
+    /// The time derivative of (56), entry by entry.
+    #[inline]
+    fn regressor_rate(
+        &self,
+        q: &Vector<2>,
+        qd: &Vector<2>,
+        qdd: &Vector<2>,
+        phi: &Vector<2>,
+        phi_rate: &Vector<2>,
+        psi: &Vector<2>,
+        psi_rate: &Vector<2>,
+    ) -> Regressor<2, 5> {
+        let (s2, c2) = crate::arm::sin_cos(q[1]);
+        let w2 = qd[1]; // d(θ2)/dt
+        let b13 = qd[1] * psi[0] + qd[0] * psi[1] + qd[1] * psi[1];
+        let b13_rate = qdd[1] * psi[0]
+            + qd[1] * psi_rate[0]
+            + qdd[0] * psi[1]
+            + qd[0] * psi_rate[1]
+            + qdd[1] * psi[1]
+            + qd[1] * psi_rate[1];
+        let s13 = (2.0 * phi_rate[0] + phi_rate[1]) * c2
+            - (2.0 * phi[0] + phi[1]) * s2 * w2
+            - b13_rate * s2
+            - b13 * c2 * w2;
+        let s23 = phi_rate[0] * c2 - phi[0] * s2 * w2
+            + (qdd[0] * psi[0] + qd[0] * psi_rate[0]) * s2
+            + qd[0] * psi[0] * c2 * w2;
+        let p12 = phi_rate[0] + phi_rate[1];
+        #[rustfmt::skip]
+        let rate = Regressor::<2, 5>::new(
+            phi_rate[0], p12, s13, qdd[0], 0.0,
+            0.0,         p12, s23, 0.0,    qdd[1],
+        );
+        rate
     }
 
     fn inertia_structure(&self) -> InertiaStructure {
@@ -84,7 +157,7 @@ impl Arm<2, 5> for TwoLinkHorizontal {
 
     #[inline]
     fn terms(&self, a: &Params<5>, q: &Vector<2>, qd: &Vector<2>) -> Terms<2> {
-        let (s2, c2) = q[1].sin_cos();
+        let (s2, c2) = crate::arm::sin_cos(q[1]);
         Terms {
             m: Self::mass_from_cos(a, c2),
             c: Self::coriolis_from_sin(a, s2, qd),
@@ -101,7 +174,7 @@ impl Arm<2, 5> for TwoLinkHorizontal {
         qd: &Vector<2>,
         tau: &Vector<2>,
     ) -> Option<Vector<2>> {
-        let (s2, c2) = q[1].sin_cos();
+        let (s2, c2) = crate::arm::sin_cos(q[1]);
         let (j1, j2, j3, d1, d2) = (a[0], a[1], a[2], a[3], a[4]);
         let m11 = j1 + j2 + 2.0 * j3 * c2;
         let m12 = j2 + j3 * c2;
