@@ -70,19 +70,19 @@ pub struct SimulateArgs {
     #[arg(long, value_enum)]
     pub controller: Option<ControllerArg>,
     /// Attenuation level γ (overrides gains.gamma; RB ignores it).
-    #[arg(long, value_name = "G", allow_negative_numbers = true)]
+    #[arg(long, value_name = "G", allow_hyphen_values = true)]
     pub gamma: Option<f64>,
     /// Sampling period, s (overrides simulation.ts).
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub ts: Option<f64>,
     /// RK4 steps per sampling period (overrides simulation.substeps).
     #[arg(long, value_name = "N")]
     pub substeps: Option<usize>,
     /// Simulated time, s (overrides simulation.horizon).
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub horizon: Option<f64>,
     /// Payload carried by the plant, kg (overrides arm.payload).
-    #[arg(long, value_name = "KG", allow_negative_numbers = true)]
+    #[arg(long, value_name = "KG", allow_hyphen_values = true)]
     pub payload: Option<f64>,
     /// Run with w = 0 (overrides [disturbance]).
     #[arg(long)]

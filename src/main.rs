@@ -9,11 +9,23 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
-        Err(e) => {
-            // --help and --version are not errors.
-            let code = if e.use_stderr() { 2 } else { 0 };
+        Err(e) if !e.use_stderr() => {
+            // --help and --version.
             let _ = e.print();
-            return ExitCode::from(code);
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            // Usage errors: clap's first line (it names the argument, the value and the
+            // reason), on one line like every other error.
+            let text = e.render().to_string();
+            let first = text.lines().next().unwrap_or("error: invalid usage");
+            let hint = text
+                .lines()
+                .find_map(|l| l.trim().strip_prefix("[possible values: "))
+                .map(|v| format!(" (possible values: {}", v.trim_end_matches(']')))
+                .map_or(String::new(), |v| format!("{v})"));
+            eprintln!("{first}{hint}; see `rled --help`");
+            return ExitCode::from(2);
         }
     };
     let result = match &cli.command {

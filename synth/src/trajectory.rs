@@ -26,8 +26,32 @@ pub trait Trajectory<const N: usize>: Send + Sync + std::fmt::Debug {
         let r = self.reference(t);
         (r.q, r.qd)
     }
+    /// Position and velocity on the grid `t0 + j·dt`, `j = 0 … out.len() − 1` (the
+    /// simulator's stage times within one sample period). Implementations may use
+    /// angle-addition recurrences anchored at `t0`; the default evaluates each point.
+    fn position_velocity_grid(&self, t0: f64, dt: f64, out: &mut [(Vector<N>, Vector<N>)]) {
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = self.position_velocity(t0 + j as f64 * dt);
+        }
+    }
     /// The period, if the trajectory is periodic (s).
     fn period(&self) -> Option<f64>;
+}
+
+/// `(sin, cos)` of `θ0 + j·δ` for `j = 0 … n−1`, by rotating `(sin θ0, cos θ0)` by `δ`:
+/// two `sin_cos` calls in all. Over the ≤ 2·substeps points of one sample period the
+/// recurrence adds a rounding error of order `n·ε` (≈ 1e-15 for 21 points); it is
+/// re-anchored at every call.
+#[inline]
+pub fn rotations(theta0: f64, delta: f64, n: usize, mut f: impl FnMut(usize, f64, f64)) {
+    let (mut s, mut c) = theta0.sin_cos();
+    let (sd, cd) = delta.sin_cos();
+    for j in 0..n {
+        f(j, s, c);
+        let s1 = s * cd + c * sd;
+        c = c * cd - s * sd;
+        s = s1;
+    }
 }
 
 /// `θd(t) = offset + amplitude ∘ sin(2π f t)`, one frequency shared by all joints —
@@ -82,6 +106,15 @@ impl<const N: usize> Trajectory<N> for Sinusoid<N> {
             self.offset + self.amplitude * s,
             self.amplitude * (self.omega * c),
         )
+    }
+
+    #[inline]
+    fn position_velocity_grid(&self, t0: f64, dt: f64, out: &mut [(Vector<N>, Vector<N>)]) {
+        let n = out.len();
+        let (a, off, w) = (self.amplitude, self.offset, self.omega);
+        rotations(w * t0, w * dt, n, |j, s, c| {
+            out[j] = (off + a * s, a * (w * c))
+        });
     }
 
     fn period(&self) -> Option<f64> {

@@ -3,12 +3,20 @@
 
 use rled_synth::Vector;
 use rled_synth::error::{SynthError, finite, length, non_negative};
+use rled_synth::trajectory::rotations;
 use serde::{Deserialize, Serialize};
 
 /// A torque disturbance, a pure function of time.
 pub trait Disturbance<const N: usize>: Send + Sync + std::fmt::Debug {
     /// `w(t)`, N·m.
     fn torque(&self, t: f64) -> Vector<N>;
+    /// `w` on the grid `t0 + j·dt`, `j = 0 … out.len() − 1` (the simulator's stage times
+    /// within one sample period). The default evaluates each point.
+    fn torque_grid(&self, t0: f64, dt: f64, out: &mut [Vector<N>]) {
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = self.torque(t0 + j as f64 * dt);
+        }
+    }
 }
 
 /// `w = 0`.
@@ -58,6 +66,30 @@ impl<const N: usize> Sinusoid<N> {
 }
 
 impl<const N: usize> Disturbance<N> for Sinusoid<N> {
+    #[inline]
+    fn torque_grid(&self, t0: f64, dt: f64, out: &mut [Vector<N>]) {
+        let n = out.len();
+        if self.shared {
+            let a = self.amplitude;
+            rotations(
+                self.omega[0] * t0 + self.phase[0],
+                self.omega[0] * dt,
+                n,
+                |j, s, _| out[j] = a * s,
+            );
+        } else {
+            for i in 0..N {
+                let a = self.amplitude[i];
+                rotations(
+                    self.omega[i] * t0 + self.phase[i],
+                    self.omega[i] * dt,
+                    n,
+                    |j, s, _| out[j][i] = a * s,
+                );
+            }
+        }
+    }
+
     #[inline]
     fn torque(&self, t: f64) -> Vector<N> {
         if self.shared {

@@ -11,5 +11,6 @@ pub use disturbance::{Disturbance, DisturbanceSpec};
 pub use mc::VerifySettings;
 pub use settings::{DivergenceSettings, MeasurementSettings, SimSettings, VelocityMeasurement};
 pub use sim::{
-    Dissipation, L2Figures, Outcome, Plant, RunOptions, RunSummary, SteadyState, Trace, simulate,
+    Dissipation, L2Figures, Outcome, Plant, PlantState, RunOptions, RunSummary, SteadyState, Trace,
+    simulate,
 };

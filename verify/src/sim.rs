@@ -32,6 +32,38 @@ pub struct Plant<A, const N: usize, const P: usize> {
     pub motors: Motors<N>,
 }
 
+/// The plant state `(θ, θ̇, I)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantState<const N: usize> {
+    /// Joint positions, rad.
+    pub q: Vector<N>,
+    /// Joint velocities, rad/s.
+    pub qd: Vector<N>,
+    /// Armature currents, A.
+    pub current: Vector<N>,
+}
+
+impl<A: Arm<N, P>, const N: usize, const P: usize> Plant<A, N, P> {
+    /// The plant derivative `(θ̇, θ̈, İ)` under voltage `v` and disturbance `w`:
+    /// `θ̈ = M⁻¹ (K_N I − C θ̇ − D − G − w)`, `İ = L⁻¹ (v − R I − K_e θ̇)`.
+    /// `None` if `M` is not positive-definite at this state.
+    #[inline(always)]
+    pub fn derivative(
+        &self,
+        x: &PlantState<N>,
+        v: &Vector<N>,
+        w: &Vector<N>,
+    ) -> Option<PlantState<N>> {
+        let tau = self.motors.torque(&x.current) - w;
+        let qdd = self.arm.forward_dynamics(&self.params, &x.q, &x.qd, &tau)?;
+        Some(PlantState {
+            q: x.qd,
+            qd: qdd,
+            current: self.motors.current_rate(v, &x.current, &x.qd),
+        })
+    }
+}
+
 /// What to record besides the summary.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RunOptions {
@@ -208,37 +240,25 @@ struct Exo<const N: usize> {
 
 struct Loop<'a, A, const N: usize, const P: usize> {
     plant: &'a Plant<A, N, P>,
-    traj: &'a dyn Trajectory<N>,
-    dist: &'a dyn Disturbance<N>,
     q1sq: f64,
     q2sq: f64,
 }
 
 impl<A: Arm<N, P>, const N: usize, const P: usize> Loop<'_, A, N, P> {
     #[inline(always)]
-    fn exo(&self, t: f64) -> Exo<N> {
-        let (q, qd) = self.traj.position_velocity(t);
-        Exo {
-            q,
-            qd,
-            w: self.dist.torque(t),
-        }
-    }
-
-    #[inline(always)]
     fn deriv(&self, x: &X<N>, exo: &Exo<N>, v: &Vector<N>) -> Option<X<N>> {
-        let m = &self.plant.motors;
-        let tau = m.torque(&x.i) - exo.w;
-        let qdd = self
-            .plant
-            .arm
-            .forward_dynamics(&self.plant.params, &x.q, &x.qd, &tau)?;
+        let p = PlantState {
+            q: x.q,
+            qd: x.qd,
+            current: x.i,
+        };
+        let d = self.plant.derivative(&p, v, &exo.w)?;
         let e = x.q - exo.q;
         let ed = x.qd - exo.qd;
         Some(X {
-            q: x.qd,
-            qd: qdd,
-            i: m.current_rate(v, &x.i, &x.qd),
+            q: d.q,
+            qd: d.qd,
+            i: d.current,
             zz: self.q1sq * e.norm_squared() + self.q2sq * ed.norm_squared(),
             ww: exo.w.norm_squared(),
         })
@@ -330,8 +350,6 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
     let gains = law.gains();
     let lp = Loop {
         plant,
-        traj,
-        dist,
         q1sq: gains.q1 * gains.q1,
         q2sq: gains.q2 * gains.q2,
     };
@@ -399,7 +417,9 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
     let mut diverged_at = None;
     let mut reason = None;
     let mut diss = DissipationAcc::default();
-    let mut exo_start = lp.exo(0.0);
+    // Reference and disturbance at the 2·substeps + 1 stage times of one period.
+    let mut pv_grid = vec![(Vector::<N>::zeros(), Vector::<N>::zeros()); 2 * n_sub + 1];
+    let mut w_grid = vec![Vector::<N>::zeros(); 2 * n_sub + 1];
 
     // Continuous-time view of the law (exact measurement) for the dissipation check.
     let exact_eval = |t: f64, x: &X<N>, ls: &LawState<P>| {
@@ -424,6 +444,13 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
 
     'periods: for k in 0..periods {
         let t_k = (k * n_sub) as f64 * h;
+        traj.position_velocity_grid(t_k, 0.5 * h, &mut pv_grid);
+        dist.torque_grid(t_k, 0.5 * h, &mut w_grid);
+        let exo_at = |j: usize| Exo {
+            q: pv_grid[j].0,
+            qd: pv_grid[j].1,
+            w: w_grid[j],
+        };
         let r = traj.reference(t_k);
         let meas = Measurement {
             q: x.q,
@@ -463,7 +490,7 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
                 row.extend(x.i.iter());
                 row.extend(out.eta.iter());
                 row.extend(v.iter());
-                row.extend(exo_start.w.iter());
+                row.extend(w_grid[0].iter());
                 if kind == ControllerKind::Ral {
                     row.extend(lstate.a_hat.iter());
                 }
@@ -484,23 +511,15 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
         for j in 0..n_sub {
             let idx = k * n_sub + j;
             let t0 = idx as f64 * h;
-            let em = lp.exo(t0 + 0.5 * h);
             let t1 = (idx + 1) as f64 * h;
-            let e1 = lp.exo(t1);
-            let next = lp.rk4(&x, &exo_start, &em, &e1, &v, h);
+            let (e0, em, e1) = (exo_at(2 * j), exo_at(2 * j + 1), exo_at(2 * j + 2));
+            let next = lp.rk4(&x, &e0, &em, &e1, &v, h);
             let Some(xn) = next else {
                 outcome = Outcome::Diverged;
                 diverged_at = Some(t0);
                 reason = Some("inertia matrix not positive-definite".into());
                 break 'periods;
             };
-            if let Some(why) = divergence(&xn, &e1, settings) {
-                outcome = Outcome::Diverged;
-                diverged_at = Some(t1);
-                reason = Some(why);
-                x = xn;
-                break 'periods;
-            }
             let zn = xn.zz.max(0.0).sqrt();
             let wn = xn.ww.max(0.0).sqrt();
             if let Some(g) = gamma {
@@ -543,11 +562,18 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
                 id_prev = o.i_d;
             }
             x = xn;
-            exo_start = e1;
         }
 
-        let out_adv = lstate;
-        lstate = law.advance(&out_adv, &out, ts);
+        // Divergence is checked once per period: a non-finite value propagates, and a
+        // run that leaves the bounds is reported at the end of the period it left them in.
+        let t_end = ((k + 1) * n_sub) as f64 * h;
+        if let Some(why) = divergence(&x, &exo_at(2 * n_sub), settings) {
+            outcome = Outcome::Diverged;
+            diverged_at = Some(t_end);
+            reason = Some(why);
+            break;
+        }
+        lstate = law.advance(&lstate, &out, ts);
         let q_new = x.q;
         qd_est = match filter_gain {
             None => x.qd,
@@ -559,7 +585,6 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
         prev_q = q_new;
 
         if check_dissipation {
-            let t_end = ((k + 1) * n_sub) as f64 * h;
             // V2 at the end of the period with the advanced estimate (RAL's ã jumps here).
             let v2_end = exact_eval(t_end, &x, &lstate).1;
             let g2 = gamma.unwrap_or(0.0).powi(2);
