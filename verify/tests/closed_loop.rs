@@ -355,3 +355,51 @@ fn l2_figures_are_consistent() {
         l.w_norm
     );
 }
+
+/// A RAL run keeps â inside its box, even with an adaptation gain large enough to drive
+/// it into the walls (and the test checks that it does reach them).
+#[test]
+fn ral_run_keeps_estimate_in_box() {
+    let gains = Gains {
+        adaptation: vec![50.0; 5],
+        ..paper::gains()
+    };
+    let s = SimSettings {
+        horizon: 5.0,
+        trace_every: 1,
+        ..SimSettings::default()
+    };
+    let (r, tr) = run(
+        ControllerKind::Ral,
+        0.0,
+        gains.clone(),
+        &paper_w(),
+        &s,
+        RunOptions {
+            trace: true,
+            dissipation: false,
+        },
+    );
+    let tr = tr.unwrap();
+    let mut touched = false;
+    for i in 0..5 {
+        let col = tr.column(&format!("a_hat{}", i + 1)).unwrap();
+        let (lo, hi) = (gains.param_min[i], gains.param_max[i]);
+        assert!(
+            col.iter().all(|a| (lo..=hi).contains(a)),
+            "â{} left [{lo}, {hi}]",
+            i + 1
+        );
+        touched |= col.iter().any(|&a| a == lo || a == hi);
+    }
+    assert!(
+        touched,
+        "the estimate never reached the box: the test would prove nothing"
+    );
+    let fin = r.final_params.unwrap();
+    assert!(
+        fin.iter()
+            .enumerate()
+            .all(|(i, a)| (gains.param_min[i]..=gains.param_max[i]).contains(a))
+    );
+}
