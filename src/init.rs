@@ -148,10 +148,62 @@ const DOCS: &[(&str, &str)] = &[
         "rad (or rad/s): largest |e_i| or |de_i|",
     ),
     ("simulation.divergence.max_current", "A: largest |I_i|"),
+    (
+        "bounds",
+        "rled bounds: the domain zeta, xi and lambda are computed over, and how it is sampled. Acceleration: true-parameter forward dynamics at the sampled state and current.",
+    ),
+    (
+        "bounds.samples",
+        "fitting samples (sample i seeded by (seed, i))",
+    ),
+    (
+        "bounds.validation_samples",
+        "fresh samples the fits are validated on",
+    ),
+    ("bounds.seed", "seed of the fitting samples"),
+    ("bounds.error_radius", "r: the domain |[e; de]| <= r"),
+    (
+        "bounds.eta_radius",
+        "A: the current perturbation |eta| <= r_eta",
+    ),
+    (
+        "bounds.time_start",
+        "s: time window [time_start, time_start + one reference period)",
+    ),
+    (
+        "bounds.s_min",
+        "paper mode (zeta0 = xi0 = 0) is fitted and valid only for |[e; de]| >= s_min",
+    ),
+    (
+        "bounds.mode",
+        "\"full\" (zeta0, xi0 free; valid on the whole domain) or \"paper\" (zeta0 = xi0 = 0)",
+    ),
+    (
+        "bounds.safety_factor",
+        ">= 1: multiplies the fitted coefficients, visibly, before validation",
+    ),
+    (
+        "bounds.lambda_samples",
+        "random (theta, a) points for the sampled lambda estimate",
+    ),
+    (
+        "bounds.sdp_margin",
+        "kg m^2: margin added to the SDP's lambda before the independent eigenvalue/Cholesky re-check",
+    ),
+    ("bounds.theta_min", "rad per joint (empty: 0)"),
+    ("bounds.theta_max", "rad per joint (empty: 2 pi)"),
 ];
 
 /// Keys that are optional and off by default: shown commented out after their table.
 const OPTIONAL: &[(&str, &str)] = &[
+    (
+        "bounds",
+        "# validation_seed = 7      # default: seed + 0x9E3779B97F4A7C15 (wrapping)",
+    ),
+    (
+        "bounds",
+        "# w_max = 1.005           # N m: largest |w| sampled (default: the [disturbance] peak)",
+    ),
     (
         "simulation",
         "# steady_from = 5.0        # s: start of the steady-state window (default: half the horizon)",

@@ -1,13 +1,329 @@
-//! `rled bounds` (not implemented yet).
+//! `rled bounds`: ζ, ξ and λmin/λmax of M computed from the scenario's model, with LP fits,
+//! SDP certificates and validation on fresh samples (`rled_bounds`). Writes `bounds.json`
+//! (`--out`) and prints a table beside the paper's values (or the JSON with `--json`).
 
+use crate::output::{json_bytes, write_atomic};
+use crate::scenario::{ArmModel, Scenario};
+use anyhow::Context;
 use clap::Args;
+use rled_bounds::fit::{Fit, Validation};
+use rled_bounds::{BoundsReport, FitMode, Problem, Selected};
+use rled_synth::{Arm, ControllerKind, Gains, Motors, TwoLinkHorizontal, paper};
+use rled_verify::DisturbanceSpec;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// `rled bounds` arguments.
 #[derive(Debug, Args)]
-pub struct BoundsArgs {}
+pub struct BoundsArgs {
+    /// Scenario file (TOML); default: the built-in paper scenario.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Fitting samples, and as many validation samples (overrides bounds.samples and
+    /// bounds.validation_samples).
+    #[arg(long, value_name = "N")]
+    pub samples: Option<usize>,
+    /// Seed of the fitting samples (overrides bounds.seed; the validation seed is derived
+    /// from it unless bounds.validation_seed is set).
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Write bounds.json here.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Print the report as JSON on standard output.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The peak of `‖w(t)‖` the scenario's disturbance can reach (per-joint sinusoids:
+/// `‖amplitude‖`).
+fn disturbance_peak(d: &DisturbanceSpec) -> f64 {
+    match d {
+        DisturbanceSpec::Zero => 0.0,
+        DisturbanceSpec::Sinusoid { amplitude, .. } => {
+            amplitude.iter().map(|a| a * a).sum::<f64>().sqrt()
+        }
+    }
+}
+
+/// Compute the bounds of a scenario (validating it first).
+pub fn compute(s: &Scenario) -> anyhow::Result<BoundsReport> {
+    s.validate()?;
+    match s.arm.model {
+        ArmModel::TwoLinkHorizontal => compute_arm::<_, 2, 5>(s, TwoLinkHorizontal),
+    }
+}
+
+fn compute_arm<A: Arm<N, P>, const N: usize, const P: usize>(
+    s: &Scenario,
+    arm: A,
+) -> anyhow::Result<BoundsReport> {
+    let m = &s.motors;
+    let motors = Motors::<N>::new(
+        "motors",
+        &m.inductance,
+        &m.resistance,
+        &m.back_emf,
+        &m.torque_constant,
+    )?;
+    let traj = s.trajectory_for::<N>()?;
+    let period = traj.period.ok_or_else(|| {
+        anyhow::anyhow!(
+            "trajectory: `rled bounds` needs a periodic reference (one period is the time domain)"
+        )
+    })?;
+    let pb = Problem {
+        arm,
+        motors,
+        trajectory: traj.trajectory,
+        period,
+        params_empty: s.params_at::<P>(0.0),
+        params_loaded: s.params_at::<P>(s.arm.payload_max),
+        payload_max: s.arm.payload_max,
+        nominal: s.params_at::<P>(s.controller.nominal_payload),
+        gains: s.gains.clone(),
+        controller: s.controller.kind,
+        w_max_default: disturbance_peak(&s.disturbance),
+    };
+    Ok(rled_bounds::compute(&pb, &s.bounds)?)
+}
 
 /// `rled bounds`.
-pub fn run(_args: &BoundsArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`rled bounds` is not implemented yet")
+pub fn run(args: &BoundsArgs) -> anyhow::Result<ExitCode> {
+    let mut s = super::load_scenario(args.config.as_deref())?;
+    if let Some(n) = args.samples {
+        s.bounds.samples = n;
+        s.bounds.validation_samples = n;
+    }
+    if let Some(seed) = args.seed {
+        s.bounds.seed = seed;
+    }
+    let report = compute(&s)?;
+    if let Some(path) = &args.out {
+        write_atomic(path, &json_bytes(&report)?)?;
+    }
+    if args.json {
+        print!("{}", String::from_utf8(json_bytes(&report)?)?);
+    } else {
+        print!("{}", human(&report));
+        if let Some(path) = &args.out {
+            println!("wrote {}", path.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Load `bounds.json` and overwrite `gains.zeta`, `gains.xi` and `gains.lambda_max` with its
+/// `selected` constants (λmax: the certified bound over RAL's box). The file must have been
+/// computed at the same `γ` (the constants depend on it through `k_y`).
+pub fn apply_bounds_file(path: &Path, gains: &mut Gains) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read bounds file {}", path.display()))?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a JSON document", path.display()))?;
+    let sel = value.get("selected").cloned().with_context(|| {
+        format!(
+            "{}: no `selected` constants (not a bounds.json?)",
+            path.display()
+        )
+    })?;
+    let sel: Selected = serde_json::from_value(sel).with_context(|| {
+        format!(
+            "{}: `selected` is incomplete (a fit or the λ certificate did not solve?)",
+            path.display()
+        )
+    })?;
+    apply_selected(path, &sel, gains)
+}
+
+/// As [`apply_bounds_file`], but the constants for `kind` (and the file's mode) rather than
+/// for the scenario's controller the file was computed with.
+pub fn apply_bounds_file_for(
+    path: &Path,
+    kind: ControllerKind,
+    gains: &mut Gains,
+) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read bounds file {}", path.display()))?;
+    let report: BoundsReport = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a complete bounds.json", path.display()))?;
+    let sel = report
+        .constants_for(kind, report.settings.mode)
+        .with_context(|| format!("{}: no constants for {kind}", path.display()))?;
+    apply_selected(path, &sel, gains)
+}
+
+fn apply_selected(path: &Path, sel: &Selected, gains: &mut Gains) -> anyhow::Result<()> {
+    let all = sel.zeta.iter().chain(&sel.xi).chain([&sel.lambda_max]);
+    if all.into_iter().any(|x| !x.is_finite() || *x < 0.0) {
+        anyhow::bail!(
+            "{}: selected constants are not finite and non-negative",
+            path.display()
+        );
+    }
+    if let Some(g) = sel.gamma {
+        if (g - gains.gamma).abs() > 1e-12 * g.abs().max(1.0) {
+            anyhow::bail!(
+                "gains.gamma = {}: {} was computed at gamma = {g}; ζ and ξ depend on γ (re-run `rled bounds` with this γ)",
+                gains.gamma,
+                path.display()
+            );
+        }
+    }
+    gains.zeta = sel.zeta;
+    gains.xi = sel.xi;
+    gains.lambda_max = sel.lambda_max;
+    Ok(())
+}
+
+fn coeffs(c: &[f64]) -> String {
+    let v: Vec<String> = c.iter().map(|x| format!("{x:.4}")).collect();
+    format!("[{}]", v.join(", "))
+}
+
+fn val_line(v: &Validation) -> String {
+    let mut s = format!(
+        "{} ({} of {} violated, {:.4}%; worst excess {:.3e}; factor needed {:.4})",
+        v.status.to_uppercase(),
+        v.violated,
+        v.samples,
+        100.0 * v.fraction_violated,
+        v.max_violation,
+        v.factor_needed
+    );
+    if let Some(b) = &v.below_s_min {
+        s.push_str(&format!(
+            "; below s_min: {} of {} violated",
+            b.violated, b.samples
+        ));
+    }
+    s
+}
+
+fn fit_block(o: &mut String, name: &str, f: &Fit, paper: &[f64], idx: &[usize]) {
+    let dom = match f.mode {
+        FitMode::Full => "‖ē‖ ≤ r".to_string(),
+        FitMode::Paper => format!("{} ≤ ‖ē‖ ≤ r", f.valid_for_s_at_least.unwrap_or(f64::NAN)),
+    };
+    o.push_str(&format!(
+        "  {name} {:<5} on {dom}: LP {} ({} samples, {} constraints after pruning, lift {:.1e})\n",
+        f.mode.name(),
+        f.lp_status,
+        f.samples,
+        f.constraints,
+        f.tolerance_lift
+    ));
+    o.push_str(&format!(
+        "      {:<6} {:>12} {:>12} {:>10}\n",
+        "", "fitted", "applied", "paper"
+    ));
+    for &i in idx {
+        o.push_str(&format!(
+            "      {name}{i:<5} {:>12.4} {:>12.4} {:>10}\n",
+            f.fitted[i],
+            f.applied[i],
+            format!("{}", paper[i])
+        ));
+    }
+    o.push_str(&format!("      validation: {}\n", val_line(&f.validation)));
+}
+
+/// The human-readable table.
+pub fn human(r: &BoundsReport) -> String {
+    let mut o = String::new();
+    let d = &r.domain;
+    let st = &r.settings;
+    o.push_str(&format!(
+        "rled bounds: {} fitting samples (seed {}), {} validation samples (seed {}), {:.2} s on {} threads\n",
+        st.samples, st.seed, st.validation_samples, r.validation_seed, r.timing.total, r.timing.threads
+    ));
+    o.push_str(&format!(
+        "domain: t ∈ [{}, {:.4}) s, payload ∈ [0, {}] kg, ‖ē‖ ≤ {}, ‖η‖ ≤ {} A, ‖w‖ ≤ {:.4} N·m, RAL's â in its box\n",
+        d.time[0], d.time[1], d.payload[1], d.error_radius, d.eta_radius, d.w_max
+    ));
+    o.push_str(&format!(
+        "acceleration: {}; İ_d {}\n\n",
+        "true-parameter forward dynamics at the sampled state and current I = I_d + η",
+        if d.exact_rates {
+            "exact (analytic)"
+        } else {
+            "by central differences (the arm has no analytic rates)"
+        }
+    ));
+    o.push_str("λ of M (kg·m²)           sampled      vertices     SDP          certified    re-check   paper\n");
+    for l in &r.lambda {
+        for (which, ex) in [("λmax", &l.max), ("λmin", &l.min)] {
+            let paper = if l.set == "loaded" && which == "λmax" {
+                format!("{}", paper::LAMBDA_MAX)
+            } else {
+                "-".into()
+            };
+            let (sdp, cert, chk) = match &ex.sdp {
+                Some(c) => (
+                    format!("{:.6}", c.value),
+                    format!("{:.6}", c.recheck.bound),
+                    if c.certified {
+                        "pass".to_string()
+                    } else {
+                        format!("FAIL ({})", c.status)
+                    },
+                ),
+                None => ("-".into(), "-".into(), "-".into()),
+            };
+            o.push_str(&format!(
+                "  {:<14} {which}  {:<12.6} {:<12} {:<12} {:<12} {:<10} {paper}\n",
+                l.set,
+                ex.sampled,
+                ex.vertex.map_or("-".into(), |v| format!("{v:.6}")),
+                sdp,
+                cert,
+                chk
+            ));
+        }
+    }
+    let pg = paper::gains();
+    for law in &r.laws {
+        o.push_str(&format!(
+            "\n{}{}:\n",
+            law.controller.name().to_uppercase(),
+            law.gamma
+                .map_or(" (γ = ∞)".into(), |g| format!(" (γ = {g})"))
+        ));
+        if let Some(z) = &law.zeta {
+            for f in z {
+                fit_block(&mut o, "ζ", f, &pg.zeta, &[2, 1, 0]);
+            }
+        } else {
+            o.push_str("  ζ: Δf ≡ 0 for RAL (its model error is ã, handled by adaptation)\n");
+        }
+        for f in &law.xi {
+            fit_block(&mut o, "ξ", f, &pg.xi, &[4, 3, 2, 1, 0]);
+        }
+        let pc = &law.paper_constants;
+        if let Some(z) = &pc.zeta {
+            o.push_str(&format!(
+                "  paper's ζ on the validation set: {}\n",
+                val_line(z)
+            ));
+        }
+        o.push_str(&format!(
+            "  paper's ξ on the validation set: {}\n",
+            val_line(&pc.xi)
+        ));
+    }
+    let s = &r.selected;
+    o.push_str(&format!(
+        "\nselected ({}, mode {}): ζ = {}, ξ = {}, λmax = {:.6} — {}\n",
+        s.controller,
+        s.mode.name(),
+        coeffs(&s.zeta),
+        coeffs(&s.xi),
+        s.lambda_max,
+        if s.validated {
+            "validated"
+        } else {
+            "NOT validated (see above)"
+        }
+    ));
+    o
 }
