@@ -233,9 +233,9 @@ mod tests {
         // [[2, 1], [1, 2]] has eigenvalues 1 and 3; [[4, 0], [0, 0.5]] has 4 and 0.5.
         let a = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 1.0, 2.0]);
         let b = DMatrix::from_row_slice(2, 2, &[4.0, 0.0, 0.0, 0.5]);
-        let up = eigen_bound_sdp(&[a.clone()], Side::Upper);
+        let up = eigen_bound_sdp(std::slice::from_ref(&a), Side::Upper);
         assert!(up.solved && (up.x[0] - 3.0).abs() < 1e-6, "{up:?}");
-        let lo = eigen_bound_sdp(&[a.clone()], Side::Lower);
+        let lo = eigen_bound_sdp(std::slice::from_ref(&a), Side::Lower);
         assert!(lo.solved && (lo.x[0] - 1.0).abs() < 1e-6, "{lo:?}");
         let up2 = eigen_bound_sdp(&[a.clone(), b.clone()], Side::Upper);
         assert!((up2.x[0] - 4.0).abs() < 1e-6);
@@ -247,7 +247,7 @@ mod tests {
         let d = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 2.0, 4.0));
         let m = q * d * q.transpose();
         let m = DMatrix::from_iterator(3, 3, m.iter().copied());
-        let up3 = eigen_bound_sdp(&[m.clone()], Side::Upper);
+        let up3 = eigen_bound_sdp(std::slice::from_ref(&m), Side::Upper);
         let lo3 = eigen_bound_sdp(&[m], Side::Lower);
         assert!((up3.x[0] - 4.0).abs() < 1e-6, "{up3:?}");
         assert!((lo3.x[0] - 1.0).abs() < 1e-6, "{lo3:?}");
