@@ -15,13 +15,17 @@
 //! Units are SI throughout: rad, rad/s, N·m, kg·m², A, V, Ω, H, s.
 
 pub mod arm;
+pub mod chain;
 pub mod error;
 pub mod law;
 pub mod motor;
 pub mod paper;
 pub mod rate;
+pub mod spatial;
 pub mod trajectory;
 pub mod two_link;
+pub mod urdf;
+pub mod vertical;
 
 pub use arm::{Arm, InertiaStructure, Matrix, Params, Regressor, Terms, Vector};
 pub use error::SynthError;
@@ -29,3 +33,4 @@ pub use law::{ControllerKind, Gains, LawOutput, LawState, Measurement, VoltageLa
 pub use motor::Motors;
 pub use trajectory::{Reference, Sinusoid, Trajectory};
 pub use two_link::TwoLinkHorizontal;
+pub use vertical::{TwoLinkPhysical, TwoLinkVertical};

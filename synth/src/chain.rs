@@ -1,0 +1,326 @@
+//! Serial chains of revolute joints (URDF arms): `M` by the composite-rigid-body
+//! algorithm, bias terms and gravity by recursive Newton–Euler, a Coriolis matrix with
+//! `Ṁ − 2C` skew-symmetric, and the regressor in the standard inertial parameters.
+//!
+//! **Parameters.** `a = [π_1, …, π_N, d_1, …, d_N]` (`P = 11 N`): the ten standard
+//! inertial parameters of each link about its own frame's origin
+//! (`π = [m, m cx, m cy, m cz, Ixx, Ixy, Ixz, Iyy, Iyz, Izz]`) and a viscous friction
+//! coefficient per joint (`D = diag(d) θ̇`).
+//!
+//! **Frames.** Link `i`'s frame is joint `i`'s frame after the rotation `θ_i` about its
+//! axis; `origin_i` is joint `i`'s pose in link `i−1`'s frame at `θ_i = 0` (URDF's
+//! `<origin>`). Twists and wrenches are in body coordinates (see [`crate::spatial`]).
+//!
+//! **The Coriolis matrix.** With body Jacobians `J_i`, body twists `V_i = J_i θ̇` and
+//! spatial inertias `I_i`, `C = Σ_i J_iᵀ (I_i J̇_i − (I_i V_i)⊼ J_i)`, where `μ⊼` is the
+//! skew-symmetric matrix with `μ⊼ U = ad_Uᵀ μ`. Then `C θ̇` is Newton–Euler's bias and
+//! `Ṁ − 2C = Σ [J̇ᵀ I J − Jᵀ I J̇ + 2 Jᵀ (IV)⊼ J]` is skew-symmetric. `C ψ` is computed by
+//! a Newton–Euler pass with `ψ` in place of the velocity the Jacobians act on.
+#![doc(alias = "crba")]
+#![doc(alias = "rnea")]
+
+use crate::arm::{Arm, Matrix, Params, Regressor, Vector, sin_cos};
+use crate::error::SynthError;
+use crate::spatial::{
+    Inertial, Mat6, Pose, Twist, Wrench, ad, ad_t, axis_rotation, body_regressor, inertia_matrix,
+    inertia_times,
+};
+use nalgebra::Vector3;
+
+/// One revolute joint of a chain.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RevoluteJoint {
+    /// Name (from the URDF), for messages and reports.
+    pub name: String,
+    /// Joint frame's pose in the parent link's frame at `θ = 0`.
+    pub origin: Pose,
+    /// Unit rotation axis in the joint frame.
+    pub axis: Vector3<f64>,
+    /// Position limits `(lower, upper)`, rad; `None` for a continuous joint.
+    pub limits: Option<(f64, f64)>,
+}
+
+/// A serial chain of `N` revolute joints with `P = 11 N` parameters.
+#[derive(Debug, Clone)]
+pub struct SerialChain<const N: usize, const P: usize> {
+    origin: [Pose; N],
+    axis: [Vector3<f64>; N],
+    joints: Vec<RevoluteJoint>,
+    /// Gravity acceleration in the base frame, m/s².
+    gravity: Vector3<f64>,
+    names: [&'static str; P],
+}
+
+fn unit_twist(axis: &Vector3<f64>, rate: f64) -> Twist {
+    Twist::new(
+        axis[0] * rate,
+        axis[1] * rate,
+        axis[2] * rate,
+        0.0,
+        0.0,
+        0.0,
+    )
+}
+
+impl<const N: usize, const P: usize> SerialChain<N, P> {
+    /// Build a chain from its joints (base to tip) and the gravity vector in the base frame.
+    pub fn new(joints: Vec<RevoluteJoint>, gravity: Vector3<f64>) -> Result<Self, SynthError> {
+        if P != 11 * N {
+            return Err(SynthError::new(
+                "arm",
+                format!("{N} joints, {P} parameters"),
+                "a serial chain has 11 parameters per joint (10 inertial + friction)",
+            ));
+        }
+        crate::error::length("arm joints", joints.len(), N)?;
+        for j in &joints {
+            let n = j.axis.norm();
+            if !(n.is_finite() && n > 0.0) {
+                return Err(SynthError::new(
+                    format!("joint {}", j.name),
+                    format!("axis {:?}", j.axis.as_slice()),
+                    "the axis must be a non-zero finite vector",
+                ));
+            }
+        }
+        let origin = std::array::from_fn(|i| joints[i].origin);
+        let axis = std::array::from_fn(|i| joints[i].axis.normalize());
+        // Parameter names live as long as the program: built once per chain.
+        let names = std::array::from_fn(|k| {
+            let s = if k < 10 * N {
+                const PI: [&str; 10] = [
+                    "m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz",
+                ];
+                format!("{}.{}", joints[k / 10].name, PI[k % 10])
+            } else {
+                format!("{}.d", joints[k - 10 * N].name)
+            };
+            &*Box::leak(s.into_boxed_str())
+        });
+        Ok(Self {
+            origin,
+            axis,
+            joints,
+            gravity,
+            names,
+        })
+    }
+
+    /// The joints, base to tip.
+    pub fn joints(&self) -> &[RevoluteJoint] {
+        &self.joints
+    }
+
+    /// Gravity in the base frame, m/s².
+    pub fn gravity(&self) -> Vector3<f64> {
+        self.gravity
+    }
+
+    /// Link `i`'s pose in link `i−1`'s frame at `θ_i`.
+    #[inline]
+    fn link_pose(&self, i: usize, qi: f64) -> Pose {
+        let (s, c) = sin_cos(qi);
+        Pose {
+            r: self.origin[i].r * axis_rotation(&self.axis[i], s, c),
+            p: self.origin[i].p,
+        }
+    }
+
+    fn poses(&self, q: &Vector<N>) -> [Pose; N] {
+        std::array::from_fn(|i| self.link_pose(i, q[i]))
+    }
+
+    fn pi(a: &Params<P>, i: usize) -> &[f64] {
+        &a.as_slice()[10 * i..10 * i + 10]
+    }
+
+    /// Generalised Newton–Euler: `M φ + C(θ, θ̇) ψ (+ G if `gravity`)`, without friction.
+    fn newton_euler(
+        &self,
+        a: &Params<P>,
+        x: &[Pose; N],
+        qd: &Vector<N>,
+        phi: &Vector<N>,
+        psi: &Vector<N>,
+        gravity: bool,
+    ) -> Vector<N> {
+        let mut f: [Wrench; N] = [Wrench::zeros(); N];
+        let mut v = Twist::zeros();
+        let mut u = Twist::zeros();
+        let g = self.gravity;
+        // Gravity as an upward acceleration of the base.
+        let mut al = if gravity {
+            Twist::new(0.0, 0.0, 0.0, -g[0], -g[1], -g[2])
+        } else {
+            Twist::zeros()
+        };
+        for i in 0..N {
+            let s = unit_twist(&self.axis[i], 1.0);
+            v = x[i].twist_to_child(&v) + s * qd[i];
+            u = x[i].twist_to_child(&u) + s * psi[i];
+            al = x[i].twist_to_child(&al) + s * phi[i] + ad(&u, &(s * qd[i]));
+            let pi = Self::pi(a, i);
+            f[i] = inertia_times(pi, &al) - ad_t(&u, &inertia_times(pi, &v));
+        }
+        let mut tau = Vector::<N>::zeros();
+        for i in (0..N).rev() {
+            tau[i] = unit_twist(&self.axis[i], 1.0).dot(&f[i]);
+            if i > 0 {
+                let fp = x[i].wrench_to_parent(&f[i]);
+                f[i - 1] += fp;
+            }
+        }
+        tau
+    }
+
+    /// Inverse dynamics `τ = M θ̈ + C θ̇ + D + G` by recursive Newton–Euler.
+    #[doc(alias = "rnea")]
+    pub fn inverse_dynamics(
+        &self,
+        a: &Params<P>,
+        q: &Vector<N>,
+        qd: &Vector<N>,
+        qdd: &Vector<N>,
+    ) -> Vector<N> {
+        let x = self.poses(q);
+        self.newton_euler(a, &x, qd, qdd, qd, true) + self.friction(a, qd)
+    }
+}
+
+impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
+    /// Composite-rigid-body algorithm.
+    #[doc(alias = "crba")]
+    fn mass_matrix(&self, a: &Params<P>, q: &Vector<N>) -> Matrix<N> {
+        let x = self.poses(q);
+        let mut ic: [Mat6; N] = std::array::from_fn(|i| inertia_matrix(Self::pi(a, i)));
+        for i in (1..N).rev() {
+            let adx = x[i].ad_to_child();
+            let add = adx.transpose() * ic[i] * adx;
+            ic[i - 1] += add;
+        }
+        let mut m = Matrix::<N>::zeros();
+        for i in 0..N {
+            let s = unit_twist(&self.axis[i], 1.0);
+            let mut f = ic[i] * s;
+            m[(i, i)] = s.dot(&f);
+            let mut j = i;
+            while j > 0 {
+                f = x[j].wrench_to_parent(&f);
+                j -= 1;
+                let v = unit_twist(&self.axis[j], 1.0).dot(&f);
+                m[(i, j)] = v;
+                m[(j, i)] = v;
+            }
+        }
+        m
+    }
+
+    fn coriolis_matrix(&self, a: &Params<P>, q: &Vector<N>, qd: &Vector<N>) -> Matrix<N> {
+        let x = self.poses(q);
+        let zero = Vector::<N>::zeros();
+        let mut c = Matrix::<N>::zeros();
+        for k in 0..N {
+            let mut e = Vector::<N>::zeros();
+            e[k] = 1.0;
+            c.set_column(k, &self.newton_euler(a, &x, qd, &zero, &e, false));
+        }
+        c
+    }
+
+    fn friction(&self, a: &Params<P>, qd: &Vector<N>) -> Vector<N> {
+        Vector::<N>::from_fn(|i, _| a[10 * N + i] * qd[i])
+    }
+
+    fn gravity_torque(&self, a: &Params<P>, q: &Vector<N>) -> Vector<N> {
+        let x = self.poses(q);
+        let z = Vector::<N>::zeros();
+        self.newton_euler(a, &x, &z, &z, &z, true)
+    }
+
+    fn regressor(
+        &self,
+        q: &Vector<N>,
+        qd: &Vector<N>,
+        phi: &Vector<N>,
+        psi: &Vector<N>,
+    ) -> Regressor<N, P> {
+        let x = self.poses(q);
+        let g = self.gravity;
+        let mut v = Twist::zeros();
+        let mut u = Twist::zeros();
+        let mut al = Twist::new(0.0, 0.0, 0.0, -g[0], -g[1], -g[2]);
+        let mut out = Regressor::<N, P>::zeros();
+        for i in 0..N {
+            let s = unit_twist(&self.axis[i], 1.0);
+            v = x[i].twist_to_child(&v) + s * qd[i];
+            u = x[i].twist_to_child(&u) + s * psi[i];
+            al = x[i].twist_to_child(&al) + s * phi[i] + ad(&u, &(s * qd[i]));
+            // W = K(α) − ad_Uᵀ K(V): the wrench of link i per unit of each of its parameters.
+            let kv = body_regressor(&v);
+            let mut w = body_regressor(&al);
+            for col in 0..10 {
+                let c = ad_t(&u, &kv.column(col).into_owned());
+                let wc = w.column(col) - c;
+                w.set_column(col, &wc);
+            }
+            // Project onto joint i and its ancestors.
+            for j in (0..=i).rev() {
+                let sj = unit_twist(&self.axis[j], 1.0);
+                for col in 0..10 {
+                    out[(j, 10 * i + col)] = sj.dot(&w.column(col));
+                }
+                if j > 0 {
+                    for col in 0..10 {
+                        let f = x[j].wrench_to_parent(&w.column(col).into_owned());
+                        w.set_column(col, &f);
+                    }
+                }
+            }
+        }
+        for j in 0..N {
+            out[(j, 10 * N + j)] = qd[j];
+        }
+        out
+    }
+
+    fn param_names(&self) -> [&'static str; P] {
+        self.names
+    }
+
+    fn terms(&self, a: &Params<P>, q: &Vector<N>, qd: &Vector<N>) -> crate::arm::Terms<N> {
+        crate::arm::Terms {
+            m: self.mass_matrix(a, q),
+            c: self.coriolis_matrix(a, q, qd),
+            d: self.friction(a, qd),
+            g: self.gravity_torque(a, q),
+        }
+    }
+
+    fn forward_dynamics(
+        &self,
+        a: &Params<P>,
+        q: &Vector<N>,
+        qd: &Vector<N>,
+        tau: &Vector<N>,
+    ) -> Option<Vector<N>> {
+        let x = self.poses(q);
+        let z = Vector::<N>::zeros();
+        // C θ̇ + G in one Newton–Euler pass.
+        let bias = self.newton_euler(a, &x, qd, &z, qd, true) + self.friction(a, qd);
+        let m = self.mass_matrix(a, q);
+        m.cholesky().map(|ch| ch.solve(&(tau - bias)))
+    }
+}
+
+/// Inertial parameters of one link, for building `a`.
+pub fn chain_params<const N: usize, const P: usize>(
+    links: &[Inertial; N],
+    friction: &[f64; N],
+) -> Params<P> {
+    let mut a = Params::<P>::zeros();
+    for i in 0..N {
+        a.rows_mut(10 * i, 10).copy_from(&links[i]);
+        a[10 * N + i] = friction[i];
+    }
+    a
+}
