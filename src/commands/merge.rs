@@ -1,13 +1,122 @@
-//! `rled merge` (not implemented yet).
+//! `rled merge`: combine the shard reports of `rled verify --shard K/N` into the report a
+//! single run makes (byte-identical): the rows are concatenated, then the same finishing
+//! phase runs (search, validation, sensitivity, verdicts), which depends only on the rows.
 
+use super::verify::{Bar, complete, emit, validate};
+use crate::scenario::Scenario;
+use anyhow::{Context, bail};
 use clap::Args;
+use rled_verify::report::{Report, Row, SCHEMA_VERSION};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// `rled merge` arguments.
 #[derive(Debug, Args)]
-pub struct MergeArgs {}
+pub struct MergeArgs {
+    /// Shard reports (`rled verify --shard K/N --out FILE`), all N of them.
+    #[arg(value_name = "FILE", required = true)]
+    pub files: Vec<PathBuf>,
+    /// Write the merged report here.
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Write JUnit XML here.
+    #[arg(long, value_name = "FILE")]
+    pub junit: Option<PathBuf>,
+    /// Write validated witnesses as scenario files into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub witness_dir: Option<PathBuf>,
+    /// Print the merged report as JSON on standard output.
+    #[arg(long)]
+    pub json: bool,
+}
 
 /// `rled merge`.
-pub fn run(_args: &MergeArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`rled merge` is not implemented yet")
+pub fn run(args: &MergeArgs) -> anyhow::Result<ExitCode> {
+    let mut shards: Vec<(PathBuf, Report, u64, u64)> = Vec::new();
+    for f in &args.files {
+        let text = std::fs::read(f).with_context(|| format!("cannot read {}", f.display()))?;
+        let r: Report = serde_json::from_slice(&text)
+            .map_err(|e| anyhow::anyhow!("{}: not an rled verify report: {e}", f.display()))?;
+        if r.schema_version != SCHEMA_VERSION {
+            bail!(
+                "{}: schema_version = {}: this rled reads schema_version {SCHEMA_VERSION}",
+                f.display(),
+                r.schema_version
+            );
+        }
+        let Some(tag) = &r.shard else {
+            bail!(
+                "{}: shard = null: a full report, not a shard report (made with --shard K/N)",
+                f.display()
+            );
+        };
+        let (k, n) =
+            super::verify::parse_shard(tag).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
+        shards.push((f.clone(), r, k, n));
+    }
+    let (first_path, first, _, n) = &shards[0];
+    for (p, r, k, m) in &shards {
+        if r.scenario != first.scenario || r.tool != first.tool || r.samples != first.samples {
+            bail!(
+                "{}: scenario: differs from that of {} (shards of different scenarios, settings or rled versions cannot be merged)",
+                p.display(),
+                first_path.display()
+            );
+        }
+        if m != n {
+            bail!(
+                "{}: shard = {k}/{m}: {} is a shard of {n}",
+                p.display(),
+                first_path.display()
+            );
+        }
+    }
+    for k in 1..=*n {
+        let c = shards.iter().filter(|s| s.2 == k).count();
+        if c != 1 {
+            bail!(
+                "shard = {k}/{n}: given {c} times; every shard 1..{n} must be given exactly once"
+            );
+        }
+    }
+    let s: Scenario = serde_json::from_value(first.scenario.clone())
+        .map_err(|e| anyhow::anyhow!("{}: scenario: {e}", first_path.display()))?;
+    validate(&s)?;
+    let designs = first.designs.len();
+    let mut rows: Vec<Vec<Row>> = vec![Vec::new(); designs];
+    for (p, r, _, _) in &shards {
+        if r.designs.len() != designs {
+            bail!(
+                "{}: designs: {} entries, expected {designs}",
+                p.display(),
+                r.designs.len()
+            );
+        }
+        for (d, dr) in r.designs.iter().enumerate() {
+            rows[d].extend(dr.rows.iter().cloned());
+        }
+    }
+    for (d, rs) in rows.iter_mut().enumerate() {
+        rs.sort_by_key(|r| r.index);
+        let complete_set = rs.len() as u64 == first.samples
+            && rs.iter().enumerate().all(|(i, r)| r.index == i as u64);
+        if !complete_set {
+            bail!(
+                "designs[{d}].rows: {} rows do not cover the sample indices 0..{} exactly once",
+                rs.len(),
+                first.samples
+            );
+        }
+    }
+    let bar = Bar::new(args.json);
+    let report = complete(&s, rows, &bar)?;
+    bar.finish();
+    emit(
+        &s,
+        &report,
+        Some(&args.out),
+        args.junit.as_deref(),
+        args.witness_dir.as_deref(),
+        args.json,
+    )
 }

@@ -118,6 +118,15 @@ pub enum DisturbanceSpec {
         #[serde(default)]
         phase: Vec<f64>,
     },
+    /// One [`Signal`] per joint (`[[disturbance.joints]]`), zero from `until` on: the
+    /// Monte-Carlo families and the worst-case witnesses of `rled verify`.
+    PerJoint {
+        /// Time from which `w = 0`, s. Absent: never.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        until: Option<f64>,
+        /// The signal of each joint.
+        joints: Vec<Signal>,
+    },
 }
 
 impl Default for DisturbanceSpec {
@@ -137,6 +146,36 @@ impl DisturbanceSpec {
         }
     }
 
+    /// An upper bound on `sup_t ‖w(t)‖` (N·m): `‖amplitude‖` for per-joint sinusoids; for
+    /// per-joint signals the norm of the per-joint peaks (`Σ|A_k|` for sines, the largest
+    /// level or value otherwise).
+    pub fn peak_norm(&self) -> f64 {
+        match self {
+            DisturbanceSpec::Zero => 0.0,
+            DisturbanceSpec::Sinusoid { amplitude, .. } => {
+                amplitude.iter().map(|a| a * a).sum::<f64>().sqrt()
+            }
+            DisturbanceSpec::PerJoint { joints, .. } => joints
+                .iter()
+                .map(|s| {
+                    let p = match s {
+                        Signal::Zero => 0.0,
+                        Signal::Sines { amplitude, .. } => amplitude.iter().map(|a| a.abs()).sum(),
+                        Signal::Steps { levels, .. } => {
+                            levels.iter().fold(0.0f64, |m, l| m.max(l.abs()))
+                        }
+                        Signal::Chirp { amplitude, .. } => amplitude.abs(),
+                        Signal::PiecewiseConstant { values, .. } => {
+                            values.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+                        }
+                    };
+                    p * p
+                })
+                .sum::<f64>()
+                .sqrt(),
+        }
+    }
+
     /// Build the disturbance for an `N`-joint arm.
     pub fn build<const N: usize>(&self) -> Result<Box<dyn Disturbance<N>>, SynthError> {
         Ok(match self {
@@ -153,6 +192,234 @@ impl DisturbanceSpec {
                 };
                 Box::new(Sinusoid::<N>::new(amplitude, frequency_hz, &phase)?)
             }
+            DisturbanceSpec::PerJoint { until, joints } => {
+                Box::new(PerJoint::<N>::new(joints, *until)?)
+            }
         })
+    }
+}
+
+/// One joint's signal in a [`DisturbanceSpec::PerJoint`] disturbance, N·m. Every family
+/// of the Monte-Carlo distribution and the worst-case search's piecewise-constant basis is
+/// one of these, so any sample or witness can be written into a scenario file and replayed
+/// by `rled simulate` unchanged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Signal {
+    /// `0`.
+    Zero,
+    /// `Σ_k A_k sin(2π f_k t + φ_k)`: a sinusoid (one term), a multi-sine, or band-limited
+    /// noise (many terms on a frequency grid with random phases).
+    Sines {
+        /// Amplitudes `A_k`, N·m.
+        amplitude: Vec<f64>,
+        /// Frequencies `f_k`, Hz.
+        frequency_hz: Vec<f64>,
+        /// Phases `φ_k`, rad.
+        phase: Vec<f64>,
+    },
+    /// Steps and pulses: `w = level_k` on `[times_k, times_{k+1})`, `0` before `times_0`;
+    /// the last level holds until the disturbance ends. `times` must increase.
+    Steps {
+        /// Switching times, s.
+        times: Vec<f64>,
+        /// Levels, N·m (one per time).
+        levels: Vec<f64>,
+    },
+    /// A linear chirp `A sin(2π (f0 t + (f1 − f0) t² / (2 T)) + φ)` sweeping `f0 → f1` over `T`.
+    Chirp {
+        /// Amplitude, N·m.
+        amplitude: f64,
+        /// Start frequency, Hz.
+        f0_hz: f64,
+        /// End frequency, Hz (reached at `sweep`).
+        f1_hz: f64,
+        /// Sweep time `T`, s.
+        sweep: f64,
+        /// Phase, rad.
+        phase: f64,
+    },
+    /// Piecewise constant on a uniform grid: `w = values_k` on `[k·segment, (k+1)·segment)`,
+    /// `0` from `values.len()·segment` on. The worst-case search's basis.
+    PiecewiseConstant {
+        /// Segment length, s.
+        segment: f64,
+        /// One value per segment, N·m.
+        values: Vec<f64>,
+    },
+}
+
+impl Signal {
+    /// The value at `t`.
+    #[inline]
+    pub fn value(&self, t: f64) -> f64 {
+        match self {
+            Signal::Zero => 0.0,
+            Signal::Sines {
+                amplitude,
+                frequency_hz,
+                phase,
+            } => {
+                let mut s = 0.0;
+                for k in 0..amplitude.len() {
+                    s += amplitude[k]
+                        * (2.0 * std::f64::consts::PI * frequency_hz[k] * t + phase[k]).sin();
+                }
+                s
+            }
+            Signal::Steps { times, levels } => {
+                let k = times.partition_point(|&s| s <= t);
+                if k == 0 { 0.0 } else { levels[k - 1] }
+            }
+            Signal::Chirp {
+                amplitude,
+                f0_hz,
+                f1_hz,
+                sweep,
+                phase,
+            } => {
+                let arg = f0_hz * t + (f1_hz - f0_hz) * t * t / (2.0 * sweep);
+                amplitude * (2.0 * std::f64::consts::PI * arg + phase).sin()
+            }
+            Signal::PiecewiseConstant { segment, values } => {
+                if t < 0.0 {
+                    return 0.0;
+                }
+                let k = (t / segment).floor();
+                if k < values.len() as f64 {
+                    values[k as usize]
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    fn validate(&self, field: &str) -> Result<(), SynthError> {
+        match self {
+            Signal::Zero => {}
+            Signal::Sines {
+                amplitude,
+                frequency_hz,
+                phase,
+            } => {
+                length(
+                    &format!("{field}.frequency_hz"),
+                    frequency_hz.len(),
+                    amplitude.len(),
+                )?;
+                length(&format!("{field}.phase"), phase.len(), amplitude.len())?;
+                for k in 0..amplitude.len() {
+                    finite(&format!("{field}.amplitude[{k}]"), amplitude[k])?;
+                    non_negative(&format!("{field}.frequency_hz[{k}]"), frequency_hz[k])?;
+                    finite(&format!("{field}.phase[{k}]"), phase[k])?;
+                }
+            }
+            Signal::Steps { times, levels } => {
+                length(&format!("{field}.levels"), levels.len(), times.len())?;
+                for k in 0..times.len() {
+                    finite(&format!("{field}.times[{k}]"), times[k])?;
+                    finite(&format!("{field}.levels[{k}]"), levels[k])?;
+                    if k > 0 && times[k] < times[k - 1] {
+                        return Err(SynthError::new(
+                            format!("{field}.times[{k}]"),
+                            times[k],
+                            "switching times must not decrease",
+                        ));
+                    }
+                }
+            }
+            Signal::Chirp {
+                amplitude,
+                f0_hz,
+                f1_hz,
+                sweep,
+                phase,
+            } => {
+                finite(&format!("{field}.amplitude"), *amplitude)?;
+                non_negative(&format!("{field}.f0_hz"), *f0_hz)?;
+                non_negative(&format!("{field}.f1_hz"), *f1_hz)?;
+                positive_field(&format!("{field}.sweep"), *sweep)?;
+                finite(&format!("{field}.phase"), *phase)?;
+            }
+            Signal::PiecewiseConstant { segment, values } => {
+                positive_field(&format!("{field}.segment"), *segment)?;
+                for (k, v) in values.iter().enumerate() {
+                    finite(&format!("{field}.values[{k}]"), *v)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+fn positive_field(field: &str, x: f64) -> Result<(), SynthError> {
+    rled_synth::error::positive(field, x)
+}
+
+/// One [`Signal`] per joint, switched off from `until` on (`None`: never).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PerJoint<const N: usize> {
+    signals: Vec<Signal>,
+    until: f64,
+}
+
+impl<const N: usize> PerJoint<N> {
+    /// Validated per-joint signals.
+    pub fn new(signals: &[Signal], until: Option<f64>) -> Result<Self, SynthError> {
+        length("disturbance.joints", signals.len(), N)?;
+        for (i, s) in signals.iter().enumerate() {
+            s.validate(&format!("disturbance.joints[{i}]"))?;
+        }
+        if let Some(u) = until {
+            non_negative("disturbance.until", u)?;
+        }
+        Ok(Self {
+            signals: signals.to_vec(),
+            until: until.unwrap_or(f64::INFINITY),
+        })
+    }
+}
+
+impl<const N: usize> Disturbance<N> for PerJoint<N> {
+    #[inline]
+    fn torque(&self, t: f64) -> Vector<N> {
+        if t >= self.until {
+            return Vector::<N>::zeros();
+        }
+        Vector::<N>::from_fn(|i, _| self.signals[i].value(t))
+    }
+
+    fn torque_grid(&self, t0: f64, dt: f64, out: &mut [Vector<N>]) {
+        let n = out.len();
+        for i in 0..N {
+            match &self.signals[i] {
+                // Sines on the stage grid by rotation (one sin/cos per term and period).
+                Signal::Sines {
+                    amplitude,
+                    frequency_hz,
+                    phase,
+                } => {
+                    for o in out.iter_mut() {
+                        o[i] = 0.0;
+                    }
+                    for k in 0..amplitude.len() {
+                        let om = 2.0 * std::f64::consts::PI * frequency_hz[k];
+                        let a = amplitude[k];
+                        rotations(om * t0 + phase[k], om * dt, n, |j, s, _| out[j][i] += a * s);
+                    }
+                }
+                sig => {
+                    for (j, o) in out.iter_mut().enumerate() {
+                        o[i] = sig.value(t0 + j as f64 * dt);
+                    }
+                }
+            }
+        }
+        for (j, o) in out.iter_mut().enumerate() {
+            if t0 + j as f64 * dt >= self.until {
+                *o = Vector::<N>::zeros();
+            }
+        }
     }
 }

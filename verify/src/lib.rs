@@ -1,16 +1,25 @@
 //! `rled-verify`: the sampled-data closed loop of the RB/RBL/RAL voltage laws and its L2
-//! accounting (`‖z‖_T ≤ γ‖w‖_T + ε0`). The Monte-Carlo and worst-case parts build on
-//! [`sim::simulate`].
+//! accounting (`‖z‖_T ≤ γ‖w‖_T + ε0`), and the Monte-Carlo and worst-case verification
+//! built on [`sim::simulate`] ([`mc`], [`worst`], [`report`]).
 
+pub mod cmaes;
 pub mod disturbance;
+pub mod families;
 pub mod mc;
+pub mod report;
 pub mod settings;
 pub mod sim;
+pub mod stats;
+pub mod system;
+pub mod worst;
 
-pub use disturbance::{Disturbance, DisturbanceSpec};
-pub use mc::VerifySettings;
+pub use disturbance::{Disturbance, DisturbanceSpec, Signal};
+pub use families::{Distribution, Family};
+pub use mc::{Probe, Progress, RowsKept, Silent, VerifySettings, finish, run_samples};
+pub use report::{Report, SCHEMA_VERSION, Status};
 pub use settings::{DivergenceSettings, MeasurementSettings, SimSettings, VelocityMeasurement};
 pub use sim::{
     Dissipation, L2Figures, Outcome, Plant, PlantState, RunOptions, RunSummary, SteadyState, Trace,
     simulate,
 };
+pub use system::{ArmSystem, Eval, FirstOrder, TestSystem};

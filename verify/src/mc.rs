@@ -1,8 +1,733 @@
-//! Monte-Carlo and worst-case verification (`[verify]` settings).
+//! Monte-Carlo and worst-case verification of `‖z‖_T ≤ γ‖w‖_T + ε0` (`[verify]` settings,
+//! the sample phase, and the deterministic finishing phase that `rled verify` and
+//! `rled merge` share).
+//!
+//! A run is split in two so that it can be sharded:
+//! 1. [`run_samples`]: the Monte-Carlo rows of a set of sample indices (any slice of
+//!    `0..N`, in parallel); a shard report holds only these.
+//! 2. [`finish`]: from all rows, the statistics, the worst-case search (started from the
+//!    worst samples), the validation of counter-examples, the sampling-rate sensitivity
+//!    and the verdicts. It depends only on the rows, the settings and the seed, never on
+//!    the thread count, so a merged report is byte-identical to a single run's.
 
+use crate::disturbance::DisturbanceSpec;
+use crate::families::{Distribution, Family, draw};
+use crate::report::*;
+use crate::stats::{clopper_pearson_upper, quantile, samples_for_rate};
+use crate::system::{Eval, TestSystem};
+use rayon::prelude::*;
+use rled_synth::ControllerKind;
+use rled_synth::error::{SynthError, positive};
 use serde::{Deserialize, Serialize};
 
-/// `[verify]` settings of a scenario file (placeholder until the verify issue lands).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+/// Which per-sample rows a final report keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RowsKept {
+    /// Every sample.
+    All,
+    /// The `worst_rows` samples with the largest `gamma_eff`, plus summary statistics.
+    #[default]
+    Worst,
+}
+
+/// `[verify.search]`: the worst-case search.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct VerifySettings {}
+pub struct SearchSettings {
+    /// Energy levels as fractions of `distribution.energy_max`.
+    pub energy_levels: Vec<f64>,
+    /// Segments per joint of the piecewise-constant basis, coarse to fine.
+    pub segments: Vec<usize>,
+    /// Runs per refinement stage and energy level (CMA-ES generations × population).
+    pub evaluations_per_stage: usize,
+    /// CMA-ES population.
+    pub population: usize,
+    /// The search starts from this many of the worst Monte-Carlo samples (and the
+    /// scenario's own disturbance).
+    pub starts: usize,
+    /// Search over the payload too (within the distribution's range).
+    pub payload: bool,
+}
+
+impl Default for SearchSettings {
+    fn default() -> Self {
+        Self {
+            energy_levels: vec![1.0, 0.1, 0.01],
+            segments: vec![4, 8, 16, 32, 64],
+            evaluations_per_stage: 40,
+            population: 10,
+            starts: 3,
+            payload: true,
+        }
+    }
+}
+
+/// `[verify.sensitivity]`: the sampling-rate sensitivity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensitivitySettings {
+    /// Sampling periods tested, s.
+    pub ts: Vec<f64>,
+    /// Bisection range for the largest not-falsified `ts`, s.
+    pub ts_min: f64,
+    /// Upper end of the range, s.
+    pub ts_max: f64,
+    /// Bisection steps (in log `ts`).
+    pub bisection_steps: usize,
+    /// Worst Monte-Carlo samples in the probe set (besides the scenario's disturbance and
+    /// the search's best per energy level).
+    pub probes: usize,
+}
+
+impl Default for SensitivitySettings {
+    fn default() -> Self {
+        Self {
+            ts: vec![1e-3, 5e-4, 1e-4],
+            ts_min: 1e-4,
+            ts_max: 4e-3,
+            bisection_steps: 5,
+            probes: 4,
+        }
+    }
+}
+
+/// `[verify]` settings of a scenario file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VerifySettings {
+    /// Controllers tested (RB is reported for comparison only).
+    pub controllers: Vec<ControllerKind>,
+    /// `γ` values tested for RBL and RAL (the paper's 1.0, 0.3, 0.15).
+    pub gammas: Vec<f64>,
+    /// Monte-Carlo samples N per design.
+    pub samples: u64,
+    /// If set, N is chosen so that k = 0 violations bound the rate below this.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub violation_rate: Option<f64>,
+    /// Seed; sample i is drawn from ChaCha8(seed) stream i.
+    pub seed: u64,
+    /// `1 − β` is the confidence of the Clopper–Pearson bound.
+    pub beta: f64,
+    /// Rows kept in the report.
+    pub rows: RowsKept,
+    /// Rows kept with `rows = "worst"`.
+    pub worst_rows: usize,
+    /// Monte-Carlo violations re-simulated with twice the substeps.
+    pub validate: usize,
+    /// Evaluate the storage function V2 and the dissipation inequality (30) on every sample.
+    pub dissipation: bool,
+    /// The scenario distribution.
+    pub distribution: Distribution,
+    /// The worst-case search.
+    pub search: SearchSettings,
+    /// The sampling-rate sensitivity.
+    pub sensitivity: SensitivitySettings,
+}
+
+impl Default for VerifySettings {
+    fn default() -> Self {
+        Self {
+            controllers: ControllerKind::ALL.to_vec(),
+            gammas: rled_synth::paper::GAMMAS.to_vec(),
+            samples: 1000,
+            violation_rate: None,
+            seed: 1,
+            beta: 1e-3,
+            rows: RowsKept::Worst,
+            worst_rows: 10,
+            validate: 5,
+            dissipation: true,
+            distribution: Distribution::default(),
+            search: SearchSettings::default(),
+            sensitivity: SensitivitySettings::default(),
+        }
+    }
+}
+
+impl VerifySettings {
+    /// Check the settings; `arm_payload_max` bounds the payload range.
+    pub fn validate(&self, arm_payload_max: f64) -> Result<(), SynthError> {
+        if self.controllers.is_empty() {
+            return Err(SynthError::new(
+                "verify.controllers",
+                "[]",
+                "list at least one controller",
+            ));
+        }
+        if self.controllers.iter().any(|c| c.has_gamma()) && self.gammas.is_empty() {
+            return Err(SynthError::new(
+                "verify.gammas",
+                "[]",
+                "list at least one γ for RBL/RAL",
+            ));
+        }
+        for (i, g) in self.gammas.iter().enumerate() {
+            positive(&format!("verify.gammas[{i}]"), *g)?;
+        }
+        if !(self.beta > 0.0 && self.beta < 1.0) {
+            return Err(SynthError::new(
+                "verify.beta",
+                self.beta,
+                "must lie in (0, 1)",
+            ));
+        }
+        if let Some(e) = self.violation_rate {
+            if !(e > 0.0 && e < 1.0) {
+                return Err(SynthError::new(
+                    "verify.violation_rate",
+                    e,
+                    "must lie in (0, 1)",
+                ));
+            }
+        } else if self.samples == 0 {
+            return Err(SynthError::new("verify.samples", 0, "must be >= 1"));
+        }
+        self.distribution.validate(arm_payload_max)?;
+        let s = &self.search;
+        for (i, l) in s.energy_levels.iter().enumerate() {
+            positive(&format!("verify.search.energy_levels[{i}]"), *l)?;
+            if *l > 1.0 {
+                return Err(SynthError::new(
+                    format!("verify.search.energy_levels[{i}]"),
+                    l,
+                    "is a fraction of distribution.energy_max: must be <= 1",
+                ));
+            }
+        }
+        for (i, w) in s.segments.windows(2).enumerate() {
+            if w[1] < w[0] || w[1] % w[0] != 0 {
+                return Err(SynthError::new(
+                    format!("verify.search.segments[{}]", i + 1),
+                    w[1],
+                    "each refinement must be a multiple of the previous one",
+                ));
+            }
+        }
+        if s.segments.first() == Some(&0) {
+            return Err(SynthError::new(
+                "verify.search.segments[0]",
+                0,
+                "must be >= 1",
+            ));
+        }
+        if s.population < 2 {
+            return Err(SynthError::new(
+                "verify.search.population",
+                s.population,
+                "must be >= 2",
+            ));
+        }
+        let t = &self.sensitivity;
+        for (i, ts) in t.ts.iter().enumerate() {
+            positive(&format!("verify.sensitivity.ts[{i}]"), *ts)?;
+        }
+        positive("verify.sensitivity.ts_min", t.ts_min)?;
+        positive("verify.sensitivity.ts_max", t.ts_max)?;
+        if t.ts_max <= t.ts_min {
+            return Err(SynthError::new(
+                "verify.sensitivity.ts_max",
+                t.ts_max,
+                format!("must be > ts_min = {}", t.ts_min),
+            ));
+        }
+        Ok(())
+    }
+
+    /// N: `samples`, or the k = 0 sample size for `violation_rate`.
+    pub fn sample_count(&self) -> u64 {
+        match self.violation_rate {
+            Some(e) => samples_for_rate(e, self.beta),
+            None => self.samples,
+        }
+    }
+}
+
+/// Progress reporting (a bar on a terminal; nothing in tests).
+pub trait Progress: Sync {
+    /// A new phase with `total` units of work.
+    fn phase(&self, name: &str, total: u64);
+    /// `n` units done.
+    fn inc(&self, n: u64);
+}
+
+/// No progress output.
+#[derive(Debug, Clone, Copy)]
+pub struct Silent;
+
+impl Progress for Silent {
+    fn phase(&self, _: &str, _: u64) {}
+    fn inc(&self, _: u64) {}
+}
+
+fn fin(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+fn row_of(s: &crate::families::Sample, e: &Eval, eps0: f64, gamma: Option<f64>) -> Row {
+    Row {
+        index: s.index,
+        payload: s.payload,
+        energy: s.energy,
+        families: s.families.clone(),
+        outcome: e.outcome,
+        ratio: e.ratio.and_then(fin),
+        eps0_required: e.eps0_required.and_then(fin),
+        gamma_eff: e.gamma_eff,
+        worst_t: e.worst_t,
+        peak_voltage: e.peak_voltage.clone(),
+        violation: gamma.map(|_| e.margin(eps0).is_some_and(|m| m > 0.0)),
+        dissipation: e.dissipation.as_ref().map(RowDissipation::from),
+    }
+}
+
+/// The Monte-Carlo rows of `indices` for every design: `rows[d]` in index order.
+pub fn run_samples(
+    designs: &[&dyn TestSystem],
+    vs: &VerifySettings,
+    indices: &[u64],
+    progress: &dyn Progress,
+) -> Vec<Vec<Row>> {
+    let d = &vs.distribution;
+    let horizon = d.run_horizon();
+    let per_sample: Vec<Vec<Row>> = indices
+        .par_iter()
+        .map(|&i| {
+            let s = draw(d, vs.seed, i, designs[0].channels());
+            let rows = designs
+                .iter()
+                .map(|sys| {
+                    let (ts, sub) = sys.sampling();
+                    let e =
+                        sys.evaluate(&s.disturbance, s.payload, ts, sub, horizon, vs.dissipation);
+                    row_of(&s, &e, sys.eps0(), sys.gamma())
+                })
+                .collect();
+            progress.inc(1);
+            rows
+        })
+        .collect();
+    (0..designs.len())
+        .map(|k| per_sample.iter().map(|r| r[k].clone()).collect())
+        .collect()
+}
+
+/// A fixed disturbance to test besides the samples: the scenario's own.
+#[derive(Debug, Clone)]
+pub struct Probe {
+    /// Where it comes from.
+    pub source: String,
+    /// The disturbance.
+    pub disturbance: DisturbanceSpec,
+    /// The payload, kg.
+    pub payload: f64,
+    /// Simulated time, s.
+    pub horizon: f64,
+}
+
+/// Evaluate a candidate at `ts` and, if it violates, re-simulate with twice the
+/// substeps: a counter-example only if it still violates by more than the difference.
+pub fn validate_candidate(sys: &dyn TestSystem, p: &Probe, ts: f64, substeps: usize) -> Candidate {
+    let eps0 = sys.eps0();
+    let e1 = sys.evaluate(&p.disturbance, p.payload, ts, substeps, p.horizon, false);
+    let m1 = e1.margin(eps0);
+    let violates = m1.is_some_and(|m| m > 0.0);
+    let (fine, m2) = if violates {
+        let e2 = sys.evaluate(
+            &p.disturbance,
+            p.payload,
+            ts,
+            2 * substeps,
+            p.horizon,
+            false,
+        );
+        let m2 = e2.margin(eps0);
+        (Some(e2), m2)
+    } else {
+        (None, None)
+    };
+    let difference = match (m1, m2) {
+        (Some(a), Some(b)) if a.is_finite() && b.is_finite() => Some((a - b).abs()),
+        (Some(a), Some(b)) if a.is_infinite() && b.is_infinite() => Some(0.0),
+        _ => None,
+    };
+    let validated = match (m2, difference) {
+        (Some(b), Some(d)) => b > 0.0 && b > d,
+        _ => false,
+    };
+    Candidate {
+        source: p.source.clone(),
+        controller: sys.controller(),
+        gamma: sys.gamma(),
+        payload: p.payload,
+        ts,
+        substeps,
+        horizon: p.horizon,
+        disturbance: p.disturbance.clone(),
+        eps0_required: e1.eps0_required.and_then(fin),
+        gamma_eff: e1.gamma_eff,
+        outcome: e1.outcome,
+        margin: m1.and_then(fin),
+        fine_eps0_required: fine.as_ref().and_then(|e| e.eps0_required.and_then(fin)),
+        fine_outcome: fine.as_ref().map(|e| e.outcome),
+        fine_margin: m2.and_then(fin),
+        difference,
+        counter_example: validated,
+    }
+}
+
+fn sample_probe(vs: &VerifySettings, channels: usize, index: u64) -> Probe {
+    let s = draw(&vs.distribution, vs.seed, index, channels);
+    Probe {
+        source: format!("monte-carlo sample {index}"),
+        disturbance: s.disturbance,
+        payload: s.payload,
+        horizon: vs.distribution.run_horizon(),
+    }
+}
+
+/// Indices of the `k` rows with the largest key (ties: lower index first).
+fn worst_by(rows: &[Row], k: usize, key: impl Fn(&Row) -> f64) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..rows.len()).collect();
+    idx.sort_by(|&a, &b| {
+        key(&rows[b])
+            .total_cmp(&key(&rows[a]))
+            .then(rows[a].index.cmp(&rows[b].index))
+    });
+    idx.truncate(k);
+    idx
+}
+
+fn row_severity(r: &Row) -> f64 {
+    // Diverged runs first, then by eps0_required (or gamma_eff without γ).
+    let base = r.eps0_required.unwrap_or(r.gamma_eff);
+    if r.outcome == crate::sim::Outcome::Diverged {
+        f64::MAX
+    } else {
+        base
+    }
+}
+
+fn summarise(rows: &[Row], vs: &VerifySettings, has_gamma: bool) -> McSummary {
+    let n = rows.len() as u64;
+    let k = rows.iter().filter(|r| r.violation == Some(true)).count() as u64;
+    let ge: Vec<f64> = rows.iter().map(|r| r.gamma_eff).collect();
+    let ratios: Vec<f64> = rows.iter().filter_map(|r| r.ratio).collect();
+    let joints = rows.first().map_or(0, |r| r.peak_voltage.len());
+    McSummary {
+        samples: n,
+        violations: has_gamma.then_some(k),
+        diverged: rows
+            .iter()
+            .filter(|r| r.outcome == crate::sim::Outcome::Diverged)
+            .count() as u64,
+        beta: vs.beta,
+        violation_rate_upper: has_gamma.then(|| clopper_pearson_upper(k, n, vs.beta)),
+        gamma_eff: Quantiles {
+            mean: if n > 0 {
+                ge.iter().sum::<f64>() / n as f64
+            } else {
+                0.0
+            },
+            p50: quantile(&ge, 0.5).unwrap_or(0.0),
+            p90: quantile(&ge, 0.9).unwrap_or(0.0),
+            p99: quantile(&ge, 0.99).unwrap_or(0.0),
+            max: ge.iter().cloned().fold(0.0, f64::max),
+        },
+        ratio_max: ratios.iter().cloned().fold(0.0, f64::max),
+        peak_voltage_max: (0..joints)
+            .map(|j| rows.iter().map(|r| r.peak_voltage[j]).fold(0.0, f64::max))
+            .collect(),
+    }
+}
+
+fn summarise_dissipation(rows: &[Row]) -> Option<DissipationSummary> {
+    let with: Vec<(&Row, &RowDissipation)> = rows
+        .iter()
+        .filter_map(|r| r.dissipation.as_ref().map(|d| (r, d)))
+        .collect();
+    if with.is_empty() {
+        return None;
+    }
+    let n = with.len() as f64;
+    let cum_fail = |d: &RowDissipation| d.worst_cumulative_excess.is_none_or(|x| x > 0.0);
+    let runs_integrated_fail = with.iter().filter(|(_, d)| cum_fail(d)).count() as u64;
+    let worst = with
+        .iter()
+        .max_by(|a, b| {
+            let ka = a.1.worst_cumulative_excess.unwrap_or(f64::MAX);
+            let kb = b.1.worst_cumulative_excess.unwrap_or(f64::MAX);
+            ka.total_cmp(&kb).then(b.0.index.cmp(&a.0.index))
+        })
+        .unwrap();
+    let viol: Vec<&(&Row, &RowDissipation)> = with
+        .iter()
+        .filter(|(r, _)| r.violation == Some(true))
+        .collect();
+    let df_any = with
+        .iter()
+        .filter(|(_, d)| d.df_violated_fraction > 0.0)
+        .count() as u64;
+    let id_any = with
+        .iter()
+        .filter(|(_, d)| d.id_violated_fraction > 0.0)
+        .count() as u64;
+    let mean_df = with
+        .iter()
+        .map(|(_, d)| d.df_violated_fraction)
+        .sum::<f64>()
+        / n;
+    let mean_id = with
+        .iter()
+        .map(|(_, d)| d.id_violated_fraction)
+        .sum::<f64>()
+        / n;
+    let mean_periods = with
+        .iter()
+        .map(|(_, d)| d.violating_period_fraction)
+        .sum::<f64>()
+        / n;
+    let mut diagnosis = Vec::new();
+    if id_any > 0 {
+        diagnosis.push(format!(
+            "premise (21) ‖İ_d‖ ≤ ρId fails in {id_any} of {} runs (on {:.1}% of the grid on average): the bounding function does not bound İ_d, so (30) is not implied by the proof",
+            with.len(),
+            100.0 * mean_id
+        ));
+    }
+    if df_any > 0 {
+        diagnosis.push(format!(
+            "premise (3) ‖Δf‖ ≤ ρΔf fails in {df_any} of {} runs (on {:.1}% of the grid on average)",
+            with.len(),
+            100.0 * mean_df
+        ));
+    }
+    if id_any == 0 && df_any == 0 && runs_integrated_fail > 0 {
+        diagnosis.push("the premises hold but (30) fails: the sampling (zero-order hold) breaks the continuous-time argument".into());
+    }
+    if runs_integrated_fail == 0 {
+        diagnosis.push("the integrated dissipation inequality (30) holds on every run".into());
+    }
+    Some(DissipationSummary {
+        runs: with.len() as u64,
+        runs_integrated_violated: runs_integrated_fail,
+        runs_integrated_violated_among_spec_violations: viol
+            .iter()
+            .filter(|(_, d)| cum_fail(d))
+            .count() as u64,
+        spec_violations: viol.len() as u64,
+        mean_violating_period_fraction: mean_periods,
+        worst_cumulative_excess: worst.1.worst_cumulative_excess,
+        worst_cumulative_t: worst.1.worst_cumulative_t,
+        worst_sample: worst.0.index,
+        runs_premise3_violated: df_any,
+        runs_premise21_violated: id_any,
+        mean_premise3_violated_fraction: mean_df,
+        mean_premise21_violated_fraction: mean_id,
+        diagnosis,
+    })
+}
+
+/// Finish a run from all Monte-Carlo rows (`rows[d]` for design `d`, indices `0..N` in
+/// order): statistics, search, validation, sensitivity and verdicts.
+pub fn finish(
+    designs: &[&dyn TestSystem],
+    vs: &VerifySettings,
+    nominal: &Probe,
+    rows: Vec<Vec<Row>>,
+    progress: &dyn Progress,
+) -> Vec<DesignReport> {
+    let stage_evals = vs
+        .search
+        .evaluations_per_stage
+        .div_ceil(vs.search.population)
+        * vs.search.population;
+    let per_design =
+        (vs.search.energy_levels.len() * vs.search.segments.len() * stage_evals) as u64;
+    let searching = designs.iter().filter(|d| d.gamma().is_some()).count() as u64;
+    progress.phase("worst-case search", searching * per_design);
+    designs
+        .par_iter()
+        .zip(rows.into_par_iter())
+        .map(|(sys, rows)| finish_design(*sys, vs, nominal, rows, progress))
+        .collect()
+}
+
+fn finish_design(
+    sys: &dyn TestSystem,
+    vs: &VerifySettings,
+    nominal: &Probe,
+    mut rows: Vec<Row>,
+    progress: &dyn Progress,
+) -> DesignReport {
+    let gamma = sys.gamma();
+    let (ts, substeps) = sys.sampling();
+    let ch = sys.channels();
+    let mc = summarise(&rows, vs, gamma.is_some());
+    let dissipation = summarise_dissipation(&rows);
+    let worst = worst_by(
+        &rows,
+        vs.search.starts.max(vs.sensitivity.probes),
+        row_severity,
+    );
+    let worst_probes: Vec<Probe> = worst
+        .iter()
+        .map(|&i| sample_probe(vs, ch, rows[i].index))
+        .collect();
+
+    // The worst-case search (γ designs only).
+    let search = gamma.map(|_| {
+        let starts: Vec<Probe> = std::iter::once(nominal.clone())
+            .chain(worst_probes.iter().take(vs.search.starts).cloned())
+            .collect();
+        crate::worst::search(sys, vs, &starts, progress)
+    });
+
+    // Candidates: the scenario's disturbance, the worst Monte-Carlo violations, the
+    // search's best per level.
+    let mut candidates = Vec::new();
+    if gamma.is_some() {
+        let mut probes = vec![nominal.clone()];
+        let viol: Vec<usize> = worst_by(&rows, vs.validate, row_severity)
+            .into_iter()
+            .filter(|&i| rows[i].violation == Some(true))
+            .collect();
+        probes.extend(viol.iter().map(|&i| sample_probe(vs, ch, rows[i].index)));
+        if let Some(s) = &search {
+            probes.extend(
+                s.levels
+                    .iter()
+                    .map(|l| l.best_probe(vs.distribution.run_horizon())),
+            );
+        }
+        candidates = probes
+            .par_iter()
+            .map(|p| validate_candidate(sys, p, ts, substeps))
+            .collect();
+    }
+    let witness = candidates
+        .iter()
+        .filter(|c| c.counter_example)
+        .max_by(|a, b| {
+            let ka = a.fine_margin.unwrap_or(f64::MAX);
+            let kb = b.fine_margin.unwrap_or(f64::MAX);
+            ka.total_cmp(&kb)
+        })
+        .cloned();
+
+    // The best lower bound on the gain: the largest γ_eff seen, re-simulated with twice
+    // the substeps (the smaller of the two is reported).
+    let mut best: (f64, Probe) = (nominal_gamma_eff(&candidates, nominal), nominal.clone());
+    if let Some(&i) = worst_by(&rows, 1, |r| r.gamma_eff).first() {
+        if rows[i].gamma_eff > best.0 {
+            best = (rows[i].gamma_eff, sample_probe(vs, ch, rows[i].index));
+        }
+    }
+    if let Some(s) = &search {
+        for l in &s.levels {
+            if l.best_gamma_eff > best.0 {
+                best = (
+                    l.best_gamma_eff,
+                    l.best_probe(vs.distribution.run_horizon()),
+                );
+            }
+        }
+    }
+    let fine = sys.evaluate(
+        &best.1.disturbance,
+        best.1.payload,
+        ts,
+        2 * substeps,
+        best.1.horizon,
+        false,
+    );
+    let lower_bound = GainBound {
+        gamma_eff: best.0.min(fine.gamma_eff),
+        source: best.1.source.clone(),
+        payload: best.1.payload,
+    };
+
+    let sensitivity = gamma.map(|_| {
+        let mut probes = vec![nominal.clone()];
+        if let Some(s) = &search {
+            probes.extend(
+                s.levels
+                    .iter()
+                    .map(|l| l.best_probe(vs.distribution.run_horizon())),
+            );
+        }
+        probes.extend(worst_probes.iter().take(vs.sensitivity.probes).cloned());
+        crate::worst::sensitivity(sys, vs, &probes)
+    });
+
+    let verdict = match gamma {
+        None => Verdict {
+            status: Status::ComparisonOnly,
+            samples: mc.samples,
+            violations: None,
+            violation_rate_upper: None,
+            beta: vs.beta,
+            search_evaluations: 0,
+            gain_lower_bound: lower_bound.gamma_eff,
+            witness: None,
+        },
+        Some(_) => Verdict {
+            status: if witness.is_some() {
+                Status::Falsified
+            } else {
+                Status::NotFalsified
+            },
+            samples: mc.samples,
+            violations: mc.violations,
+            violation_rate_upper: mc.violation_rate_upper,
+            beta: vs.beta,
+            search_evaluations: search.as_ref().map_or(0, |s| s.evaluations),
+            gain_lower_bound: lower_bound.gamma_eff,
+            witness: witness.clone(),
+        },
+    };
+
+    if vs.rows == RowsKept::Worst {
+        let mut keep = worst_by(&rows, vs.worst_rows, |r| r.gamma_eff);
+        keep.sort();
+        rows = keep.into_iter().map(|i| rows[i].clone()).collect();
+    }
+    DesignReport {
+        controller: sys.controller(),
+        gamma,
+        eps0: sys.eps0(),
+        ts,
+        substeps,
+        rows,
+        monte_carlo: Some(mc),
+        dissipation,
+        search,
+        candidates,
+        gain_lower_bound: Some(lower_bound),
+        sensitivity,
+        verdict: Some(verdict),
+    }
+}
+
+fn nominal_gamma_eff(c: &[Candidate], nominal: &Probe) -> f64 {
+    c.iter()
+        .find(|c| c.source == nominal.source)
+        .map_or(0.0, |c| c.gamma_eff)
+}
+
+/// Check that the families list would not make the distribution empty (used by the CLI
+/// when families are overridden).
+pub fn families_from_names(names: &[String]) -> Result<Vec<Family>, SynthError> {
+    names
+        .iter()
+        .map(|n| {
+            serde_json::from_value::<Family>(serde_json::Value::String(n.clone())).map_err(|_| {
+                SynthError::new(
+                    "verify.distribution.families",
+                    n,
+                    "unknown family (sinusoid, multi-sine, noise, pulses, chirp, piecewise-constant)",
+                )
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,215 @@
+//! A small CMA-ES (Hansen, *The CMA Evolution Strategy: A Tutorial*, arXiv:1604.00772,
+//! default parameters of Table 1), maximising a black-box function. Deterministic for a
+//! given generator; the caller evaluates each generation (in parallel if it likes).
+
+use nalgebra::{DMatrix, DVector};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::Rng;
+
+/// A uniform number in `[0, 1)` from 53 random bits.
+pub fn uniform(rng: &mut ChaCha8Rng) -> f64 {
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// A standard normal number (Box–Muller).
+pub fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    let u1 = 1.0 - uniform(rng); // (0, 1]
+    let u2 = uniform(rng);
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// CMA-ES state.
+#[derive(Debug, Clone)]
+pub struct Cmaes {
+    n: usize,
+    lambda: usize,
+    mu: usize,
+    weights: Vec<f64>,
+    mueff: f64,
+    cc: f64,
+    cs: f64,
+    c1: f64,
+    cmu: f64,
+    damps: f64,
+    chin: f64,
+    /// The mean.
+    pub mean: DVector<f64>,
+    /// The step size.
+    pub sigma: f64,
+    c: DMatrix<f64>,
+    b: DMatrix<f64>,
+    d: DVector<f64>,
+    pc: DVector<f64>,
+    ps: DVector<f64>,
+    generation: usize,
+    z: Vec<DVector<f64>>,
+}
+
+impl Cmaes {
+    /// Start at `mean` with step `sigma`; `lambda = None` takes `4 + ⌊3 ln n⌋`.
+    pub fn new(mean: Vec<f64>, sigma: f64, lambda: Option<usize>) -> Self {
+        let n = mean.len().max(1);
+        let nf = n as f64;
+        let lambda = lambda
+            .unwrap_or(4 + (3.0 * nf.ln()).floor() as usize)
+            .max(2);
+        let mu = lambda / 2;
+        let raw: Vec<f64> = (0..mu)
+            .map(|i| ((lambda as f64 + 1.0) / 2.0).ln() - ((i + 1) as f64).ln())
+            .collect();
+        let sum: f64 = raw.iter().sum();
+        let weights: Vec<f64> = raw.iter().map(|w| w / sum).collect();
+        let mueff = 1.0 / weights.iter().map(|w| w * w).sum::<f64>();
+        let cc = (4.0 + mueff / nf) / (nf + 4.0 + 2.0 * mueff / nf);
+        let cs = (mueff + 2.0) / (nf + mueff + 5.0);
+        let c1 = 2.0 / ((nf + 1.3).powi(2) + mueff);
+        let cmu = (1.0 - c1).min(2.0 * (mueff - 2.0 + 1.0 / mueff) / ((nf + 2.0).powi(2) + mueff));
+        let damps = 1.0 + 2.0 * (((mueff - 1.0) / (nf + 1.0)).sqrt() - 1.0).max(0.0) + cs;
+        let chin = nf.sqrt() * (1.0 - 1.0 / (4.0 * nf) + 1.0 / (21.0 * nf * nf));
+        Self {
+            n,
+            lambda,
+            mu,
+            weights,
+            mueff,
+            cc,
+            cs,
+            c1,
+            cmu,
+            damps,
+            chin,
+            mean: DVector::from_vec(if mean.is_empty() { vec![0.0] } else { mean }),
+            sigma,
+            c: DMatrix::identity(n, n),
+            b: DMatrix::identity(n, n),
+            d: DVector::from_element(n, 1.0),
+            pc: DVector::zeros(n),
+            ps: DVector::zeros(n),
+            generation: 0,
+            z: Vec::new(),
+        }
+    }
+
+    /// Population size.
+    pub fn lambda(&self) -> usize {
+        self.lambda
+    }
+
+    /// Draw one generation of candidates.
+    pub fn ask(&mut self, rng: &mut ChaCha8Rng) -> Vec<Vec<f64>> {
+        self.z = (0..self.lambda)
+            .map(|_| DVector::from_fn(self.n, |_, _| normal(rng)))
+            .collect();
+        self.z
+            .iter()
+            .map(|z| {
+                let y = &self.b * z.component_mul(&self.d);
+                (&self.mean + y * self.sigma).iter().copied().collect()
+            })
+            .collect()
+    }
+
+    /// Update from the fitness (to be maximised) of the last generation, in `ask` order.
+    /// Non-finite fitness ranks last.
+    pub fn tell(&mut self, fitness: &[f64]) {
+        let n = self.n as f64;
+        let mut order: Vec<usize> = (0..self.lambda).collect();
+        let key = |i: usize| {
+            if fitness[i].is_finite() {
+                fitness[i]
+            } else {
+                f64::NEG_INFINITY
+            }
+        };
+        order.sort_by(|&a, &b| key(b).total_cmp(&key(a)).then(a.cmp(&b)));
+        let ys: Vec<DVector<f64>> = self
+            .z
+            .iter()
+            .map(|z| &self.b * z.component_mul(&self.d))
+            .collect();
+        let mut yw = DVector::zeros(self.n);
+        let mut zw = DVector::zeros(self.n);
+        for (k, &i) in order.iter().take(self.mu).enumerate() {
+            yw += &ys[i] * self.weights[k];
+            zw += &self.z[i] * self.weights[k];
+        }
+        self.mean += &yw * self.sigma;
+        self.generation += 1;
+        // C^{-1/2} y_w = B z_w.
+        let bz = &self.b * &zw;
+        self.ps = &self.ps * (1.0 - self.cs) + bz * (self.cs * (2.0 - self.cs) * self.mueff).sqrt();
+        let psn = self.ps.norm();
+        let hsig =
+            psn / (1.0 - (1.0 - self.cs).powi(2 * self.generation as i32)).sqrt() / self.chin
+                < 1.4 + 2.0 / (n + 1.0);
+        let hs = if hsig { 1.0 } else { 0.0 };
+        self.pc = &self.pc * (1.0 - self.cc)
+            + &yw * (hs * (self.cc * (2.0 - self.cc) * self.mueff).sqrt());
+        let mut rank_mu = DMatrix::zeros(self.n, self.n);
+        for (k, &i) in order.iter().take(self.mu).enumerate() {
+            rank_mu += &ys[i] * ys[i].transpose() * self.weights[k];
+        }
+        let delta = (1.0 - hs) * self.cc * (2.0 - self.cc);
+        self.c = &self.c * (1.0 - self.c1 - self.cmu + self.c1 * delta)
+            + &self.pc * self.pc.transpose() * self.c1
+            + rank_mu * self.cmu;
+        self.sigma *= ((self.cs / self.damps) * (psn / self.chin - 1.0)).exp();
+        // Re-factor C = B diag(d²) Bᵀ (symmetrised first).
+        let sym = (&self.c + self.c.transpose()) * 0.5;
+        let eig = sym.clone().symmetric_eigen();
+        self.b = eig.eigenvectors;
+        self.d = eig.eigenvalues.map(|l| l.max(1e-20).sqrt());
+        self.c = sym;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_chacha::rand_core::SeedableRng;
+
+    fn maximise(f: impl Fn(&[f64]) -> f64, x0: Vec<f64>, gens: usize) -> (Vec<f64>, f64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut es = Cmaes::new(x0.clone(), 0.5, None);
+        let mut best = (x0.clone(), f(&x0));
+        for _ in 0..gens {
+            let xs = es.ask(&mut rng);
+            let fs: Vec<f64> = xs.iter().map(|x| f(x)).collect();
+            for (x, &v) in xs.iter().zip(&fs) {
+                if v > best.1 {
+                    best = (x.clone(), v);
+                }
+            }
+            es.tell(&fs);
+        }
+        best
+    }
+
+    /// The negated sphere and the negated Rosenbrock function (maximum 0 at 0 and at 1).
+    #[test]
+    fn finds_optima() {
+        let (x, v) = maximise(
+            |x| -x.iter().map(|a| (a - 0.3) * (a - 0.3)).sum::<f64>(),
+            vec![2.0; 8],
+            150,
+        );
+        assert!(v > -1e-8, "{v} at {x:?}");
+        let rosen = |x: &[f64]| {
+            -(0..x.len() - 1)
+                .map(|i| 100.0 * (x[i + 1] - x[i] * x[i]).powi(2) + (1.0 - x[i]).powi(2))
+                .sum::<f64>()
+        };
+        let (_, v) = maximise(rosen, vec![0.0; 4], 600);
+        assert!(v > -1e-6, "{v}");
+    }
+
+    /// Same seed, same path.
+    #[test]
+    fn deterministic() {
+        let f = |x: &[f64]| -(x[0] - 1.0).powi(2) - (x[1] + 2.0).powi(2);
+        assert_eq!(
+            maximise(f, vec![0.0, 0.0], 20),
+            maximise(f, vec![0.0, 0.0], 20)
+        );
+    }
+}

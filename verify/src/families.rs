@@ -1,0 +1,364 @@
+//! The Monte-Carlo scenario distribution (`[verify.distribution]`) and its samples.
+//! Sample `i` is drawn from ChaCha8 keyed by the seed, on stream `i`, so it is the same for
+//! every controller, thread count and shard.
+
+use crate::cmaes::{normal, uniform};
+use crate::disturbance::{DisturbanceSpec, Signal};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use rled_synth::error::{SynthError, non_negative, positive};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// A family of per-joint disturbance signals.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Family {
+    /// One sinusoid: log-uniform frequency, uniform phase.
+    Sinusoid,
+    /// 2–5 sinusoids with random amplitudes, frequencies and phases.
+    MultiSine,
+    /// Band-limited noise: 16 equal-amplitude random-phase sines on a grid up to a
+    /// log-uniform bandwidth.
+    Noise,
+    /// 1–3 steps or pulses at uniform times, log-uniform widths, random levels.
+    Pulses,
+    /// A linear chirp between two log-uniform frequencies over the horizon.
+    Chirp,
+    /// 4–64 uniform segments with uniform random values.
+    PiecewiseConstant,
+}
+
+impl Family {
+    /// All families.
+    pub const ALL: [Family; 6] = [
+        Family::Sinusoid,
+        Family::MultiSine,
+        Family::Noise,
+        Family::Pulses,
+        Family::Chirp,
+        Family::PiecewiseConstant,
+    ];
+}
+
+/// `[verify.distribution]`: what a Monte-Carlo sample is drawn from. Defaults: the
+/// paper's payload range and a spread of disturbance energies around the paper's (65),
+/// whose energy over 10 s is ≈ 5.05 N²m²s.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Distribution {
+    /// Smallest payload, kg (uniform).
+    pub payload_min: f64,
+    /// Largest payload, kg (the paper's 250 g).
+    pub payload_max: f64,
+    /// The families a joint's signal is drawn from (uniformly).
+    pub families: Vec<Family>,
+    /// Smallest energy `∫₀^H ‖w‖² dt`, N²·m²·s (log-uniform).
+    pub energy_min: f64,
+    /// Largest energy, N²·m²·s (four times the paper's (65) over 10 s).
+    pub energy_max: f64,
+    /// Time during which `w` acts, s (the paper's 10 s run).
+    pub horizon: f64,
+    /// Zero-disturbance tail after `horizon`, s, so the response's energy after `w` stops counts.
+    pub tail: f64,
+    /// Lowest frequency of the oscillating families, Hz.
+    pub frequency_min_hz: f64,
+    /// Highest frequency, Hz.
+    pub frequency_max_hz: f64,
+}
+
+impl Default for Distribution {
+    fn default() -> Self {
+        Self {
+            payload_min: 0.0,
+            payload_max: rled_synth::paper::PAYLOAD_MAX,
+            families: Family::ALL.to_vec(),
+            energy_min: 0.02,
+            energy_max: 20.0,
+            horizon: 10.0,
+            tail: 2.0,
+            frequency_min_hz: 0.05,
+            frequency_max_hz: 20.0,
+        }
+    }
+}
+
+impl Distribution {
+    /// Check the distribution; `arm_payload_max` bounds the payload range.
+    pub fn validate(&self, arm_payload_max: f64) -> Result<(), SynthError> {
+        let f = "verify.distribution";
+        non_negative(&format!("{f}.payload_min"), self.payload_min)?;
+        non_negative(&format!("{f}.payload_max"), self.payload_max)?;
+        if self.payload_max < self.payload_min {
+            return Err(SynthError::new(
+                format!("{f}.payload_max"),
+                self.payload_max,
+                format!("must be >= payload_min = {}", self.payload_min),
+            ));
+        }
+        if self.payload_max > arm_payload_max {
+            return Err(SynthError::new(
+                format!("{f}.payload_max"),
+                self.payload_max,
+                format!("must not exceed arm.payload_max = {arm_payload_max} kg"),
+            ));
+        }
+        if self.families.is_empty() {
+            return Err(SynthError::new(
+                format!("{f}.families"),
+                "[]",
+                "the distribution is empty: list at least one family",
+            ));
+        }
+        positive(&format!("{f}.energy_min"), self.energy_min)?;
+        positive(&format!("{f}.energy_max"), self.energy_max)?;
+        if self.energy_max < self.energy_min {
+            return Err(SynthError::new(
+                format!("{f}.energy_max"),
+                self.energy_max,
+                format!("must be >= energy_min = {}", self.energy_min),
+            ));
+        }
+        positive(&format!("{f}.horizon"), self.horizon)?;
+        non_negative(&format!("{f}.tail"), self.tail)?;
+        positive(&format!("{f}.frequency_min_hz"), self.frequency_min_hz)?;
+        positive(&format!("{f}.frequency_max_hz"), self.frequency_max_hz)?;
+        if self.frequency_max_hz < self.frequency_min_hz {
+            return Err(SynthError::new(
+                format!("{f}.frequency_max_hz"),
+                self.frequency_max_hz,
+                format!("must be >= frequency_min_hz = {}", self.frequency_min_hz),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Simulated time of one sample: horizon plus tail.
+    pub fn run_horizon(&self) -> f64 {
+        self.horizon + self.tail
+    }
+}
+
+/// One drawn sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// Its index.
+    pub index: u64,
+    /// The payload, kg.
+    pub payload: f64,
+    /// The target energy `∫₀^H ‖w‖²`, N²·m²·s.
+    pub energy: f64,
+    /// The family of each joint.
+    pub families: Vec<Family>,
+    /// The disturbance, zero after the horizon.
+    pub disturbance: DisturbanceSpec,
+}
+
+/// The generator of sample `index` (and of other streams of a run): ChaCha8 with key
+/// `(seed, domain)` on stream `index`.
+pub fn rng_for(seed: u64, domain: u64, index: u64) -> ChaCha8Rng {
+    let mut key = [0u8; 32];
+    key[..8].copy_from_slice(&seed.to_le_bytes());
+    key[8..16].copy_from_slice(&domain.to_le_bytes());
+    let mut r = ChaCha8Rng::from_seed(key);
+    r.set_stream(index);
+    r
+}
+
+fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
+    (lo.ln() + uniform(rng) * (hi.ln() - lo.ln())).exp()
+}
+
+/// `∫₀^H s(t)² dt` by the midpoint rule on 4096 points (the target energy is met to the
+/// rule's accuracy; the simulator measures the exact `‖w‖_T` of each run).
+pub fn signal_energy(s: &Signal, horizon: f64) -> f64 {
+    let m = 4096;
+    let dt = horizon / m as f64;
+    (0..m)
+        .map(|k| s.value((k as f64 + 0.5) * dt).powi(2))
+        .sum::<f64>()
+        * dt
+}
+
+fn scale(s: &mut Signal, k: f64) {
+    match s {
+        Signal::Zero => {}
+        Signal::Sines { amplitude, .. } => amplitude.iter_mut().for_each(|a| *a *= k),
+        Signal::Steps { levels, .. } => levels.iter_mut().for_each(|a| *a *= k),
+        Signal::Chirp { amplitude, .. } => *amplitude *= k,
+        Signal::PiecewiseConstant { values, .. } => values.iter_mut().for_each(|a| *a *= k),
+    }
+}
+
+fn shape(fam: Family, d: &Distribution, rng: &mut ChaCha8Rng) -> Signal {
+    let (flo, fhi, h) = (d.frequency_min_hz, d.frequency_max_hz, d.horizon);
+    match fam {
+        Family::Sinusoid => Signal::Sines {
+            amplitude: vec![1.0],
+            frequency_hz: vec![log_uniform(rng, flo, fhi)],
+            phase: vec![TAU * uniform(rng)],
+        },
+        Family::MultiSine => {
+            let k = 2 + (uniform(rng) * 4.0) as usize;
+            let mut a = Vec::new();
+            let mut f = Vec::new();
+            let mut p = Vec::new();
+            for _ in 0..k {
+                a.push(0.2 + 0.8 * uniform(rng));
+                f.push(log_uniform(rng, flo, fhi));
+                p.push(TAU * uniform(rng));
+            }
+            Signal::Sines {
+                amplitude: a,
+                frequency_hz: f,
+                phase: p,
+            }
+        }
+        Family::Noise => {
+            let bw = log_uniform(rng, flo, fhi);
+            let m = 16;
+            Signal::Sines {
+                amplitude: vec![1.0; m],
+                frequency_hz: (1..=m).map(|k| k as f64 * bw / m as f64).collect(),
+                phase: (0..m).map(|_| TAU * uniform(rng)).collect(),
+            }
+        }
+        Family::Pulses => {
+            let k = 1 + (uniform(rng) * 3.0) as usize;
+            // (start, end, level); a step has no end.
+            let mut ev = Vec::new();
+            for _ in 0..k {
+                let t0 = uniform(rng) * h;
+                let level = normal(rng);
+                let end = if uniform(rng) < 0.5 {
+                    f64::INFINITY
+                } else {
+                    t0 + log_uniform(rng, 0.01 * h, 0.5 * h)
+                };
+                ev.push((t0, end, level));
+            }
+            let mut times: Vec<f64> = ev
+                .iter()
+                .flat_map(|e| [e.0, e.1])
+                .filter(|t| *t < h)
+                .collect();
+            times.sort_by(f64::total_cmp);
+            times.dedup();
+            let levels = times
+                .iter()
+                .map(|&t| ev.iter().filter(|e| e.0 <= t && t < e.1).map(|e| e.2).sum())
+                .collect();
+            Signal::Steps { times, levels }
+        }
+        Family::Chirp => Signal::Chirp {
+            amplitude: 1.0,
+            f0_hz: log_uniform(rng, flo, fhi),
+            f1_hz: log_uniform(rng, flo, fhi),
+            sweep: h,
+            phase: TAU * uniform(rng),
+        },
+        Family::PiecewiseConstant => {
+            let segs = 4usize << ((uniform(rng) * 5.0) as usize);
+            Signal::PiecewiseConstant {
+                segment: h / segs as f64,
+                values: (0..segs).map(|_| 2.0 * uniform(rng) - 1.0).collect(),
+            }
+        }
+    }
+}
+
+/// Draw sample `index` for an arm with `channels` joints.
+pub fn draw(d: &Distribution, seed: u64, index: u64, channels: usize) -> Sample {
+    let mut rng = rng_for(seed, 0, index);
+    let payload = d.payload_min + uniform(&mut rng) * (d.payload_max - d.payload_min);
+    let energy = log_uniform(&mut rng, d.energy_min, d.energy_max);
+    let families: Vec<Family> = (0..channels)
+        .map(|_| {
+            d.families
+                [((uniform(&mut rng) * d.families.len() as f64) as usize).min(d.families.len() - 1)]
+        })
+        .collect();
+    let shares: Vec<f64> = (0..channels).map(|_| uniform(&mut rng) + 1e-3).collect();
+    let total: f64 = shares.iter().sum();
+    let mut joints = Vec::with_capacity(channels);
+    for (j, &fam) in families.iter().enumerate() {
+        let mut s = shape(fam, d, &mut rng);
+        let e = signal_energy(&s, d.horizon);
+        if e > 0.0 {
+            scale(&mut s, (energy * shares[j] / total / e).sqrt());
+        }
+        joints.push(s);
+    }
+    Sample {
+        index,
+        payload,
+        energy,
+        families,
+        disturbance: DisturbanceSpec::PerJoint {
+            until: Some(d.horizon),
+            joints,
+        },
+    }
+}
+
+/// Piecewise-constant values (per joint, `segments` each over `[0, horizon)`) of the
+/// segment means of `w`, by averaging 64 points per segment.
+pub fn project(
+    w: &DisturbanceSpec,
+    channels: usize,
+    horizon: f64,
+    segments: usize,
+) -> Vec<Vec<f64>> {
+    let per = 64;
+    let dt = horizon / (segments * per) as f64;
+    let sig: Vec<Signal> = match w {
+        DisturbanceSpec::PerJoint { joints, .. } => joints.clone(),
+        DisturbanceSpec::Sinusoid {
+            amplitude,
+            frequency_hz,
+            phase,
+        } => (0..channels)
+            .map(|i| Signal::Sines {
+                amplitude: vec![amplitude[i]],
+                frequency_hz: vec![frequency_hz[i]],
+                phase: vec![phase.get(i).copied().unwrap_or(0.0)],
+            })
+            .collect(),
+        DisturbanceSpec::Zero => vec![Signal::Zero; channels],
+    };
+    sig.iter()
+        .map(|s| {
+            (0..segments)
+                .map(|k| {
+                    (0..per)
+                        .map(|j| s.value(((k * per + j) as f64 + 0.5) * dt))
+                        .sum::<f64>()
+                        / per as f64
+                })
+                .collect()
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Same (seed, i), same sample; the energy target is met; payload within range.
+    #[test]
+    fn draws_are_reproducible_and_scaled() {
+        let d = Distribution::default();
+        for i in 0..60 {
+            let a = draw(&d, 42, i, 2);
+            assert_eq!(a, draw(&d, 42, i, 2));
+            assert!((d.payload_min..=d.payload_max).contains(&a.payload));
+            let DisturbanceSpec::PerJoint { joints, .. } = &a.disturbance else {
+                panic!()
+            };
+            let e: f64 = joints.iter().map(|s| signal_energy(s, d.horizon)).sum();
+            assert!((e / a.energy - 1.0).abs() < 1e-9, "{e} vs {}", a.energy);
+            assert!(a.disturbance.build::<2>().is_ok());
+        }
+        assert_ne!(draw(&d, 42, 0, 2), draw(&d, 43, 0, 2));
+    }
+}

@@ -1,0 +1,270 @@
+//! What the Monte-Carlo and worst-case machinery tests: a [`TestSystem`] maps a
+//! disturbance and a payload to the L2 figures of one run. The arm's sampled-data closed
+//! loop ([`ArmSystem`]) and a linear plant with a closed-form L2 gain ([`FirstOrder`], for
+//! testing the tests) both implement it.
+
+use crate::disturbance::DisturbanceSpec;
+use crate::settings::SimSettings;
+use crate::sim::{Dissipation, Outcome, Plant, RunOptions, simulate};
+use rled_synth::{Arm, ControllerKind, Params, Trajectory, Vector, VoltageLaw};
+use serde::{Deserialize, Serialize};
+
+/// The figures of one run that the verdict needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Eval {
+    /// `completed` or `diverged`.
+    pub outcome: Outcome,
+    /// `‖z‖_T / ‖w‖_T` at the horizon.
+    pub ratio: Option<f64>,
+    /// `max_T (‖z‖_T − γ‖w‖_T)⁺`; `None` without a `γ`.
+    pub eps0_required: Option<f64>,
+    /// `max_T (‖z‖_T − ε0)⁺ / ‖w‖_T`.
+    pub gamma_eff: f64,
+    /// Time of the worst prefix, s.
+    pub worst_t: f64,
+    /// `max |v_i|`, V (empty when the system has no voltages).
+    pub peak_voltage: Vec<f64>,
+    /// `‖w‖_T` at the horizon.
+    pub w_norm: f64,
+    /// The dissipation check, when asked for and available.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub dissipation: Option<Dissipation>,
+}
+
+impl Eval {
+    /// By how much the run misses the spec: `eps0_required − ε0` (positive: a violation);
+    /// `+∞` for a diverged run; `None` without a `γ`.
+    pub fn margin(&self, eps0: f64) -> Option<f64> {
+        let req = self.eps0_required?;
+        Some(if self.outcome == Outcome::Diverged {
+            f64::INFINITY
+        } else {
+            req - eps0
+        })
+    }
+}
+
+/// A design under test: one controller with one `γ` (or none) in closed loop.
+pub trait TestSystem: Sync + std::fmt::Debug {
+    /// `rb`, `rbl`, `ral`, or a test plant's name.
+    fn controller(&self) -> String;
+    /// The `γ` claimed; `None` for RB (nothing to test, reported for comparison).
+    fn gamma(&self) -> Option<f64>;
+    /// The `ε0` of the spec.
+    fn eps0(&self) -> f64;
+    /// Number of disturbance channels (joints).
+    fn channels(&self) -> usize;
+    /// The sampling period and substeps of the design as specified.
+    fn sampling(&self) -> (f64, usize);
+    /// One run with disturbance `w` and payload `payload` (kg), over `horizon` s, at
+    /// sampling period `ts` with `substeps` RK4 steps per period.
+    fn evaluate(
+        &self,
+        w: &DisturbanceSpec,
+        payload: f64,
+        ts: f64,
+        substeps: usize,
+        horizon: f64,
+        dissipation: bool,
+    ) -> Eval;
+}
+
+/// The arm's sampled-data closed loop with one voltage law, the plant's parameters a
+/// function of the payload.
+pub struct ArmSystem<A, T, const N: usize, const P: usize> {
+    /// The plant with the scenario's payload (its parameters are replaced per run).
+    pub plant: Plant<A, N, P>,
+    /// The law.
+    pub law: VoltageLaw<A, N, P>,
+    /// The reference.
+    pub trajectory: T,
+    /// The scenario's simulation settings (ts, substeps and horizon are replaced per run).
+    pub settings: SimSettings,
+    /// `a(m)`: the plant's parameters at payload `m` (kg).
+    pub params_at: Box<dyn Fn(f64) -> Params<P> + Send + Sync>,
+}
+
+impl<A, T, const N: usize, const P: usize> std::fmt::Debug for ArmSystem<A, T, N, P> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ArmSystem").finish_non_exhaustive()
+    }
+}
+
+impl<A, T, const N: usize, const P: usize> TestSystem for ArmSystem<A, T, N, P>
+where
+    A: Arm<N, P> + Sync,
+    T: Trajectory<N>,
+{
+    fn controller(&self) -> String {
+        self.law.kind().name().to_string()
+    }
+    fn gamma(&self) -> Option<f64> {
+        self.law.gamma()
+    }
+    fn eps0(&self) -> f64 {
+        self.settings
+            .eps0
+            .unwrap_or_else(|| self.law.gains().eps0())
+    }
+    fn channels(&self) -> usize {
+        N
+    }
+    fn sampling(&self) -> (f64, usize) {
+        (self.settings.ts, self.settings.substeps)
+    }
+    fn evaluate(
+        &self,
+        w: &DisturbanceSpec,
+        payload: f64,
+        ts: f64,
+        substeps: usize,
+        horizon: f64,
+        dissipation: bool,
+    ) -> Eval {
+        let Ok(dist) = w.build::<N>() else {
+            // The machinery only builds valid specs; an invalid one is a bug, reported as
+            // a diverged run rather than a panic.
+            return diverged();
+        };
+        let plant = Plant {
+            arm: self.plant.arm.clone(),
+            params: (self.params_at)(payload),
+            motors: self.plant.motors,
+        };
+        let mut s = self.settings.clone();
+        s.ts = ts;
+        s.substeps = substeps;
+        s.horizon = horizon;
+        s.steady_from = None;
+        let (r, _) = simulate(
+            &plant,
+            &self.law,
+            &self.trajectory,
+            dist.as_ref(),
+            &s,
+            RunOptions {
+                trace: false,
+                dissipation: dissipation && self.law.kind() != ControllerKind::Rb,
+            },
+        );
+        Eval {
+            outcome: r.outcome,
+            ratio: r.l2.ratio,
+            eps0_required: r.l2.eps0_required,
+            gamma_eff: r.l2.gamma_eff,
+            worst_t: r.l2.worst_t,
+            peak_voltage: r.peak_voltage,
+            w_norm: r.l2.w_norm,
+            dissipation: r.dissipation,
+        }
+    }
+}
+
+fn diverged() -> Eval {
+    Eval {
+        outcome: Outcome::Diverged,
+        ratio: None,
+        eps0_required: Some(f64::INFINITY),
+        gamma_eff: 0.0,
+        worst_t: 0.0,
+        peak_voltage: Vec::new(),
+        w_norm: 0.0,
+        dissipation: None,
+    }
+}
+
+/// `ẋ = −a x + b w`, `z = c x`, `x(0) = 0`, one channel: L2 gain `|b c| / a` (the H∞ norm
+/// of `bc/(s + a)`, attained at ω = 0). A fixture for testing the verification itself.
+#[derive(Debug, Clone)]
+pub struct FirstOrder {
+    /// Pole, 1/s (> 0).
+    pub a: f64,
+    /// Input gain.
+    pub b: f64,
+    /// Output gain.
+    pub c: f64,
+    /// The claimed `γ`.
+    pub gamma: f64,
+    /// `ε0` of the spec.
+    pub eps0: f64,
+    /// Sampling period (the integration grid is `ts / substeps`).
+    pub ts: f64,
+    /// RK4 steps per period.
+    pub substeps: usize,
+}
+
+impl FirstOrder {
+    /// The closed-form L2 gain.
+    pub fn l2_gain(&self) -> f64 {
+        (self.b * self.c).abs() / self.a
+    }
+}
+
+impl TestSystem for FirstOrder {
+    fn controller(&self) -> String {
+        "first-order".into()
+    }
+    fn gamma(&self) -> Option<f64> {
+        Some(self.gamma)
+    }
+    fn eps0(&self) -> f64 {
+        self.eps0
+    }
+    fn channels(&self) -> usize {
+        1
+    }
+    fn sampling(&self) -> (f64, usize) {
+        (self.ts, self.substeps)
+    }
+    fn evaluate(
+        &self,
+        w: &DisturbanceSpec,
+        _payload: f64,
+        ts: f64,
+        substeps: usize,
+        horizon: f64,
+        _dissipation: bool,
+    ) -> Eval {
+        let Ok(dist) = w.build::<1>() else {
+            return diverged();
+        };
+        let h = ts / substeps as f64;
+        let steps = ((horizon / ts).round() as usize).max(1) * substeps;
+        let f = |x: f64, w: f64| [-self.a * x + self.b * w, self.c * self.c * x * x, w * w];
+        let (mut x, mut zz, mut ww) = (0.0f64, 0.0f64, 0.0f64);
+        let (mut req, mut ge, mut wt) = (0.0f64, 0.0f64, 0.0f64);
+        let mut grid = [Vector::<1>::zeros(); 3];
+        for k in 0..steps {
+            let t0 = k as f64 * h;
+            dist.torque_grid(t0, 0.5 * h, &mut grid);
+            let (w0, wm, w1) = (grid[0][0], grid[1][0], grid[2][0]);
+            let k1 = f(x, w0);
+            let k2 = f(x + 0.5 * h * k1[0], wm);
+            let k3 = f(x + 0.5 * h * k2[0], wm);
+            let k4 = f(x + h * k3[0], w1);
+            for (acc, i) in [(&mut x, 0), (&mut zz, 1), (&mut ww, 2)] {
+                *acc += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+            }
+            let (zn, wn) = (zz.max(0.0).sqrt(), ww.max(0.0).sqrt());
+            let t1 = (k + 1) as f64 * h;
+            if zn - self.gamma * wn > req {
+                req = zn - self.gamma * wn;
+                wt = t1;
+            }
+            if wn > 0.0 {
+                ge = ge.max((zn - self.eps0).max(0.0) / wn);
+            }
+        }
+        let (zn, wn) = (zz.max(0.0).sqrt(), ww.max(0.0).sqrt());
+        Eval {
+            outcome: Outcome::Completed,
+            ratio: (wn > 0.0).then(|| zn / wn),
+            eps0_required: Some(req),
+            gamma_eff: ge,
+            worst_t: wt,
+            peak_voltage: Vec::new(),
+            w_norm: wn,
+            dissipation: None,
+        }
+    }
+}

@@ -1,0 +1,283 @@
+//! The worst-case search (CMA-ES over piecewise-constant `w` per joint, refined coarse
+//! to fine, at fixed energies, over the payload too) and the sampling-rate sensitivity.
+
+use crate::cmaes::Cmaes;
+use crate::disturbance::{DisturbanceSpec, Signal};
+use crate::families::{project, rng_for};
+use crate::mc::{Probe, Progress, VerifySettings, validate_candidate};
+use crate::report::{LevelReport, SearchReport, SensitivityReport, SensitivityRow};
+use crate::system::{Eval, TestSystem};
+use rayon::prelude::*;
+
+/// Decode a search point: `channels × segments` values (scaled to energy `energy` over
+/// `[0, horizon)`), then the payload coordinate in `[0, 1]`.
+fn decode(
+    x: &[f64],
+    channels: usize,
+    segments: usize,
+    energy: f64,
+    horizon: f64,
+    payload: Option<(f64, f64)>,
+    fixed_payload: f64,
+) -> (DisturbanceSpec, f64) {
+    let seg = horizon / segments as f64;
+    let vals = &x[..channels * segments];
+    let ss: f64 = vals.iter().map(|v| v * v).sum::<f64>() * seg;
+    let k = if ss > 0.0 { (energy / ss).sqrt() } else { 0.0 };
+    let joints = (0..channels)
+        .map(|j| Signal::PiecewiseConstant {
+            segment: seg,
+            values: vals[j * segments..(j + 1) * segments]
+                .iter()
+                .map(|v| v * k)
+                .collect(),
+        })
+        .collect();
+    let m = match payload {
+        Some((lo, hi)) => lo + x[channels * segments].clamp(0.0, 1.0) * (hi - lo),
+        None => fixed_payload,
+    };
+    (
+        DisturbanceSpec::PerJoint {
+            until: Some(horizon),
+            joints,
+        },
+        m,
+    )
+}
+
+/// The search objective: `eps0_required` (a diverged run counts as very large).
+fn fitness(e: &Eval) -> f64 {
+    if e.outcome == crate::sim::Outcome::Diverged {
+        1e6 + e.eps0_required.unwrap_or(0.0).min(1e6)
+    } else {
+        e.eps0_required.unwrap_or(0.0)
+    }
+}
+
+/// Search every energy level of `vs.search`, starting from `starts`.
+pub fn search(
+    sys: &dyn TestSystem,
+    vs: &VerifySettings,
+    starts: &[Probe],
+    progress: &dyn Progress,
+) -> SearchReport {
+    let s = &vs.search;
+    let levels: Vec<LevelReport> = s
+        .energy_levels
+        .par_iter()
+        .enumerate()
+        .map(|(li, &frac)| {
+            level(
+                sys,
+                vs,
+                starts,
+                li as u64,
+                frac * vs.distribution.energy_max,
+                progress,
+            )
+        })
+        .collect();
+    SearchReport {
+        method: format!(
+            "CMA-ES (population {}) over piecewise-constant w per joint, segments {:?}, {} runs per stage, energies {:?} × energy_max{}",
+            s.population,
+            s.segments,
+            s.evaluations_per_stage.div_ceil(s.population) * s.population,
+            s.energy_levels,
+            if s.payload { ", and the payload" } else { "" }
+        ),
+        evaluations: levels.iter().map(|l| l.evaluations).sum(),
+        levels,
+    }
+}
+
+fn level(
+    sys: &dyn TestSystem,
+    vs: &VerifySettings,
+    starts: &[Probe],
+    li: u64,
+    energy: f64,
+    progress: &dyn Progress,
+) -> LevelReport {
+    let s = &vs.search;
+    let d = &vs.distribution;
+    let ch = sys.channels();
+    let (ts, sub) = sys.sampling();
+    let h = d.horizon;
+    let run_h = d.run_horizon();
+    let pr = s.payload.then_some((d.payload_min, d.payload_max));
+    let span = (d.payload_max - d.payload_min).max(f64::MIN_POSITIVE);
+    let fixed = starts.first().map_or(d.payload_min, |p| p.payload);
+    // Values are kept at unit RMS in search space.
+    let rms = (energy / (h * ch as f64)).sqrt();
+    let mut rng = rng_for(vs.seed, 1, sys_stream(sys, li));
+    let eval = |x: &[f64], segs: usize| {
+        let (w, m) = decode(x, ch, segs, energy, h, pr, fixed);
+        let e = sys.evaluate(&w, m, ts, sub, run_h, false);
+        (fitness(&e), e.gamma_eff)
+    };
+    let mut evaluations = 0u64;
+    let segs0 = s.segments.first().copied().unwrap_or(4);
+    // Starting points: each start projected on the coarsest basis, and a constant.
+    let mut x0s: Vec<(String, Vec<f64>)> = starts
+        .iter()
+        .map(|p| {
+            let v = project(&p.disturbance, ch, h, segs0);
+            let mut x: Vec<f64> = v.into_iter().flatten().collect();
+            let norm = (x.iter().map(|a| a * a).sum::<f64>() / x.len() as f64).sqrt();
+            if norm > 0.0 {
+                x.iter_mut().for_each(|a| *a /= norm);
+            } else {
+                x.iter_mut().for_each(|a| *a = 1.0);
+            }
+            if pr.is_some() {
+                x.push((p.payload - d.payload_min) / span);
+            }
+            (p.source.clone(), x)
+        })
+        .collect();
+    let mut c = vec![1.0; ch * segs0];
+    if pr.is_some() {
+        c.push(1.0);
+    }
+    x0s.push(("constant".into(), c));
+    let scored: Vec<(f64, f64)> = x0s.par_iter().map(|(_, x)| eval(x, segs0)).collect();
+    evaluations += x0s.len() as u64;
+    let bi = (0..scored.len())
+        .max_by(|&a, &b| scored[a].0.total_cmp(&scored[b].0).then(b.cmp(&a)))
+        .unwrap_or(0);
+    let started_from = x0s[bi].0.clone();
+    let mut best = (scored[bi].0, scored[bi].1, x0s[bi].1.clone(), segs0);
+    let mut stages = Vec::new();
+    let gens = s.evaluations_per_stage.div_ceil(s.population);
+    let _ = rms;
+    for &segs in &s.segments {
+        // Refine the best point onto this basis.
+        let factor = segs / best.3;
+        let mut mean = Vec::with_capacity(ch * segs + 1);
+        for j in 0..ch {
+            for k in 0..segs {
+                mean.push(best.2[j * best.3 + k / factor.max(1)]);
+            }
+        }
+        if pr.is_some() {
+            mean.push(best.2[ch * best.3]);
+        }
+        if factor != 1 {
+            best.2 = mean.clone();
+            best.3 = segs;
+        }
+        let mut es = Cmaes::new(mean, 0.3, Some(s.population));
+        for _ in 0..gens {
+            let xs = es.ask(&mut rng);
+            let fs: Vec<(f64, f64)> = xs.par_iter().map(|x| eval(x, segs)).collect();
+            evaluations += xs.len() as u64;
+            progress.inc(xs.len() as u64);
+            for (x, f) in xs.iter().zip(&fs) {
+                if f.0 > best.0 {
+                    best = (f.0, f.1, x.clone(), segs);
+                }
+            }
+            es.tell(&fs.iter().map(|f| f.0).collect::<Vec<_>>());
+        }
+        stages.push((segs, best.0));
+    }
+    let (w, m) = decode(&best.2, ch, best.3, energy, h, pr, fixed);
+    LevelReport {
+        energy,
+        evaluations,
+        stages,
+        best_eps0_required: best.0,
+        best_gamma_eff: best.1,
+        best_payload: m,
+        best_disturbance: w,
+        started_from,
+    }
+}
+
+/// A stream number for the search of one design at one level, from the design's name and γ.
+fn sys_stream(sys: &dyn TestSystem, level: u64) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in sys
+        .controller()
+        .bytes()
+        .chain(sys.gamma().unwrap_or(0.0).to_bits().to_le_bytes())
+    {
+        h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h ^ level.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+}
+
+fn test_at(sys: &dyn TestSystem, probes: &[Probe], ts: f64, bisection: bool) -> SensitivityRow {
+    let sub = sys.sampling().1;
+    let cs: Vec<_> = probes
+        .par_iter()
+        .map(|p| validate_candidate(sys, p, ts, sub))
+        .collect();
+    let diverged = cs
+        .iter()
+        .any(|c| c.margin.is_none() && c.outcome == crate::sim::Outcome::Diverged);
+    SensitivityRow {
+        ts,
+        falsified: cs.iter().any(|c| c.counter_example),
+        gamma_eff_max: cs.iter().map(|c| c.gamma_eff).fold(0.0, f64::max),
+        margin_max: if diverged {
+            None
+        } else {
+            Some(
+                cs.iter()
+                    .filter_map(|c| c.margin)
+                    .fold(f64::NEG_INFINITY, f64::max),
+            )
+        },
+        bisection,
+    }
+}
+
+/// The probe set at each `ts` of the list, and the largest not-falsified `ts` in
+/// `[ts_min, ts_max]` by bisection in log `ts` (assuming falsification is monotone in `ts`).
+pub fn sensitivity(
+    sys: &dyn TestSystem,
+    vs: &VerifySettings,
+    probes: &[Probe],
+) -> SensitivityReport {
+    let t = &vs.sensitivity;
+    let mut rows: Vec<SensitivityRow> = Vec::new();
+    let at = |ts: f64, bis: bool, rows: &mut Vec<SensitivityRow>| -> bool {
+        if let Some(r) = rows.iter().find(|r| r.ts == ts) {
+            return r.falsified;
+        }
+        let r = test_at(sys, probes, ts, bis);
+        let f = r.falsified;
+        rows.push(r);
+        f
+    };
+    for &ts in &t.ts {
+        at(ts, false, &mut rows);
+    }
+    let (lo, hi) = (t.ts_min, t.ts_max);
+    let (largest, smallest) = if !at(hi, true, &mut rows) {
+        (Some(hi), None)
+    } else if at(lo, true, &mut rows) {
+        (None, Some(lo))
+    } else {
+        let (mut a, mut b) = (lo, hi);
+        for _ in 0..t.bisection_steps {
+            let mid = (a * b).sqrt();
+            if at(mid, true, &mut rows) {
+                b = mid;
+            } else {
+                a = mid;
+            }
+        }
+        (Some(a), Some(b))
+    };
+    rows.sort_by(|a, b| a.ts.total_cmp(&b.ts));
+    SensitivityReport {
+        probes: probes.iter().map(|p| p.source.clone()).collect(),
+        rows,
+        largest_not_falsified_ts: largest,
+        smallest_falsified_ts: smallest,
+    }
+}
