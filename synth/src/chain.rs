@@ -22,8 +22,8 @@
 use crate::arm::{Arm, Matrix, Params, Regressor, Vector, sin_cos};
 use crate::error::SynthError;
 use crate::spatial::{
-    Inertial, Mat6, Pose, Twist, Wrench, ad, ad_t, axis_rotation, body_regressor, inertia_matrix,
-    inertia_times,
+    Inertial, Pose, Twist, Wrench, ad, ad_t, axis_rotation, body_regressor, inertia_times,
+    inertial_in_parent,
 };
 use nalgebra::Vector3;
 
@@ -51,6 +51,7 @@ pub struct SerialChain<const N: usize, const P: usize> {
     names: [&'static str; P],
 }
 
+#[inline(always)]
 fn unit_twist(axis: &Vector3<f64>, rate: f64) -> Twist {
     Twist::new(
         axis[0] * rate,
@@ -192,16 +193,17 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
     #[doc(alias = "crba")]
     fn mass_matrix(&self, a: &Params<P>, q: &Vector<N>) -> Matrix<N> {
         let x = self.poses(q);
-        let mut ic: [Mat6; N] = std::array::from_fn(|i| inertia_matrix(Self::pi(a, i)));
+        // Composite inertias, moved tip to base in ten-parameter form.
+        let mut ic: [Inertial; N] =
+            std::array::from_fn(|i| Inertial::from_column_slice(Self::pi(a, i)));
         for i in (1..N).rev() {
-            let adx = x[i].ad_to_child();
-            let add = adx.transpose() * ic[i] * adx;
-            ic[i - 1] += add;
+            let moved = inertial_in_parent(&ic[i], &x[i]);
+            ic[i - 1] += moved;
         }
         let mut m = Matrix::<N>::zeros();
         for i in 0..N {
             let s = unit_twist(&self.axis[i], 1.0);
-            let mut f = ic[i] * s;
+            let mut f = inertia_times(ic[i].as_slice(), &s);
             m[(i, i)] = s.dot(&f);
             let mut j = i;
             while j > 0 {
