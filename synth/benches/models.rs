@@ -25,9 +25,9 @@ fn chain7() -> (SerialChain<7, 77>, Params<77>) {
             origin: Pose {
                 r: rpy(
                     if i % 2 == 0 {
-                        1.5707963267948966
+                        std::f64::consts::FRAC_PI_2
                     } else {
-                        -1.5707963267948966
+                        -std::f64::consts::FRAC_PI_2
                     },
                     0.0,
                     0.0,

@@ -19,17 +19,14 @@ pub fn hat(x: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -x[2], x[1], x[2], 0.0, -x[0], -x[1], x[0], 0.0)
 }
 
-#[inline(always)]
 fn ang(v: &Twist) -> Vector3<f64> {
     Vector3::new(v[0], v[1], v[2])
 }
 
-#[inline(always)]
 fn lin(v: &Twist) -> Vector3<f64> {
     Vector3::new(v[3], v[4], v[5])
 }
 
-#[inline(always)]
 fn join(a: Vector3<f64>, b: Vector3<f64>) -> Twist {
     Twist::new(a[0], a[1], a[2], b[0], b[1], b[2])
 }
@@ -110,124 +107,6 @@ pub fn inertia_times(pi: &[f64], x: &Twist) -> Wrench {
         pi[4], pi[5], pi[6], pi[5], pi[7], pi[8], pi[6], pi[8], pi[9],
     );
     join(io * w + h.cross(&v), v * m - h.cross(&w))
-}
-
-/// The body regressor `K(x)` of a spatial inertia: `I x = K(x) π` (6×10).
-pub type Mat6x10 = SMatrix<f64, 6, 10>;
-
-/// `x̂`: the cross-product matrix, `x̂ y = x × y`.
-#[inline]
-pub fn hat(x: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -x[2], x[1], x[2], 0.0, -x[0], -x[1], x[0], 0.0)
-}
-
-#[inline(always)]
-fn ang(v: &Twist) -> Vector3<f64> {
-    Vector3::new(v[0], v[1], v[2])
-}
-
-#[inline(always)]
-fn lin(v: &Twist) -> Vector3<f64> {
-    Vector3::new(v[3], v[4], v[5])
-}
-
-#[inline(always)]
-fn join(a: Vector3<f64>, b: Vector3<f64>) -> Twist {
-    Twist::new(a[0], a[1], a[2], b[0], b[1], b[2])
-}
-
-/// A rigid transform between two frames, stored as the pose `(R, p)` of the child frame
-/// in the parent frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Pose {
-    /// Rotation of the child frame in the parent frame.
-    pub r: Matrix3<f64>,
-    /// Position of the child origin in the parent frame.
-    pub p: Vector3<f64>,
-}
-
-impl Pose {
-    /// The identity.
-    pub fn identity() -> Self {
-        Self {
-            r: Matrix3::identity(),
-            p: Vector3::zeros(),
-        }
-    }
-
-    /// Compose: `self` is parent→mid, `other` mid→child; the result is parent→child.
-    pub fn then(&self, other: &Pose) -> Pose {
-        Pose {
-            r: self.r * other.r,
-            p: self.r * other.p + self.p,
-        }
-    }
-
-    /// Express a parent-frame twist in the child frame: `V_c = Ad_{c←p} V_p`,
-    /// `ω_c = Rᵀ ω_p`, `v_c = Rᵀ (v_p + ω_p × p)`.
-    #[inline]
-    pub fn twist_to_child(&self, v: &Twist) -> Twist {
-        let w = ang(v);
-        let rt = self.r.transpose();
-        join(rt * w, rt * (lin(v) + w.cross(&self.p)))
-    }
-
-    /// Express a child-frame wrench in the parent frame: `F_p = Ad_{c←p}ᵀ F_c`,
-    /// `f_p = R f_c`, `n_p = R n_c + p × (R f_c)`.
-    #[inline]
-    pub fn wrench_to_parent(&self, f: &Wrench) -> Wrench {
-        let fp = self.r * lin(f);
-        join(self.r * ang(f) + self.p.cross(&fp), fp)
-    }
-}
-
-/// `ad_V W = [V, W] = (ω × ω', ω × v' + v × ω')`.
-#[inline]
-pub fn ad(v: &Twist, w: &Twist) -> Twist {
-    let (a, b) = (ang(v), lin(v));
-    let (c, d) = (ang(w), lin(w));
-    join(a.cross(&c), a.cross(&d) + b.cross(&c))
-}
-
-/// `ad_Vᵀ F = (n × ω + f × v, f × ω)` for a wrench `F = (n, f)`.
-#[inline]
-pub fn ad_t(v: &Twist, f: &Wrench) -> Wrench {
-    let (w, u) = (ang(v), lin(v));
-    let (n, g) = (ang(f), lin(f));
-    join(n.cross(&w) + g.cross(&u), g.cross(&w))
-}
-
-/// The ten standard inertial parameters of one body about its frame's origin:
-/// `π = [m, m cx, m cy, m cz, Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` (kg, kg·m, kg·m²).
-pub type Inertial = SVector<f64, 10>;
-
-/// `I x` for the spatial inertia with parameters `π`:
-/// `I = [[I_o, ĥ], [ĥᵀ, m 1]]`, `h = m c`.
-#[inline]
-pub fn inertia_times(pi: &[f64], x: &Twist) -> Wrench {
-    let m = pi[0];
-    let h = Vector3::new(pi[1], pi[2], pi[3]);
-    let (w, v) = (ang(x), lin(x));
-    let io = Matrix3::new(
-        pi[4], pi[5], pi[6], pi[5], pi[7], pi[8], pi[6], pi[8], pi[9],
-    );
-    join(io * w + h.cross(&v), v * m - h.cross(&w))
-}
-
-/// The 6×6 spatial inertia of parameters `π`.
-pub fn inertia_matrix(pi: &[f64]) -> Mat6 {
-    let m = pi[0];
-    let hh = hat(&Vector3::new(pi[1], pi[2], pi[3]));
-    let io = Matrix3::new(
-        pi[4], pi[5], pi[6], pi[5], pi[7], pi[8], pi[6], pi[8], pi[9],
-    );
-    let mut s = Mat6::zeros();
-    s.fixed_view_mut::<3, 3>(0, 0).copy_from(&io);
-    s.fixed_view_mut::<3, 3>(0, 3).copy_from(&hh);
-    s.fixed_view_mut::<3, 3>(3, 0).copy_from(&hh.transpose());
-    s.fixed_view_mut::<3, 3>(3, 3)
-        .copy_from(&(Matrix3::identity() * m));
-    s
 }
 
 /// The body regressor `K(x)` with `I x = K(x) π` for every `π`:
