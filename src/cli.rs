@@ -87,6 +87,9 @@ pub struct SimulateArgs {
     /// Run with w = 0 (overrides [disturbance]).
     #[arg(long)]
     pub no_disturbance: bool,
+    /// Use ζ, ξ and λmax from a `rled bounds` output (overrides controller.bounds).
+    #[arg(long, value_name = "FILE")]
+    pub bounds: Option<PathBuf>,
     /// Also check the proof's dissipation inequality (30) along the run (RBL, RAL).
     #[arg(long)]
     pub dissipation: bool,

@@ -149,6 +149,82 @@ const DOCS: &[(&str, &str)] = &[
     ),
     ("simulation.divergence.max_current", "A: largest |I_i|"),
     (
+        "verify",
+        "rled verify: Monte-Carlo and worst-case tests of |z|_T <= gamma |w|_T + eps0. Verdicts are falsified or not-falsified, never verified.",
+    ),
+    (
+        "verify.controllers",
+        "RB is reported for comparison only (no gamma)",
+    ),
+    (
+        "verify.gammas",
+        "gamma values tested for RBL and RAL (section 5)",
+    ),
+    (
+        "verify.samples",
+        "Monte-Carlo samples N per design (violation_rate = eps picks N instead)",
+    ),
+    (
+        "verify.seed",
+        "sample i is drawn from ChaCha8 keyed by seed, stream i",
+    ),
+    (
+        "verify.beta",
+        "one-sided Clopper-Pearson bound at confidence 1 - beta",
+    ),
+    (
+        "verify.rows",
+        "\"worst\" (worst_rows rows + statistics) or \"all\" per-sample rows",
+    ),
+    (
+        "verify.validate",
+        "worst Monte-Carlo violations re-simulated with 2x substeps",
+    ),
+    (
+        "verify.dissipation",
+        "evaluate V2 and check (30), (3), (21) on every sample",
+    ),
+    (
+        "verify.distribution",
+        "The scenario distribution: payload uniform, one family per joint, energy log-uniform.",
+    ),
+    ("verify.distribution.payload_max", "kg (the paper's 250 g)"),
+    (
+        "verify.distribution.energy_min",
+        "N^2 m^2 s: smallest int_0^H |w|^2 dt",
+    ),
+    (
+        "verify.distribution.energy_max",
+        "N^2 m^2 s (the paper's (65) has 5.05 over 10 s)",
+    ),
+    ("verify.distribution.horizon", "s: time during which w acts"),
+    (
+        "verify.distribution.tail",
+        "s: w = 0 afterwards, so the response's energy still counts",
+    ),
+    (
+        "verify.search",
+        "Worst-case search: CMA-ES over piecewise-constant w per joint, coarse to fine, per energy level.",
+    ),
+    (
+        "verify.search.energy_levels",
+        "fractions of distribution.energy_max",
+    ),
+    (
+        "verify.search.evaluations_per_stage",
+        "runs per stage and level",
+    ),
+    (
+        "verify.search.starts",
+        "worst Monte-Carlo samples the search starts from",
+    ),
+    (
+        "verify.sensitivity",
+        "Sampling-rate sensitivity: the probe set at each ts, and the largest ts not falsified.",
+    ),
+    ("verify.sensitivity.ts", "s: sampling periods tested"),
+    ("verify.sensitivity.ts_min", "s: bisection range"),
+    (
         "bounds",
         "rled bounds: the domain zeta, xi and lambda are computed over, and how it is sampled. Acceleration: true-parameter forward dynamics at the sampled state and current.",
     ),
@@ -196,6 +272,10 @@ const DOCS: &[(&str, &str)] = &[
 
 /// Keys that are optional and off by default: shown commented out after their table.
 const OPTIONAL: &[(&str, &str)] = &[
+    (
+        "controller",
+        "# bounds = \"bounds.json\"    # zeta, xi, lambda_max from `rled bounds` instead of [gains] (path relative to this file)",
+    ),
     (
         "bounds",
         "# validation_seed = 7      # default: seed + 0x9E3779B97F4A7C15 (wrapping)",

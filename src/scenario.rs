@@ -107,6 +107,10 @@ pub struct ControllerSpec {
     /// The payload the controller's nominal model assumes (RB, RBL) and RAL's initial
     /// estimate, kg: the controller uses `a(nominal_payload)`.
     pub nominal_payload: f64,
+    /// A `bounds.json` from `rled bounds` whose ζ, ξ and λmax replace `[gains]`'s; a
+    /// relative path is relative to the scenario file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bounds: Option<std::path::PathBuf>,
 }
 
 impl Default for ControllerSpec {
@@ -114,6 +118,7 @@ impl Default for ControllerSpec {
         Self {
             kind: ControllerKind::Rbl,
             nominal_payload: 0.0,
+            bounds: None,
         }
     }
 }
@@ -147,7 +152,15 @@ impl Scenario {
     pub fn from_file(path: &Path) -> anyhow::Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read scenario file {}", path.display()))?;
-        Self::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+        let mut s =
+            Self::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        if let Some(b) = &s.controller.bounds {
+            if b.is_relative() {
+                let dir = path.parent().unwrap_or(Path::new(""));
+                s.controller.bounds = Some(dir.join(b));
+            }
+        }
+        Ok(s)
     }
 
     /// Parse a scenario from TOML text; the error is one line with the line number, the

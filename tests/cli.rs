@@ -295,3 +295,39 @@ fn init_out_refuses_overwrite() {
     assert!(stderr(&o).contains("--force"));
     assert!(rled(&["init", "--out", ps, "--force"]).status.success());
 }
+
+/// `simulate --bounds FILE` replaces ζ, ξ and λmax by a `rled bounds` result: the run
+/// changes; a missing file is bad input.
+#[test]
+fn simulate_with_bounds_file() {
+    let d = tmpdir("bounds");
+    let b = d.join("bounds.json");
+    let o = rled(&["bounds", "--samples", "2000", "--out", b.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let base = json(&["simulate", "--horizon", "2.5", "--json"]);
+    let with = json(&[
+        "simulate",
+        "--horizon",
+        "2.5",
+        "--json",
+        "--bounds",
+        b.to_str().unwrap(),
+    ]);
+    assert_ne!(
+        base["l2"], with["l2"],
+        "the computed bounds must change the run"
+    );
+    // The same through the scenario key, relative to the scenario file.
+    let p = d.join("s.toml");
+    std::fs::write(
+        &p,
+        "[controller]\nbounds = \"bounds.json\"\n[simulation]\nhorizon = 2.5\n",
+    )
+    .unwrap();
+    let via_key = json(&["simulate", "--config", p.to_str().unwrap(), "--json"]);
+    assert_eq!(via_key["l2"], with["l2"]);
+    assert_bad(
+        &["simulate", "--bounds", "/nonexistent/bounds.json"],
+        "/nonexistent/bounds.json",
+    );
+}

@@ -9,7 +9,6 @@ use clap::Args;
 use rled_bounds::fit::{Fit, Validation};
 use rled_bounds::{BoundsReport, FitMode, Problem, Selected};
 use rled_synth::{Arm, ControllerKind, Gains, Motors, TwoLinkHorizontal, paper};
-use rled_verify::DisturbanceSpec;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -33,17 +32,6 @@ pub struct BoundsArgs {
     /// Print the report as JSON on standard output.
     #[arg(long)]
     pub json: bool,
-}
-
-/// The peak of `‖w(t)‖` the scenario's disturbance can reach (per-joint sinusoids:
-/// `‖amplitude‖`).
-fn disturbance_peak(d: &DisturbanceSpec) -> f64 {
-    match d {
-        DisturbanceSpec::Zero => 0.0,
-        DisturbanceSpec::Sinusoid { amplitude, .. } => {
-            amplitude.iter().map(|a| a * a).sum::<f64>().sqrt()
-        }
-    }
 }
 
 /// Compute the bounds of a scenario (validating it first).
@@ -83,7 +71,7 @@ fn compute_arm<A: Arm<N, P>, const N: usize, const P: usize>(
         nominal: s.params_at::<P>(s.controller.nominal_payload),
         gains: s.gains.clone(),
         controller: s.controller.kind,
-        w_max_default: disturbance_peak(&s.disturbance),
+        w_max_default: s.disturbance.peak_norm(),
     };
     Ok(rled_bounds::compute(&pb, &s.bounds)?)
 }

@@ -30,6 +30,17 @@ pub fn apply_overrides(s: &mut Scenario, a: &SimulateArgs) {
     if a.no_disturbance {
         s.disturbance = DisturbanceSpec::Zero;
     }
+    if let Some(b) = &a.bounds {
+        s.controller.bounds = Some(b.clone());
+    }
+}
+
+/// Replace the gains' ζ, ξ and λmax by those of `controller.bounds`, if it is set.
+pub fn apply_bounds(s: &mut Scenario) -> anyhow::Result<()> {
+    if let Some(path) = s.controller.bounds.clone() {
+        super::bounds::apply_bounds_file_for(&path, s.controller.kind, &mut s.gains)?;
+    }
+    Ok(())
 }
 
 /// Run the scenario's closed loop once (validating it first).
@@ -81,6 +92,7 @@ fn run_arm<A: Arm<N, P>, const N: usize, const P: usize>(
 pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     let mut s = super::load_scenario(args.config.as_deref())?;
     apply_overrides(&mut s, args);
+    apply_bounds(&mut s)?;
     let opts = RunOptions {
         trace: args.out.is_some(),
         dissipation: args.dissipation,
