@@ -26,6 +26,10 @@ pub enum Command {
     Verify(crate::commands::verify::VerifyArgs),
     /// Combine shard reports of `rled verify --shard` into the report one run makes.
     Merge(crate::commands::merge::MergeArgs),
+    /// Draw the figures and the HTML page of a verify report.
+    Report(crate::commands::report::ReportArgs),
+    /// Regenerate the paper's experimental section (§5) end to end.
+    Reproduce(crate::commands::reproduce::ReproduceArgs),
 }
 
 /// `rled init`.

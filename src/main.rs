@@ -34,6 +34,8 @@ fn main() -> ExitCode {
         Command::Bounds(a) => commands::bounds::run(a),
         Command::Verify(a) => commands::verify::run(a),
         Command::Merge(a) => commands::merge::run(a),
+        Command::Report(a) => commands::report::run(a),
+        Command::Reproduce(a) => commands::reproduce::run(a),
     };
     match result {
         Ok(code) => code,

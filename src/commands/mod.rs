@@ -3,6 +3,8 @@
 pub mod bounds;
 pub mod init;
 pub mod merge;
+pub mod report;
+pub mod reproduce;
 pub mod simulate;
 pub mod verify;
 
