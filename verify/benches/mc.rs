@@ -1,1 +1,74 @@
-fn main() {}
+//! Verification benchmarks (issue 4 targets, two-link arm of §5, RBL at γ = 0.15):
+//! a Monte-Carlo batch of 100 samples of the paper's 10 s scenario (1 ms, 10 substeps,
+//! no tail, no dissipation check; target: 1 000 samples in ≤ 8 s on 2 threads, i.e.
+//! ≤ 0.8 s per 100), the same batch with the dissipation check, and one worst-case
+//! energy level (5 stages 4 → 64 segments, 40 runs each).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use rled_synth::{ControllerKind, TwoLinkHorizontal, VoltageLaw, paper};
+use rled_verify::disturbance::DisturbanceSpec;
+use rled_verify::{ArmSystem, Plant, Probe, Silent, SimSettings, TestSystem, VerifySettings};
+
+fn system(kind: ControllerKind) -> ArmSystem<TwoLinkHorizontal, rled_synth::Sinusoid<2>, 2, 5> {
+    ArmSystem {
+        plant: Plant {
+            arm: TwoLinkHorizontal,
+            params: paper::params_at_payload(paper::PAYLOAD_MAX),
+            motors: paper::motors(),
+        },
+        law: VoltageLaw::new(
+            kind,
+            TwoLinkHorizontal,
+            paper::motors(),
+            paper::params_at_payload(0.0),
+            paper::gains(),
+        )
+        .expect("paper gains are valid"),
+        trajectory: paper::trajectory(),
+        settings: SimSettings::default(),
+        params_at: Box::new(paper::params_at_payload),
+    }
+}
+
+fn bench_mc(c: &mut Criterion) {
+    let sys = system(ControllerKind::Rbl);
+    let designs: [&dyn TestSystem; 1] = [&sys];
+    let mut vs = VerifySettings::default();
+    vs.distribution.tail = 0.0;
+    let idx: Vec<u64> = (0..100).collect();
+    let mut g = c.benchmark_group("monte carlo");
+    g.sample_size(10);
+    for diss in [false, true] {
+        vs.dissipation = diss;
+        let name = if diss {
+            "100 samples, 10 s, with (30)"
+        } else {
+            "100 samples, 10 s"
+        };
+        g.bench_function(name, |b| {
+            b.iter(|| rled_verify::run_samples(&designs, &vs, &idx, &Silent))
+        });
+    }
+    g.finish();
+}
+
+fn bench_level(c: &mut Criterion) {
+    let sys = system(ControllerKind::Rbl);
+    let mut vs = VerifySettings::default();
+    vs.search.energy_levels = vec![1.0];
+    let start = Probe {
+        source: "paper (65)".into(),
+        disturbance: DisturbanceSpec::paper(),
+        payload: paper::PAYLOAD_MAX,
+        horizon: 10.0,
+    };
+    let mut g = c.benchmark_group("worst case");
+    g.sample_size(10);
+    g.bench_function("one energy level, 4→64 segments, 200 runs", |b| {
+        b.iter(|| rled_verify::worst::search(&sys, &vs, std::slice::from_ref(&start), &Silent))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_mc, bench_level);
+criterion_main!(benches);

@@ -608,9 +608,11 @@ fn finish_design(
     let witness = candidates
         .iter()
         .filter(|c| c.counter_example)
+        // Prefer a completed run with the largest validated margin (the clearest witness);
+        // a diverged one only when no completed run violates.
         .max_by(|a, b| {
-            let ka = a.fine_margin.unwrap_or(f64::MAX);
-            let kb = b.fine_margin.unwrap_or(f64::MAX);
+            let ka = a.fine_margin.unwrap_or(-1.0);
+            let kb = b.fine_margin.unwrap_or(-1.0);
             ka.total_cmp(&kb)
         })
         .cloned();

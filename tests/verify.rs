@@ -1,0 +1,230 @@
+//! End-to-end tests of `rled verify` and `rled merge`: a falsified design and its
+//! replayable witness, determinism across thread counts and shards, and bad input.
+//! Budgets are tiny (a 3 s scenario, a few samples) so the suite stays fast.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn rled_env(args: &[&str], threads: Option<&str>) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_rled"));
+    c.args(args);
+    if let Some(t) = threads {
+        c.env("RAYON_NUM_THREADS", t);
+    }
+    c.output().expect("the rled binary runs")
+}
+
+fn rled(args: &[&str]) -> Output {
+    rled_env(args, None)
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rled-verify-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A small scenario: 3 s runs (the reference's period is 2.5 s), few samples, a short search.
+const SMALL: &str = r#"
+[simulation]
+horizon = 3.0
+
+[verify]
+controllers = ["rbl"]
+gammas = [0.15]
+samples = 6
+worst_rows = 3
+
+[verify.distribution]
+horizon = 2.5
+tail = 0.5
+energy_max = 2.0
+
+[verify.search]
+energy_levels = [1.0]
+segments = [4, 8]
+evaluations_per_stage = 10
+population = 5
+starts = 1
+
+[verify.sensitivity]
+ts = [0.001]
+ts_min = 0.0005
+ts_max = 0.002
+bisection_steps = 1
+probes = 1
+"#;
+
+fn small(dir: &Path, extra: &str) -> PathBuf {
+    let p = dir.join("small.toml");
+    std::fs::write(&p, format!("{SMALL}{extra}")).unwrap();
+    p
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// RBL at γ = 0.15 cannot meet its claim at 1 ms (it fails on the paper's own
+/// disturbance: ratio ≈ 1.8): `falsified`, exit 1, and the witness replays through
+/// `rled simulate` to the same violation, bit for bit.
+#[test]
+fn overclaimed_design_is_falsified_with_a_replayable_witness() {
+    let d = tmpdir("falsified");
+    let cfg = small(&d, "");
+    let (rep, junit, wd) = (d.join("r.json"), d.join("j.xml"), d.join("w"));
+    let o = rled(&[
+        "verify",
+        "--config",
+        s(&cfg),
+        "--out",
+        s(&rep),
+        "--junit",
+        s(&junit),
+        "--witness-dir",
+        s(&wd),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    assert_eq!(r["schema_version"], 1);
+    let v = &r["designs"][0]["verdict"];
+    assert_eq!(v["status"], "falsified");
+    let w = &v["witness"];
+    assert_eq!(w["counter_example"], true);
+    assert!(
+        std::fs::read_to_string(&junit)
+            .unwrap()
+            .contains("<failure")
+    );
+    let wf = wd.join("witness-rbl-0.15.toml");
+    let o = rled(&["simulate", "--config", s(&wf), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sim: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(sim["spec_holds"], false);
+    assert_eq!(sim["l2"]["eps0_required"], w["eps0_required"]);
+    assert!(sim["l2"]["eps0_required"].as_f64().unwrap() > sim["l2"]["eps0"].as_f64().unwrap());
+}
+
+/// 1 thread vs 2 threads, and 3 shards merged vs one run: byte-identical reports.
+#[test]
+fn reports_do_not_depend_on_threads_or_shards() {
+    let d = tmpdir("determinism");
+    let cfg = small(&d, "");
+    let (a, b) = (d.join("t1.json"), d.join("t2.json"));
+    let args = |out: &Path| {
+        vec![
+            "verify".to_string(),
+            "--config".into(),
+            s(&cfg).into(),
+            "--controllers".into(),
+            "rb,rbl".into(),
+            "--samples".into(),
+            "7".into(),
+            "--out".into(),
+            s(out).into(),
+        ]
+    };
+    let run = |out: &Path, t: &str, extra: &[&str]| {
+        let mut v = args(out);
+        v.extend(extra.iter().map(|x| x.to_string()));
+        let refs: Vec<&str> = v.iter().map(|x| x.as_str()).collect();
+        rled_env(&refs, Some(t))
+    };
+    let o1 = run(&a, "1", &[]);
+    assert!(o1.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o1));
+    run(&b, "2", &[]);
+    let one = std::fs::read(&a).unwrap();
+    assert_eq!(one, std::fs::read(&b).unwrap(), "1 vs 2 threads differ");
+    let mut shards = Vec::new();
+    for k in 1..=3 {
+        let p = d.join(format!("shard{k}.json"));
+        let o = run(&p, "2", &["--shard", &format!("{k}/3")]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        shards.push(p);
+    }
+    let merged = d.join("merged.json");
+    let mut m = vec!["merge"];
+    m.extend(shards.iter().map(|p| s(p)));
+    m.extend(["--out", s(&merged)]);
+    let o = rled(&m);
+    assert_eq!(o.status.code(), o1.status.code(), "{}", stderr(&o));
+    assert_eq!(
+        one,
+        std::fs::read(&merged).unwrap(),
+        "merged shards differ from one run"
+    );
+}
+
+fn fails_with(args: &[&str], needle: &str) {
+    let o = rled(args);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains(needle),
+        "{args:?}: `{e}` does not name `{needle}`"
+    );
+    assert_eq!(e.lines().count(), 1, "one line: {e}");
+}
+
+/// Bad input: exit 2 with one line that names the problem.
+#[test]
+fn bad_input_exits_2_naming_the_problem() {
+    let d = tmpdir("bad");
+    let cfg = small(&d, "");
+    let c = s(&cfg);
+    fails_with(
+        &["verify", "--config", c, "--shard", "3/2"],
+        "--shard = 3/2",
+    );
+    fails_with(
+        &["verify", "--config", c, "--energy-max", "-1"],
+        "verify.distribution.energy_max = -1",
+    );
+    fails_with(
+        &["verify", "--config", c, "--beta", "1.5"],
+        "verify.beta = 1.5",
+    );
+    fails_with(&["verify", "--config", c, "--beta", "0"], "verify.beta = 0");
+    let empty = d.join("empty.toml");
+    std::fs::write(
+        &empty,
+        SMALL.replace("energy_max = 2.0", "energy_max = 2.0\nfamilies = []"),
+    )
+    .unwrap();
+    fails_with(
+        &["verify", "--config", s(&empty)],
+        "verify.distribution.families",
+    );
+    // Shards of different scenarios (different seeds).
+    let (p1, p2) = (d.join("a.json"), d.join("b.json"));
+    for (p, seed, k) in [(&p1, "1", "1/2"), (&p2, "2", "2/2")] {
+        let o = rled(&[
+            "verify",
+            "--config",
+            c,
+            "--samples",
+            "2",
+            "--seed",
+            seed,
+            "--shard",
+            k,
+            "--out",
+            s(p),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    fails_with(
+        &["merge", s(&p1), s(&p2), "--out", s(&d.join("m.json"))],
+        "shards of different scenarios",
+    );
+    // A missing shard.
+    fails_with(
+        &["merge", s(&p1), "--out", s(&d.join("m.json"))],
+        "shard = 2/2",
+    );
+}
