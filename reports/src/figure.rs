@@ -166,6 +166,32 @@ impl Figure {
         Ok(s)
     }
 
+    /// Render to PNG bytes (RGB, [`SIZE`]), so that the caller can write the file
+    /// atomically.
+    pub fn to_png(&self) -> Result<Vec<u8>, FigureError> {
+        register_fonts();
+        let (w, h) = SIZE;
+        let mut buf = vec![0u8; (w as usize) * (h as usize) * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
+            self.draw(&root)?;
+            root.present().map_err(|e| self.err(e))?;
+        }
+        let mut out = Vec::new();
+        {
+            let mut enc = png::Encoder::new(&mut out, w, h);
+            enc.set_color(png::ColorType::Rgb);
+            enc.set_depth(png::BitDepth::Eight);
+            // Flat-colour plots compress an order of magnitude better than with the
+            // encoder's fast defaults.
+            enc.set_compression(png::Compression::Best);
+            enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+            let mut wr = enc.write_header().map_err(|e| self.err(e))?;
+            wr.write_image_data(&buf).map_err(|e| self.err(e))?;
+        }
+        Ok(out)
+    }
+
     /// Render to a PNG file.
     pub fn write_png(&self, path: &Path) -> Result<(), FigureError> {
         register_fonts();

@@ -35,6 +35,16 @@ pub enum Block {
         /// Rows: the cells and a CSS class for the row.
         rows: Vec<(Vec<String>, String)>,
     },
+    /// A table whose cells each carry a CSS class (e.g. `pass`/`fail` on a verdict cell):
+    /// rows of `(text, class)`.
+    Cells {
+        /// The `id` of the table element.
+        id: String,
+        /// Column headers.
+        header: Vec<String>,
+        /// Rows of `(text, class)` cells; an empty class is left out.
+        rows: Vec<Vec<(String, String)>>,
+    },
     /// An inline SVG figure with a caption.
     Svg {
         /// The SVG document (as rendered by [`crate::Figure::to_svg`]).
@@ -51,7 +61,7 @@ pub enum Block {
 const STYLE: &str = "body{font-family:sans-serif;max-width:1000px;margin:2em auto;padding:0 1em;color:#222}\
 table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:left;font-size:14px}\
 th{background:#eee}tr.pass td:last-child{color:#17692a;font-weight:bold}tr.fail td:last-child{color:#a11;font-weight:bold}\
-figure{margin:1em 0}figure svg{max-width:100%;height:auto}pre{background:#f6f6f6;padding:1em;overflow:auto;font-size:12px}";
+td.pass{color:#17692a;font-weight:bold}td.fail{color:#a11;font-weight:bold}figure{margin:1em 0}figure svg{max-width:100%;height:auto}pre{background:#f6f6f6;padding:1em;overflow:auto;font-size:12px}";
 
 /// Render a complete HTML document.
 pub fn document(title: &str, blocks: &[Block]) -> String {
@@ -80,6 +90,26 @@ pub fn document(title: &str, blocks: &[Block]) -> String {
                     let _ = write!(o, "<tr class=\"{}\">", escape(class));
                     for c in cells {
                         let _ = write!(o, "<td>{}</td>", escape(c));
+                    }
+                    o.push_str("</tr>\n");
+                }
+                o.push_str("</table>\n");
+            }
+            Block::Cells { id, header, rows } => {
+                let _ = write!(o, "<table id=\"{}\">\n<tr>", escape(id));
+                for h in header {
+                    let _ = write!(o, "<th>{}</th>", escape(h));
+                }
+                o.push_str("</tr>\n");
+                for cells in rows {
+                    o.push_str("<tr>");
+                    for (text, class) in cells {
+                        if class.is_empty() {
+                            let _ = write!(o, "<td>{}</td>", escape(text));
+                        } else {
+                            let _ =
+                                write!(o, "<td class=\"{}\">{}</td>", escape(class), escape(text));
+                        }
                     }
                     o.push_str("</tr>\n");
                 }

@@ -4,8 +4,18 @@
 //!
 //! Text renders without system fonts: DejaVu Sans (the `dejavu` crate) is embedded and
 //! registered with plotters' `ab_glyph` backend as `sans-serif` before anything is drawn.
+//!
+//! * [`figure`]: line plots and histograms.
+//! * [`html`]: the self-contained page.
+//! * [`paper`]: the §5 figure set (Figures 2–14), the γ sweep and the claims of §5.
+//! * [`verification`]: figures and tables of a `rled verify` report.
+//! * [`page`]: rendering figure sets and the tables shared by `rled report` and `rled reproduce`.
 
 pub mod figure;
 pub mod html;
+pub mod page;
+pub mod paper;
+pub mod verification;
 
 pub use figure::{Figure, FigureError, Histogram, LinePlot, Series};
+pub use paper::NamedFigure;

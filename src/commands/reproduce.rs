@@ -1,13 +1,584 @@
-//! `rled reproduce` (not implemented yet).
+//! `rled reproduce [--out DIR] [--quick]`: the paper's §5 regenerated end to end from the
+//! built-in scenario: `bounds`; the closed-loop runs of §5 (w = 0 baseline, RB, RBL and
+//! RAL at γ = 1.0, 0.3, 0.15) at the paper's 1 ms and at 0.1 ms; a γ sweep; a `verify`
+//! pass; then the figures, `report.json`, the CSV traces and `index.html`, and the claims
+//! table on standard output. Exit 0 whenever it ran, whatever the claims' outcome.
 
+use super::report::{
+    VerifySection, check_out_dir, figure_files, links, render_all, verify_section, write_files,
+};
+use crate::output::json_bytes;
+use crate::scenario::Scenario;
 use clap::Args;
+use rayon::prelude::*;
+use rled_reports::html::{Block, document};
+use rled_reports::page::{Rendered, bounds_table, claims_markdown, claims_table, claims_text};
+use rled_reports::paper::{
+    Claim, Run, SS_DEFINITION, Section5, claims, fmt_g, section_figures, sweep_figures, ts_id,
+    ts_label,
+};
+use rled_synth::{ControllerKind, paper};
+use rled_verify::{DisturbanceSpec, Progress, RowsKept, RunOptions, RunSummary};
+use std::io::IsTerminal;
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Instant;
 
 /// `rled reproduce` arguments.
 #[derive(Debug, Args)]
-pub struct ReproduceArgs {}
+pub struct ReproduceArgs {
+    /// Directory for index.html, report.json, figures/ and traces/ (created if missing).
+    #[arg(long, value_name = "DIR", default_value = "reproduce")]
+    pub out: PathBuf,
+    /// A reduced budget (a few Monte-Carlo samples, a short search, a coarse sweep) for
+    /// tests and a first look; the closed-loop runs of §5 are the same.
+    #[arg(long)]
+    pub quick: bool,
+}
+
+/// The sampling periods of the reproduction: the paper's, and one near the continuous-time
+/// limit the proof speaks of.
+pub const PERIODS: [f64; 2] = [1e-3, 1e-4];
+
+/// Extra γ values of the sweep (the paper's three are run anyway).
+const SWEEP: [f64; 9] = [3.0, 2.0, 1.5, 0.7, 0.5, 0.2, 0.1, 0.07, 0.05];
+const SWEEP_QUICK: [f64; 1] = [0.5];
+
+/// One progress bar per stage on stderr, drawn only on a terminal.
+struct Stage {
+    bar: indicatif::ProgressBar,
+    start: Instant,
+    name: String,
+}
+
+impl Stage {
+    fn new(name: &str, len: u64) -> Self {
+        let bar = if std::io::stderr().is_terminal() {
+            indicatif::ProgressBar::new(len)
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        bar.set_length(len);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix:>22} [{bar:36}] {pos}/{len} {msg} ({elapsed})",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar.set_prefix(name.to_string());
+        Stage {
+            bar,
+            start: Instant::now(),
+            name: name.to_string(),
+        }
+    }
+
+    fn done(self) -> (String, f64) {
+        self.bar.finish_and_clear();
+        (self.name, self.start.elapsed().as_secs_f64())
+    }
+}
+
+impl Progress for Stage {
+    fn phase(&self, name: &str, total: u64) {
+        self.bar.set_message(name.to_string());
+        self.bar.set_length(total);
+        self.bar.set_position(0);
+    }
+    fn inc(&self, n: u64) {
+        self.bar.inc(n);
+    }
+}
+
+/// One closed-loop job.
+#[derive(Debug, Clone)]
+struct Job {
+    id: String,
+    name: String,
+    paper_figures: String,
+    kind: ControllerKind,
+    gamma: Option<f64>,
+    disturbance: bool,
+    ts: f64,
+}
+
+fn controller_name(kind: ControllerKind, gamma: Option<f64>) -> String {
+    match gamma {
+        Some(g) if kind.has_gamma() => {
+            format!(
+                "{} controller (γ = {})",
+                kind.name().to_uppercase(),
+                fmt_g(g)
+            )
+        }
+        _ => format!("{} controller (γ = ∞)", kind.name().to_uppercase()),
+    }
+}
+
+fn run_id(kind: ControllerKind, gamma: Option<f64>) -> String {
+    match gamma {
+        Some(g) if kind.has_gamma() => format!("{}-{}", kind.name(), fmt_g(g)),
+        _ => kind.name().to_string(),
+    }
+}
+
+/// The runs of §5 at one sampling period, with the paper's figure numbers.
+fn section_jobs(ts: f64, gammas: &[f64]) -> Vec<Job> {
+    let lo = *gammas.last().expect("γ list");
+    let mut jobs = vec![
+        Job {
+            id: format!("w0-{}", run_id(ControllerKind::Rbl, Some(lo))),
+            name: format!("{}, w = 0", controller_name(ControllerKind::Rbl, Some(lo))),
+            paper_figures: "Figures 2 and 3".into(),
+            kind: ControllerKind::Rbl,
+            gamma: Some(lo),
+            disturbance: false,
+            ts,
+        },
+        Job {
+            id: "rb".into(),
+            name: controller_name(ControllerKind::Rb, None),
+            paper_figures: "Figures 4 and 5".into(),
+            kind: ControllerKind::Rb,
+            gamma: None,
+            disturbance: true,
+            ts,
+        },
+    ];
+    // The paper's numbering for γ = 1.0, 0.3, 0.15.
+    let rbl_figs = ["Figure 9", "Figure 8", "Figures 6 and 7"];
+    let ral_figs = ["Figure 14", "Figure 13", "Figures 10, 11 and 12"];
+    for (kind, figs) in [
+        (ControllerKind::Rbl, rbl_figs),
+        (ControllerKind::Ral, ral_figs),
+    ] {
+        for (i, &g) in gammas.iter().enumerate() {
+            jobs.push(Job {
+                id: run_id(kind, Some(g)),
+                name: controller_name(kind, Some(g)),
+                paper_figures: figs.get(i).copied().unwrap_or("no figure").into(),
+                kind,
+                gamma: Some(g),
+                disturbance: true,
+                ts,
+            });
+        }
+    }
+    jobs
+}
+
+fn scenario_for(base: &Scenario, j: &Job) -> Scenario {
+    let mut s = base.clone();
+    s.controller.kind = j.kind;
+    if let Some(g) = j.gamma {
+        s.gains.gamma = g;
+    }
+    if !j.disturbance {
+        s.disturbance = DisturbanceSpec::Zero;
+    }
+    s.simulation.ts = j.ts;
+    // One trace row every 10 ms at any ts.
+    s.simulation.trace_every = ((0.01 / j.ts).round() as usize).max(1);
+    s
+}
+
+fn run_jobs(base: &Scenario, jobs: &[Job], stage: &Stage) -> anyhow::Result<Vec<Run>> {
+    stage.phase("closed-loop runs", jobs.len() as u64);
+    jobs.par_iter()
+        .map(|j| {
+            let s = scenario_for(base, j);
+            let (summary, trace) = super::simulate::run_scenario(
+                &s,
+                RunOptions {
+                    trace: true,
+                    dissipation: false,
+                },
+            )?;
+            stage.inc(1);
+            Ok(Run {
+                id: j.id.clone(),
+                name: j.name.clone(),
+                paper_figures: j.paper_figures.clone(),
+                summary,
+                trace: trace.unwrap_or_else(|| rled_verify::Trace {
+                    columns: vec![],
+                    rows: vec![],
+                }),
+            })
+        })
+        .collect()
+}
+
+fn section(s: &Scenario, ts: f64, gammas: &[f64], runs: Vec<Run>) -> Section5 {
+    let mut it = runs.into_iter();
+    let baseline = it.next().expect("baseline");
+    let rb = it.next().expect("rb");
+    let rest: Vec<Run> = it.collect();
+    let (rbl, ral) = rest.split_at(gammas.len());
+    Section5 {
+        ts,
+        baseline,
+        rb,
+        rbl: rbl.to_vec(),
+        ral: ral.to_vec(),
+        gammas: gammas.to_vec(),
+        a_true: s.params_at::<5>(s.arm.payload).iter().copied().collect(),
+        a_min: s.gains.param_min.clone(),
+        a_max: s.gains.param_max.clone(),
+    }
+}
+
+/// The verify budget: the default of `rled reproduce` fits its two-minute target on two
+/// cores; `--quick` is for tests.
+fn verify_budget(s: &mut Scenario, quick: bool) {
+    let v = &mut s.verify;
+    v.rows = RowsKept::All;
+    v.violation_rate = None;
+    if quick {
+        v.samples = 6;
+        v.validate = 2;
+        v.search.energy_levels = vec![1.0];
+        v.search.segments = vec![4, 8];
+        v.search.evaluations_per_stage = 10;
+        v.search.population = 5;
+        v.search.starts = 1;
+        v.sensitivity.ts = vec![1e-3];
+        v.sensitivity.ts_min = 5e-4;
+        v.sensitivity.ts_max = 2e-3;
+        v.sensitivity.bisection_steps = 1;
+        v.sensitivity.probes = 1;
+    } else {
+        v.samples = 200;
+        v.search.energy_levels = vec![1.0, 0.1];
+        v.search.segments = vec![4, 8, 16];
+        v.search.evaluations_per_stage = 20;
+        v.sensitivity.ts = vec![2e-3, 1e-3, 5e-4, 2e-4, 1e-4];
+        v.sensitivity.bisection_steps = 3;
+        v.sensitivity.probes = 2;
+    }
+}
+
+#[derive(serde::Serialize)]
+struct RunRecord<'a> {
+    id: &'a str,
+    name: &'a str,
+    paper_figures: &'a str,
+    trace: String,
+    summary: &'a RunSummary,
+}
+
+#[derive(serde::Serialize)]
+struct PeriodRecord<'a> {
+    ts: f64,
+    runs: Vec<RunRecord<'a>>,
+    claims: &'a [Claim],
+    sweep: Vec<&'a RunSummary>,
+}
+
+#[derive(serde::Serialize)]
+struct Summary<'a> {
+    schema_version: u32,
+    tool: String,
+    what: &'static str,
+    budget: &'static str,
+    scenario: &'a Scenario,
+    steady_state_error: &'static str,
+    periods: Vec<PeriodRecord<'a>>,
+    bounds: &'static str,
+    verify: &'static str,
+    stage_seconds: Vec<(String, f64)>,
+    files: &'a [String],
+}
 
 /// `rled reproduce`.
-pub fn run(_args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`rled reproduce` is not implemented yet")
+pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
+    let t0 = Instant::now();
+    check_out_dir(&args.out)?;
+    let mut s = Scenario::default();
+    verify_budget(&mut s, args.quick);
+    s.validate()?;
+    super::verify::validate(&s)?;
+    let gammas = paper::GAMMAS.to_vec();
+    let mut stages = Vec::new();
+
+    // 1. Bounds.
+    let st = Stage::new("bounds", 1);
+    let bounds = super::bounds::compute(&s)?;
+    st.inc(1);
+    stages.push(st.done());
+
+    // 2. The runs of §5 at each period.
+    let mut sections = Vec::new();
+    for &ts in &PERIODS {
+        let st = Stage::new(&format!("§5 runs, ts = {}", ts_label(ts)), 0);
+        let jobs = section_jobs(ts, &gammas);
+        let runs = run_jobs(&s, &jobs, &st)?;
+        sections.push(section(&s, ts, &gammas, runs));
+        stages.push(st.done());
+    }
+
+    // 3. The γ sweep (the paper's γ values are the §5 runs).
+    let extra: &[f64] = if args.quick { &SWEEP_QUICK } else { &SWEEP };
+    let st = Stage::new("γ sweep", 0);
+    let mut sweep_jobs = Vec::new();
+    for &ts in &PERIODS {
+        for kind in [ControllerKind::Rbl, ControllerKind::Ral] {
+            for &g in extra {
+                sweep_jobs.push(Job {
+                    id: run_id(kind, Some(g)),
+                    name: controller_name(kind, Some(g)),
+                    paper_figures: "none".into(),
+                    kind,
+                    gamma: Some(g),
+                    disturbance: true,
+                    ts,
+                });
+            }
+        }
+    }
+    let sweep_runs = run_jobs(&s, &sweep_jobs, &st)?;
+    stages.push(st.done());
+    let sweep_of = |ts: f64, kind: ControllerKind, sec: &Section5| -> Vec<RunSummary> {
+        let mut v: Vec<RunSummary> = sweep_jobs
+            .iter()
+            .zip(&sweep_runs)
+            .filter(|(j, _)| j.ts == ts && j.kind == kind)
+            .map(|(_, r)| r.summary.clone())
+            .collect();
+        let own = if kind == ControllerKind::Rbl {
+            &sec.rbl
+        } else {
+            &sec.ral
+        };
+        v.extend(own.iter().map(|r| r.summary.clone()));
+        v.sort_by(|a, b| a.gamma.unwrap_or(0.0).total_cmp(&b.gamma.unwrap_or(0.0)));
+        v
+    };
+    let sweeps: Vec<(Vec<RunSummary>, Vec<RunSummary>)> = sections
+        .iter()
+        .map(|sec| {
+            (
+                sweep_of(sec.ts, ControllerKind::Rbl, sec),
+                sweep_of(sec.ts, ControllerKind::Ral, sec),
+            )
+        })
+        .collect();
+
+    // 4. Verify.
+    // `rled verify`'s own bar (one per phase: Monte Carlo, search, validation, sensitivity).
+    let st = Stage::new("verify", 0);
+    let bar = super::verify::Bar::new(false);
+    let n = s.verify.sample_count();
+    let indices: Vec<u64> = (0..n).collect();
+    bar.phase("verify: monte carlo", n);
+    let rows = super::verify::with_systems(&s, |sys| {
+        Ok(rled_verify::run_samples(sys, &s.verify, &indices, &bar))
+    })?;
+    let verify_report = super::verify::complete(&s, rows, &bar)?;
+    bar.finish();
+    stages.push(st.done());
+
+    // 5. Claims, figures, page.
+    let st = Stage::new("figures and page", 0);
+    let claim_sets: Vec<Vec<Claim>> = sections.iter().map(claims).collect();
+    let names = ["j1", "j2", "j3", "d1", "d2"];
+    let mut figs = Vec::new();
+    for (sec, (rbl, ral)) in sections.iter().zip(&sweeps) {
+        figs.extend(section_figures(sec, &names));
+        figs.extend(sweep_figures(rbl, ral, sec.ts));
+    }
+    st.phase("figures", figs.len() as u64);
+    let rendered = render_all(&figs)?;
+    let VerifySection {
+        blocks: verify_blocks,
+        figures: verify_figs,
+        traces: witness_traces,
+    } = verify_section(&s, &verify_report)?;
+
+    let mut traces: Vec<(String, Vec<u8>)> = Vec::new();
+    for sec in &sections {
+        for r in all_runs(sec) {
+            traces.push((
+                format!("{}-{}.csv", ts_id(sec.ts), r.id),
+                r.trace.to_csv().into_bytes(),
+            ));
+        }
+    }
+    traces.extend(witness_traces);
+    let mut all_figs: Vec<Rendered> = rendered;
+    all_figs.extend(verify_figs);
+
+    let mut listed: Vec<String> = vec![
+        "index.html".into(),
+        "report.json".into(),
+        "bounds.json".into(),
+        "verify.json".into(),
+        "claims.md".into(),
+    ];
+    listed.extend(traces.iter().map(|(n, _)| format!("traces/{n}")));
+    for f in &all_figs {
+        listed.push(format!("figures/{}.png", f.stem));
+        listed.push(format!("figures/{}.svg", f.stem));
+    }
+    let stage_seconds = {
+        let mut v = stages.clone();
+        v.push((st.name.clone(), st.start.elapsed().as_secs_f64()));
+        v
+    };
+    let periods: Vec<PeriodRecord> = sections
+        .iter()
+        .zip(&claim_sets)
+        .zip(&sweeps)
+        .map(|((sec, c), (rbl, ral))| PeriodRecord {
+            ts: sec.ts,
+            runs: all_runs(sec)
+                .map(|r| RunRecord {
+                    id: &r.id,
+                    name: &r.name,
+                    paper_figures: &r.paper_figures,
+                    trace: format!("traces/{}-{}.csv", ts_id(sec.ts), r.id),
+                    summary: &r.summary,
+                })
+                .collect(),
+            claims: c,
+            sweep: rbl.iter().chain(ral).collect(),
+        })
+        .collect();
+    let summary = Summary {
+        schema_version: 1,
+        tool: format!("rled {}", env!("CARGO_PKG_VERSION")),
+        what: "rled reproduce: the paper's §5 (Ishii, Shen and Qu) regenerated from the built-in scenario",
+        budget: if args.quick { "quick" } else { "default" },
+        scenario: &s,
+        steady_state_error: SS_DEFINITION,
+        periods,
+        bounds: "bounds.json",
+        verify: "verify.json",
+        stage_seconds: stage_seconds.clone(),
+        files: &listed,
+    };
+    let md = claims_markdown(&PERIODS, &claim_sets);
+    let html = page(
+        &s,
+        &bounds,
+        &sections,
+        &claim_sets,
+        &all_figs,
+        verify_blocks,
+        &listed,
+        args.quick,
+    )?;
+
+    write_files(&args.out.join("figures"), &figure_files(&all_figs))?;
+    write_files(&args.out.join("traces"), &traces)?;
+    write_files(
+        &args.out,
+        &[
+            ("bounds.json".into(), json_bytes(&bounds)?),
+            ("verify.json".into(), json_bytes(&verify_report)?),
+            ("report.json".into(), json_bytes(&summary)?),
+            ("claims.md".into(), md.into_bytes()),
+            ("index.html".into(), html.into_bytes()),
+        ],
+    )?;
+    stages.push(st.done());
+
+    println!(
+        "rled reproduce: the claims of §5 ({} budget)",
+        if args.quick { "quick" } else { "default" }
+    );
+    print!("{}", claims_text(&PERIODS, &claim_sets));
+    println!("{SS_DEFINITION}");
+    println!("verify (ts = {} ms):", fmt_g(s.simulation.ts * 1e3));
+    print!("{}", super::verify::human(&verify_report));
+    let times: Vec<String> = stages
+        .iter()
+        .map(|(n, t)| format!("{n} {t:.1} s"))
+        .collect();
+    println!(
+        "wrote {} files to {} (open {}/index.html) in {:.1} s: {}",
+        listed.len(),
+        args.out.display(),
+        args.out.display(),
+        t0.elapsed().as_secs_f64(),
+        times.join(", ")
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn all_runs(sec: &Section5) -> impl Iterator<Item = &Run> {
+    std::iter::once(&sec.baseline)
+        .chain([&sec.rb])
+        .chain(&sec.rbl)
+        .chain(&sec.ral)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn page(
+    s: &Scenario,
+    bounds: &rled_bounds::BoundsReport,
+    sections: &[Section5],
+    claim_sets: &[Vec<Claim>],
+    figs: &[Rendered],
+    verify_blocks: Vec<Block>,
+    listed: &[String],
+    quick: bool,
+) -> anyhow::Result<String> {
+    let mut b = vec![Block::Paragraph(format!(
+        "Ishii, Shen and Qu, §5, regenerated by `rled reproduce`{} from the built-in scenario: the plant carries the 250 g payload, RB and RBL use a(0 g), RAL starts there; θd = (π/4) sin(0.8πt)·[1, −1], w = [1.0, 0.1] sin(1.5πt) N·m; exact velocity measurement; every run at ts = 1 ms (the paper's) and at 0.1 ms (near the continuous-time limit the proof speaks of), 10 RK4 substeps per period, 10 s.",
+        if quick {
+            " --quick (reduced verify budget)"
+        } else {
+            ""
+        }
+    ))];
+    b.push(Block::Heading("Claims of §5".into()));
+    b.push(Block::Paragraph(format!(
+        "Each claim as a computed inequality, with the numbers that decide it and the run(s) that decide it, at both sampling periods. {SS_DEFINITION}. Nothing is tuned to pass."
+    )));
+    b.push(claims_table(&PERIODS, claim_sets));
+    b.push(Block::Heading("Bounds beside the paper's values".into()));
+    b.push(Block::Paragraph(
+        "ζ, ξ and λmax computed by `rled bounds` from the model (LP fits validated on fresh samples, λmax certified by an SDP), beside the constants the paper uses (ζ0 = ξ0 = 0 on purpose). The runs below use the paper's constants.".into(),
+    ));
+    b.push(bounds_table(
+        bounds,
+        &paper::gains().zeta,
+        &paper::gains().xi,
+        paper::LAMBDA_MAX,
+    ));
+    for sec in sections {
+        let id = ts_id(sec.ts);
+        b.push(Block::Heading(format!(
+            "Figures 2–14 at ts = {}",
+            ts_label(sec.ts)
+        )));
+        b.extend(
+            figs.iter()
+                .filter(|f| f.stem.starts_with(&format!("{id}-")))
+                .map(Rendered::block),
+        );
+        b.push(Block::Heading(format!(
+            "The γ trade-off at ts = {}",
+            ts_label(sec.ts)
+        )));
+        b.extend(
+            figs.iter()
+                .filter(|f| f.stem.starts_with(&format!("sweep-{id}-")))
+                .map(Rendered::block),
+        );
+    }
+    b.push(Block::Heading(format!(
+        "Verification at ts = {} ms",
+        fmt_g(s.simulation.ts * 1e3)
+    )));
+    b.extend(verify_blocks);
+    b.push(Block::Heading("Scenario".into()));
+    b.push(Block::Pre(toml::to_string(s)?));
+    b.push(Block::Heading("Files".into()));
+    b.push(links(listed));
+    Ok(document(
+        "rled reproduce: §5 of Ishii, Shen and Qu, regenerated",
+        &b,
+    ))
 }
