@@ -148,7 +148,7 @@ fn design_list(s: &Scenario) -> Vec<(ControllerKind, Option<f64>)> {
 }
 
 /// Build the closed loops and run `f` on them.
-fn with_systems<R>(
+pub fn with_systems<R>(
     s: &Scenario,
     f: impl FnOnce(&[&dyn TestSystem]) -> anyhow::Result<R>,
 ) -> anyhow::Result<R> {
