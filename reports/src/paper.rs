@@ -327,17 +327,19 @@ fn estimate_claim(s: &Section5, lo: usize) -> Claim {
     let mut worst_out = 0.0f64;
     for (i, c) in cols.iter().enumerate() {
         for &v in c.iter().flatten() {
-            let ex = (s.a_min[i] - v).max(v - s.a_max[i]);
-            if !(ex <= 0.0) {
+            let inside = v >= s.a_min[i] && v <= s.a_max[i];
+            if !inside {
                 in_box = false;
-                worst_out = worst_out.max(if ex.is_nan() { f64::INFINITY } else { ex });
+                let ex = (s.a_min[i] - v).max(v - s.a_max[i]);
+                worst_out = worst_out.max(if v.is_nan() { f64::INFINITY } else { ex });
             }
         }
     }
     let fin = r.summary.final_params.clone().unwrap_or_default();
     if let Some(f) = &r.summary.final_params {
         for (i, &v) in f.iter().enumerate() {
-            if !(v >= s.a_min[i] && v <= s.a_max[i]) {
+            let inside = v >= s.a_min[i] && v <= s.a_max[i];
+            if !inside {
                 in_box = false;
             }
         }

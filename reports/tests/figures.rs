@@ -137,3 +137,37 @@ fn html_is_self_contained_and_escaped() {
         assert!(!doc.contains(external), "external reference {external:?}");
     }
 }
+
+#[test]
+fn png_bytes_match_the_file_renderer() {
+    let f = sample_line();
+    let bytes = f.to_png().unwrap();
+    let dir = std::env::temp_dir().join(format!("rled-pngb-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("b.png");
+    std::fs::write(&p, &bytes).unwrap();
+    let (w, h, ink) = png_stats(&p);
+    assert_eq!((w, h), SIZE);
+    assert!(ink > 5_000);
+    // Compressed: a flat-colour plot is far below the raw 1.5 MB.
+    assert!(bytes.len() < 300_000, "{} bytes", bytes.len());
+}
+
+#[test]
+fn cell_tables_mark_each_verdict_cell() {
+    let doc = document(
+        "t",
+        &[Block::Cells {
+            id: "claims".into(),
+            header: vec!["claim".into(), "1 ms".into(), "0.1 ms".into()],
+            rows: vec![vec![
+                ("a < b".into(), String::new()),
+                ("FAILS".into(), "fail".into()),
+                ("holds".into(), "pass".into()),
+            ]],
+        }],
+    );
+    assert!(
+        doc.contains("<td>a &lt; b</td><td class=\"fail\">FAILS</td><td class=\"pass\">holds</td>")
+    );
+}

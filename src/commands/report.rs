@@ -39,7 +39,7 @@ pub fn load_report(path: &Path) -> anyhow::Result<Report> {
         .with_context(|| format!("cannot read report {}", path.display()))?;
     let value: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a JSON document", path.display()))?;
-    if value.get("claims").is_some() && value.get("schema_version").is_some() {
+    if value.get("periods").is_some() && value.get("verify").is_some() {
         anyhow::bail!(
             "{}: this is the summary of `rled reproduce`; draw its verify report instead (verify.json beside it)",
             path.display()

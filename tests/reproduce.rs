@@ -1,0 +1,452 @@
+//! End-to-end tests of `rled reproduce` and `rled report`: every file listed is written,
+//! every figure is a valid PNG/SVG of the stated size, not blank, with its title and axis
+//! labels as text; index.html is well-formed, self-contained, and has one claims row per
+//! claim; bad input exits 2 and writes nothing.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+fn rled(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rled"))
+        .args(args)
+        .output()
+        .expect("the rled binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rled-repro-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// One `rled reproduce --quick` shared by the tests (it takes a few seconds in release).
+fn quick() -> &'static (PathBuf, String) {
+    static DIR: OnceLock<(PathBuf, String)> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = tmpdir("quick");
+        let o = rled(&["reproduce", "--quick", "--out", dir.to_str().unwrap()]);
+        assert!(o.status.success(), "reproduce failed: {}", stderr(&o));
+        (dir, String::from_utf8_lossy(&o.stdout).into_owned())
+    })
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+/// Decode a PNG: (width, height, pixels that are not the white background).
+fn png_stats(path: &Path) -> (u32, u32, usize) {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let ch = info.color_type.samples();
+    let ink = buf[..info.buffer_size()]
+        .chunks(ch)
+        .filter(|p| p.iter().take(3).any(|&c| c != 255))
+        .count();
+    (info.width, info.height, ink)
+}
+
+/// Un-escape the few entities plotters writes in SVG text.
+fn svg_text(svg: &str) -> String {
+    svg.replace("&amp;", "&")
+        .replace("&lt;", "<")
+        .replace("&gt;", ">")
+        .replace("&quot;", "\"")
+        .replace("&#39;", "'")
+}
+
+#[test]
+fn reproduce_writes_every_file_it_lists() {
+    let (dir, stdout) = quick();
+    let report = json(&dir.join("report.json"));
+    let files = report["files"].as_array().unwrap();
+    assert!(files.len() > 100, "only {} files listed", files.len());
+    for f in files {
+        let p = dir.join(f.as_str().unwrap());
+        let meta = std::fs::metadata(&p).unwrap_or_else(|_| panic!("{} missing", p.display()));
+        assert!(meta.len() > 0, "{} is empty", p.display());
+    }
+    // No temporary files left behind.
+    for sub in [dir.clone(), dir.join("figures"), dir.join("traces")] {
+        for e in std::fs::read_dir(&sub).unwrap() {
+            let name = e.unwrap().file_name().to_string_lossy().into_owned();
+            assert!(!name.contains(".tmp-"), "leftover {name}");
+        }
+    }
+    // The counterparts of Figures 2–14 at both periods, the sweep, the verify figures.
+    for ts in ["1ms", "0.1ms"] {
+        for run in [
+            "w0-rbl-0.15",
+            "rb",
+            "rbl-1",
+            "rbl-0.3",
+            "rbl-0.15",
+            "ral-1",
+            "ral-0.3",
+            "ral-0.15",
+        ] {
+            for what in ["position", "velocity", "voltage"] {
+                let stem = format!("figures/{ts}-{run}-{what}.png");
+                assert!(files.iter().any(|f| f == &stem), "{stem} not listed");
+            }
+            assert!(files.iter().any(|f| f == &format!("traces/{ts}-{run}.csv")));
+        }
+        for stem in [
+            format!("figures/{ts}-ral-0.15-estimates.svg"),
+            format!("figures/sweep-{ts}-ratio.svg"),
+            format!("figures/sweep-{ts}-voltage.svg"),
+        ] {
+            assert!(files.iter().any(|f| f == &stem), "{stem} not listed");
+        }
+    }
+    for stem in [
+        "hist-rbl-0.15",
+        "hist-rb",
+        "sensitivity-ral-1",
+        "witness-rbl-0.15-w",
+        "witness-rbl-0.15-l2",
+    ] {
+        assert!(
+            files.iter().any(|f| f == &format!("figures/{stem}.png")),
+            "{stem} not listed"
+        );
+    }
+    // The verify report beside it is a verify report `rled report` can read back.
+    let v = json(&dir.join("verify.json"));
+    assert_eq!(v["designs"].as_array().unwrap().len(), 7);
+    // Stdout carries the claims table.
+    assert!(
+        stdout.contains("w0-near-zero") && stdout.contains("0.1 ms"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn figures_are_valid_sized_inked_and_labelled() {
+    let (dir, _) = quick();
+    let figdir = dir.join("figures");
+    let mut pngs = 0;
+    for e in std::fs::read_dir(&figdir).unwrap() {
+        let p = e.unwrap().path();
+        match p.extension().and_then(|x| x.to_str()) {
+            Some("png") => {
+                let (w, h, ink) = png_stats(&p);
+                assert_eq!((w, h), rled_reports::figure::SIZE, "{}", p.display());
+                assert!(ink > 5_000, "{} nearly blank ({ink} pixels)", p.display());
+                assert!(
+                    p.with_extension("svg").exists(),
+                    "{} has no SVG",
+                    p.display()
+                );
+                pngs += 1;
+            }
+            Some("svg") => {
+                let svg = std::fs::read_to_string(&p).unwrap();
+                assert!(svg.trim_start().starts_with("<svg"), "{}", p.display());
+                assert!(svg.contains("width=\"960\"") && svg.contains("height=\"540\""));
+                assert!(svg.trim_end().ends_with("</svg>"));
+                let text = svg_text(&svg);
+                assert!(
+                    text.contains("time t [s]") || text.contains("[-]") || text.contains("[s]"),
+                    "{}: no axis label with a unit",
+                    p.display()
+                );
+                assert!(
+                    text.matches("<text").count() >= 6,
+                    "{}: too little text",
+                    p.display()
+                );
+            }
+            _ => {}
+        }
+    }
+    assert!(pngs > 50, "only {pngs} PNG figures");
+    // Titles and axis labels of a few figures, exactly.
+    for (file, texts) in [
+        (
+            "1ms-rbl-0.15-position.svg",
+            &[
+                "Position errors: RBL controller (γ = 0.15) (ts = 1 ms)",
+                "time t [s]",
+                "position error e [rad]",
+                "e of link 1",
+                "e of link 2",
+            ][..],
+        ),
+        (
+            "0.1ms-rb-voltage.svg",
+            &[
+                "Input voltages: RB controller (γ = ∞) (ts = 0.1 ms)",
+                "voltage v [V]",
+                "v1 (motor 1)",
+            ][..],
+        ),
+        (
+            "1ms-ral-0.15-estimates.svg",
+            &[
+                "Estimated parameters: RAL controller (γ = 0.15) (ts = 1 ms)",
+                "â_i / a_i(250 g) [-]",
+                "real value a(250 g)",
+            ][..],
+        ),
+        (
+            "sweep-1ms-ratio.svg",
+            &["design γ [-]", "‖z‖_T / ‖w‖_T [-]", "ratio = γ"][..],
+        ),
+        ("hist-rbl-0.3.svg", &["γ_eff [-]", "samples", "γ = 0.3"][..]),
+        (
+            "sensitivity-rbl-0.15.svg",
+            &["sampling period ts [s]", "max γ_eff [-]", "γ = 0.15"][..],
+        ),
+        (
+            "witness-ral-0.15-w.svg",
+            &["torque disturbance w [N·m]", "time t [s]"][..],
+        ),
+    ] {
+        let svg = svg_text(&std::fs::read_to_string(figdir.join(file)).unwrap());
+        for t in texts {
+            assert!(svg.contains(t), "{file} lacks {t:?}");
+        }
+    }
+}
+
+/// A light well-formedness check: every element opened is closed in order (void elements
+/// and self-closing tags aside), attributes are quoted.
+fn check_well_formed(html: &str) -> Result<usize, String> {
+    const VOID: [&str; 6] = ["meta", "br", "hr", "img", "input", "link"];
+    let mut stack: Vec<String> = Vec::new();
+    let mut rest = html;
+    let mut elements = 0;
+    while let Some(i) = rest.find('<') {
+        rest = &rest[i..];
+        let end = rest.find('>').ok_or("unterminated tag")?;
+        let tag = &rest[1..end];
+        rest = &rest[end + 1..];
+        if tag.starts_with('!') || tag.starts_with('?') {
+            continue;
+        }
+        if let Some(name) = tag.strip_prefix('/') {
+            let name = name.trim().to_ascii_lowercase();
+            match stack.pop() {
+                Some(open) if open == name => {}
+                other => return Err(format!("</{name}> closes {other:?}")),
+            }
+            continue;
+        }
+        let name: String = tag
+            .chars()
+            .take_while(|c| !c.is_whitespace() && *c != '/')
+            .collect::<String>()
+            .to_ascii_lowercase();
+        if name.is_empty() {
+            return Err(format!("bad tag <{tag}>"));
+        }
+        if tag.matches('"').count() % 2 != 0 {
+            return Err(format!("unbalanced quotes in <{tag}>"));
+        }
+        elements += 1;
+        if tag.ends_with('/') || VOID.contains(&name.as_str()) {
+            continue;
+        }
+        if name == "style" {
+            let close = rest.find("</style>").ok_or("unclosed style")?;
+            rest = &rest[close + "</style>".len()..];
+            continue;
+        }
+        stack.push(name);
+    }
+    if stack.is_empty() {
+        Ok(elements)
+    } else {
+        Err(format!("unclosed: {stack:?}"))
+    }
+}
+
+#[test]
+fn index_html_is_self_contained_with_one_row_per_claim() {
+    let (dir, _) = quick();
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    let n = check_well_formed(&html).unwrap_or_else(|e| panic!("index.html: {e}"));
+    assert!(n > 1000, "only {n} elements");
+    for external in [
+        "<script",
+        "<link",
+        "src=\"http",
+        "href=\"http",
+        "@import",
+        "url(",
+        "<img",
+        "<iframe",
+    ] {
+        assert!(!html.contains(external), "external reference {external:?}");
+    }
+    // Figures inline.
+    assert!(html.matches("<svg").count() > 50);
+    // The claims table: one row per claim of report.json, both periods.
+    let report = json(&dir.join("report.json"));
+    let periods = report["periods"].as_array().unwrap();
+    assert_eq!(periods.len(), 2);
+    let claims = periods[0]["claims"].as_array().unwrap();
+    assert_eq!(claims.len(), periods[1]["claims"].as_array().unwrap().len());
+    assert!(claims.len() >= 13, "{} claims", claims.len());
+    let start = html.find("<table id=\"claims\">").expect("claims table");
+    let table = &html[start..start + html[start..].find("</table>").unwrap()];
+    let rows = table.matches("<tr>").count() - 1; // header row
+    assert_eq!(rows, claims.len());
+    // Rows in the order of report.json, each with its decided-by run.
+    let mut at = 0;
+    for c in claims {
+        let by = c["decided_by"].as_str().unwrap().replace('&', "&amp;");
+        let pos = table[at..]
+            .find(&format!("<td>{by}</td>"))
+            .unwrap_or_else(|| panic!("row for {} missing", c["id"]));
+        at += pos + 1;
+    }
+    // Each row has a verdict cell per period.
+    assert_eq!(
+        table.matches("<td class=\"pass\">").count() + table.matches("<td class=\"fail\">").count(),
+        2 * claims.len()
+    );
+    // The links point at files that exist beside the page.
+    for part in html.split("href=\"").skip(1) {
+        let href = &part[..part.find('"').unwrap()];
+        assert!(dir.join(href).exists(), "link to missing {href}");
+    }
+    for section in [
+        "Bounds beside the paper",
+        "Verification",
+        "Scenario",
+        "bounds.json",
+        "verify.json",
+    ] {
+        assert!(html.contains(section), "index.html lacks {section:?}");
+    }
+}
+
+#[test]
+fn claims_are_computed_from_the_runs_not_asserted() {
+    let (dir, _) = quick();
+    let report = json(&dir.join("report.json"));
+    for p in report["periods"].as_array().unwrap() {
+        let runs = p["runs"].as_array().unwrap();
+        let ss = |id: &str| -> f64 {
+            let r = runs.iter().find(|r| r["id"] == id).unwrap();
+            r["summary"]["steady_state"]["max_abs_e"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .fold(0.0, f64::max)
+        };
+        let claim = |id: &str| -> bool {
+            p["claims"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|c| c["id"] == id)
+                .unwrap()["holds"]
+                .as_bool()
+                .unwrap()
+        };
+        // Recompute two claims from the stored summaries.
+        assert_eq!(
+            claim("rbl-monotone"),
+            ss("rbl-1") > ss("rbl-0.3") && ss("rbl-0.3") > ss("rbl-0.15")
+        );
+        assert_eq!(claim("ral-beats-rbl"), ss("ral-1") <= 0.8 * ss("rbl-1"));
+        for id in [
+            "rbl-1", "rbl-0.3", "rbl-0.15", "ral-1", "ral-0.3", "ral-0.15",
+        ] {
+            let r = runs.iter().find(|r| r["id"] == id).unwrap();
+            assert_eq!(
+                claim(&format!("l2-{id}")),
+                r["summary"]["spec_holds"].as_bool().unwrap()
+            );
+        }
+    }
+}
+
+#[test]
+fn report_draws_a_verify_report() {
+    let (dir, _) = quick();
+    let out = tmpdir("report");
+    let o = rled(&[
+        "report",
+        dir.join("verify.json").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    check_well_formed(&html).unwrap();
+    assert!(html.contains("<table id=\"verdicts\">"));
+    assert!(out.join("report.json").exists());
+    for stem in [
+        "hist-ral-0.15",
+        "sensitivity-rbl-1",
+        "witness-ral-1-response",
+    ] {
+        let (w, h, ink) = png_stats(&out.join(format!("figures/{stem}.png")));
+        assert_eq!((w, h), (960, 540));
+        assert!(ink > 5_000);
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn bad_input_exits_2_and_writes_nothing() {
+    // --out is a file.
+    let d = tmpdir("bad");
+    std::fs::create_dir_all(&d).unwrap();
+    let file = d.join("not-a-dir");
+    std::fs::write(&file, "x").unwrap();
+    let o = rled(&["reproduce", "--quick", "--out", file.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--out") && stderr(&o).lines().count() == 1,
+        "{}",
+        stderr(&o)
+    );
+    // report: a missing file, a non-report, a reproduce summary.
+    let out = d.join("out");
+    let junk = d.join("junk.json");
+    std::fs::write(&junk, "{\"a\": 1}").unwrap();
+    for (args, needle) in [
+        (
+            vec!["report", "/nonexistent/r.json", "--out"],
+            "cannot read",
+        ),
+        (
+            vec!["report", junk.to_str().unwrap(), "--out"],
+            "not a verify report",
+        ),
+    ] {
+        let mut a = args.clone();
+        a.push(out.to_str().unwrap());
+        let o = rled(&a);
+        assert_eq!(o.status.code(), Some(2), "{a:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{a:?}: {}", stderr(&o));
+        assert!(!out.exists(), "{a:?} wrote {}", out.display());
+    }
+    let (qdir, _) = quick();
+    let o = rled(&[
+        "report",
+        qdir.join("report.json").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("verify.json"), "{}", stderr(&o));
+    assert!(!out.exists());
+    // Unknown flag.
+    let o = rled(&["reproduce", "--budget", "3"]);
+    assert_eq!(o.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&d);
+}
