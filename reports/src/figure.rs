@@ -236,7 +236,22 @@ impl Figure {
         } else {
             xs.collect()
         };
-        let (x0, x1) = range(xs.iter().copied()).ok_or_else(empty)?;
+        let (x0, x1) = if p.log_x {
+            // Pad by a factor, not an amount: an additive pad can cross zero.
+            let (lo, hi) = xs
+                .iter()
+                .filter(|x| x.is_finite())
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+                    (lo.min(x), hi.max(x))
+                });
+            if lo > hi {
+                return Err(empty());
+            }
+            let f = if hi > lo { (hi / lo).powf(0.05) } else { 2.0 };
+            (lo / f, hi * f)
+        } else {
+            range(xs.iter().copied()).ok_or_else(empty)?
+        };
         let (y0, y1) = range(
             p.series
                 .iter()
@@ -257,6 +272,7 @@ impl Figure {
                     .configure_mesh()
                     .x_desc(&p.x_label)
                     .y_desc(&p.y_label)
+                    .x_label_formatter(&|x| tick(*x))
                     .label_style(("sans-serif", 16))
                     .axis_desc_style(("sans-serif", 18))
                     .draw()
@@ -416,6 +432,24 @@ impl Figure {
             .draw()
             .map_err(|e| self.err(e))?;
         Ok(())
+    }
+}
+
+/// A tick label: at most four significant digits, no float noise (`9.999999` → `10`).
+fn tick(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let mag = x.abs().log10().floor() as i32;
+    if !(-4..6).contains(&mag) {
+        return format!("{x:.2e}");
+    }
+    let decimals = (3 - mag).max(0) as usize;
+    let s = format!("{x:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
     }
 }
 
