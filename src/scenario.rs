@@ -5,10 +5,10 @@
 use anyhow::Context;
 use rled_bounds::BoundsSettings;
 use rled_synth::error::{SynthError, finite, length, non_negative, positive};
-use rled_synth::{Arm, ControllerKind, Gains, Params, TwoLinkHorizontal, paper};
+use rled_synth::{Arm, ControllerKind, Gains, Params, paper};
 use rled_verify::{DisturbanceSpec, SimSettings, VerifySettings};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The arm models `rled` knows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -17,34 +17,111 @@ pub enum ArmModel {
     /// The paper's horizontal two-link arm (§5), `a = [j1, j2, j3, d1, d2]`.
     #[default]
     TwoLinkHorizontal,
+    /// The two-link arm in a vertical plane (Remark 5), `a = [j1, j2, j3, d1, d2, g1, g2]`.
+    TwoLinkVertical,
+    /// A serial chain of revolute joints read from `arm.urdf`; `a` holds the ten standard
+    /// inertial parameters of each link and a viscous friction coefficient per joint.
+    Urdf,
 }
 
 /// `[arm]`: the arm and its parameters as a function of the payload.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(deny_unknown_fields)]
 pub struct ArmSpec {
     /// Which arm.
+    #[serde(default)]
     pub model: ArmModel,
-    /// Parameters identified with no payload, `a(0)`.
-    pub params_empty: Vec<f64>,
-    /// Parameters identified with the payload `payload_max`.
-    pub params_loaded: Vec<f64>,
+    /// Parameters with no payload, `a(0)` (closed-form models; the paper's for
+    /// `two-link-horizontal` when left out; from the file for `urdf`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub params_empty: Option<Vec<f64>>,
+    /// Parameters with the payload `payload_max`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub params_loaded: Option<Vec<f64>>,
     /// The payload at which `params_loaded` was identified, kg.
+    #[serde(default = "default_payload")]
     pub payload_max: f64,
     /// The payload the plant carries, kg: the plant runs with `a(payload)`.
+    #[serde(default = "default_payload")]
     pub payload: f64,
+    /// `urdf`: the URDF file, relative to the scenario file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub urdf: Option<PathBuf>,
+    /// `urdf`: gravity in the URDF's root frame, m/s² (default `[0, 0, −9.81]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<Vec<f64>>,
+    /// `urdf`: viscous friction per joint, N·m·s/rad (default: the URDF's `<dynamics damping>`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction: Option<Vec<f64>>,
+    /// `urdf`: where the point payload sits, in the last link's frame, m (default: its origin).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub payload_com: Option<Vec<f64>>,
+    /// `urdf`: the file's text and the parameters computed from it, filled by
+    /// [`Scenario::from_file`].
+    #[serde(skip)]
+    pub resolved: Option<ResolvedUrdf>,
+}
+
+fn default_payload() -> f64 {
+    paper::PAYLOAD_MAX
+}
+
+/// A URDF arm as read from its file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedUrdf {
+    /// The URDF text.
+    pub text: String,
+    /// Number of moving joints.
+    pub joints: usize,
+    /// Gravity in the root frame.
+    pub gravity: [f64; 3],
+    /// `a(0)`.
+    pub params_empty: Vec<f64>,
+    /// `a(payload_max)`.
+    pub params_loaded: Vec<f64>,
 }
 
 impl Default for ArmSpec {
     fn default() -> Self {
         Self {
             model: ArmModel::TwoLinkHorizontal,
-            params_empty: paper::PARAMS_EMPTY.to_vec(),
-            params_loaded: paper::PARAMS_LOADED.to_vec(),
+            params_empty: Some(paper::PARAMS_EMPTY.to_vec()),
+            params_loaded: Some(paper::PARAMS_LOADED.to_vec()),
             payload_max: paper::PAYLOAD_MAX,
             payload: paper::PAYLOAD_MAX,
+            urdf: None,
+            gravity: None,
+            friction: None,
+            payload_com: None,
+            resolved: None,
         }
     }
+}
+
+/// Calls `f::<A, N, P>(pre…, arm, post…)` with the scenario's arm, for every model and
+/// every supported number of URDF joints (1–7). `f` is a generic function
+/// `fn f<A: Arm<N, P>, const N: usize, const P: usize>(…)`; the macro evaluates to its
+/// result, or to an `anyhow` error if the arm cannot be built.
+#[macro_export]
+macro_rules! with_arm {
+    ($s:expr, $f:ident, [$($pre:expr),*], [$($post:expr),*]) => {{
+        let s: &$crate::scenario::Scenario = $s;
+        match s.arm.model {
+            $crate::scenario::ArmModel::TwoLinkHorizontal => $f::<_, 2, 5>($($pre,)* rled_synth::TwoLinkHorizontal $(, $post)*),
+            $crate::scenario::ArmModel::TwoLinkVertical => $f::<_, 2, 7>($($pre,)* rled_synth::TwoLinkVertical $(, $post)*),
+            $crate::scenario::ArmModel::Urdf => match s.urdf_joints() {
+                Ok(1) => $f::<_, 1, 11>($($pre,)* s.urdf_chain::<1, 11>()? $(, $post)*),
+                Ok(2) => $f::<_, 2, 22>($($pre,)* s.urdf_chain::<2, 22>()? $(, $post)*),
+                Ok(3) => $f::<_, 3, 33>($($pre,)* s.urdf_chain::<3, 33>()? $(, $post)*),
+                Ok(4) => $f::<_, 4, 44>($($pre,)* s.urdf_chain::<4, 44>()? $(, $post)*),
+                Ok(5) => $f::<_, 5, 55>($($pre,)* s.urdf_chain::<5, 55>()? $(, $post)*),
+                Ok(6) => $f::<_, 6, 66>($($pre,)* s.urdf_chain::<6, 66>()? $(, $post)*),
+                Ok(7) => $f::<_, 7, 77>($($pre,)* s.urdf_chain::<7, 77>()? $(, $post)*),
+                Ok(n) => Err(anyhow::anyhow!("arm.urdf: {n} moving joints: rled handles 1 to 7")),
+                Err(e) => Err(e),
+            },
+        }
+    }};
 }
 
 /// `[motors]`: one DC motor per joint.
@@ -148,19 +225,149 @@ pub struct Scenario {
 }
 
 impl Scenario {
-    /// Read and parse a scenario file. Errors name the file, the line and the key.
+    /// Read and parse a scenario file, resolving the paths in it (`controller.bounds`,
+    /// `arm.urdf`) relative to the file, reading the URDF, and deriving the gains left
+    /// as empty lists. Errors name the file, the line and the key.
     pub fn from_file(path: &Path) -> anyhow::Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read scenario file {}", path.display()))?;
         let mut s =
             Self::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        if let Some(b) = &s.controller.bounds {
-            if b.is_relative() {
-                let dir = path.parent().unwrap_or(Path::new(""));
-                s.controller.bounds = Some(dir.join(b));
+        let dir = path.parent().unwrap_or(Path::new(""));
+        for p in [&mut s.controller.bounds, &mut s.arm.urdf]
+            .into_iter()
+            .flatten()
+        {
+            if p.is_relative() {
+                *p = dir.join(&*p);
             }
         }
+        if s.arm.model == ArmModel::Urdf {
+            s.resolve_urdf()?;
+        }
+        s.derive_gains();
         Ok(s)
+    }
+
+    /// Read `arm.urdf` and compute `a(0)` and `a(payload_max)` from it.
+    fn resolve_urdf(&mut self) -> anyhow::Result<()> {
+        let a = &self.arm;
+        let path = a.urdf.as_ref().ok_or_else(|| {
+            SynthError::new("arm.urdf", "<missing>", "is required with model = \"urdf\"")
+        })?;
+        for (field, given) in [
+            ("arm.params_empty", a.params_empty.is_some()),
+            ("arm.params_loaded", a.params_loaded.is_some()),
+        ] {
+            if given {
+                return Err(SynthError::new(
+                    field,
+                    "<given>",
+                    "is not used with model = \"urdf\": the parameters come from the URDF",
+                )
+                .into());
+            }
+        }
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("arm.urdf: cannot read {}", path.display()))?;
+        let urdf_err = |e: SynthError| anyhow::anyhow!("arm.urdf {}: {e}", path.display());
+        let joints = rled_synth::urdf::count_moving_joints(&text).map_err(urdf_err)?;
+        let gravity = match &a.gravity {
+            None => [0.0, 0.0, -9.81],
+            Some(g) => {
+                length("arm.gravity", g.len(), 3)?;
+                for (i, x) in g.iter().enumerate() {
+                    finite(&format!("arm.gravity[{i}]"), *x)?;
+                }
+                [g[0], g[1], g[2]]
+            }
+        };
+        let (params_empty, params_loaded) = match joints {
+            1 => urdf_params::<1, 11>(&text, gravity, a),
+            2 => urdf_params::<2, 22>(&text, gravity, a),
+            3 => urdf_params::<3, 33>(&text, gravity, a),
+            4 => urdf_params::<4, 44>(&text, gravity, a),
+            5 => urdf_params::<5, 55>(&text, gravity, a),
+            6 => urdf_params::<6, 66>(&text, gravity, a),
+            7 => urdf_params::<7, 77>(&text, gravity, a),
+            n => anyhow::bail!(
+                "arm.urdf {}: {n} moving joints: rled handles 1 to 7",
+                path.display()
+            ),
+        }
+        .map_err(urdf_err)?;
+        self.arm.resolved = Some(ResolvedUrdf {
+            text,
+            joints,
+            gravity,
+            params_empty,
+            params_loaded,
+        });
+        Ok(())
+    }
+
+    /// Number of moving joints of the URDF arm.
+    pub fn urdf_joints(&self) -> anyhow::Result<usize> {
+        self.arm.resolved.as_ref().map(|r| r.joints).ok_or_else(|| {
+            anyhow::anyhow!(
+                "arm.urdf: the URDF was not read (model = \"urdf\" needs a scenario file)"
+            )
+        })
+    }
+
+    /// The URDF arm as a chain of `N` joints.
+    pub fn urdf_chain<const N: usize, const P: usize>(
+        &self,
+    ) -> anyhow::Result<rled_synth::chain::SerialChain<N, P>> {
+        let r = self
+            .arm
+            .resolved
+            .as_ref()
+            .ok_or_else(|| anyhow::anyhow!("arm.urdf: the URDF was not read"))?;
+        let g = nalgebra::Vector3::from(r.gravity);
+        Ok(rled_synth::urdf::load::<N, P>(&r.text, g)?.chain)
+    }
+
+    /// `(a(0), a(payload_max))` as lists: given, the paper's (horizontal arm), or from the URDF.
+    fn param_lists(&self) -> Result<(Vec<f64>, Vec<f64>), SynthError> {
+        let a = &self.arm;
+        if let Some(r) = &a.resolved {
+            return Ok((r.params_empty.clone(), r.params_loaded.clone()));
+        }
+        let pick = |given: &Option<Vec<f64>>, field: &str, paper: &[f64]| match (given, a.model) {
+            (Some(v), _) => Ok(v.clone()),
+            (None, ArmModel::TwoLinkHorizontal) => Ok(paper.to_vec()),
+            (None, _) => Err(SynthError::new(
+                field,
+                "<missing>",
+                "is required for this arm model",
+            )),
+        };
+        Ok((
+            pick(&a.params_empty, "arm.params_empty", &paper::PARAMS_EMPTY)?,
+            pick(&a.params_loaded, "arm.params_loaded", &paper::PARAMS_LOADED)?,
+        ))
+    }
+
+    /// Fill gains given as empty lists: `Γ = 0.01 I`, and RAL's box the payload range of
+    /// each parameter widened by 20 % of its magnitude on both sides.
+    fn derive_gains(&mut self) {
+        let Ok((e, l)) = self.param_lists() else {
+            return;
+        };
+        let g = &mut self.gains;
+        if g.adaptation.is_empty() {
+            g.adaptation = vec![0.01; e.len()];
+        }
+        if e.len() == l.len() {
+            let half = |i: usize| 0.2 * e[i].abs().max(l[i].abs());
+            if g.param_min.is_empty() {
+                g.param_min = (0..e.len()).map(|i| e[i].min(l[i]) - half(i)).collect();
+            }
+            if g.param_max.is_empty() {
+                g.param_max = (0..e.len()).map(|i| e[i].max(l[i]) + half(i)).collect();
+            }
+        }
     }
 
     /// Parse a scenario from TOML text; the error is one line with the line number, the
@@ -179,11 +386,9 @@ impl Scenario {
         })
     }
 
-    /// Check everything that does not depend on the arm's size, then the arm-specific parts.
-    pub fn validate(&self) -> Result<(), SynthError> {
-        match self.arm.model {
-            ArmModel::TwoLinkHorizontal => self.validate_for::<2, 5>(&TwoLinkHorizontal),
-        }
+    /// Check the whole scenario for its arm. Errors name the field, the value and the reason.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        with_arm!(self, validate_arm, [self], [])
     }
 
     fn validate_for<const N: usize, const P: usize>(
@@ -191,11 +396,28 @@ impl Scenario {
         arm: &impl Arm<N, P>,
     ) -> Result<(), SynthError> {
         let a = &self.arm;
-        length("arm.params_empty", a.params_empty.len(), P)?;
-        length("arm.params_loaded", a.params_loaded.len(), P)?;
+        if a.model != ArmModel::Urdf {
+            for (field, given) in [
+                ("arm.urdf", a.urdf.is_some()),
+                ("arm.gravity", a.gravity.is_some()),
+                ("arm.friction", a.friction.is_some()),
+                ("arm.payload_com", a.payload_com.is_some()),
+            ] {
+                if given {
+                    return Err(SynthError::new(
+                        field,
+                        "<given>",
+                        "is only used with model = \"urdf\"",
+                    ));
+                }
+            }
+        }
+        let (empty, loaded) = self.param_lists()?;
+        length("arm.params_empty", empty.len(), P)?;
+        length("arm.params_loaded", loaded.len(), P)?;
         for i in 0..P {
-            finite(&format!("arm.params_empty[{i}]"), a.params_empty[i])?;
-            finite(&format!("arm.params_loaded[{i}]"), a.params_loaded[i])?;
+            finite(&format!("arm.params_empty[{i}]"), empty[i])?;
+            finite(&format!("arm.params_loaded[{i}]"), loaded[i])?;
         }
         positive("arm.payload_max", a.payload_max)?;
         for (field, m) in [
@@ -219,10 +441,7 @@ impl Scenario {
         }
         // M must be positive-definite over the whole payload range: M is affine in a, so it
         // suffices at both ends; over θ, check the vertices the structure names, or a grid.
-        for (field, params) in [
-            ("arm.params_empty", &a.params_empty),
-            ("arm.params_loaded", &a.params_loaded),
-        ] {
+        for (field, params) in [("arm.params_empty", &empty), ("arm.params_loaded", &loaded)] {
             let p = Params::<P>::from_column_slice(params);
             for q in inertia_check_points::<N>(&arm.inertia_structure()) {
                 if arm.mass_matrix(&p, &q).cholesky().is_none() {
@@ -252,10 +471,13 @@ impl Scenario {
     }
 
     /// The parameters at payload `m`: `a(m) = a(0) + (m / payload_max)(a(max) − a(0))`.
+    /// Call after [`Scenario::validate`] (missing entries read as NaN, never a panic).
     pub fn params_at<const P: usize>(&self, m: f64) -> Params<P> {
-        let a0 = Params::<P>::from_column_slice(&self.arm.params_empty);
-        let a1 = Params::<P>::from_column_slice(&self.arm.params_loaded);
-        a0 + (a1 - a0) * (m / self.arm.payload_max)
+        let (e, l) = self.param_lists().unwrap_or_default();
+        let get = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
+        Params::<P>::from_fn(|i, _| {
+            get(&e, i) + (get(&l, i) - get(&e, i)) * (m / self.arm.payload_max)
+        })
     }
 
     /// The reference trajectory for an `N`-joint arm.
@@ -318,4 +540,50 @@ fn inertia_check_points<const N: usize>(
             })
             .collect(),
     }
+}
+
+fn validate_arm<A: Arm<N, P>, const N: usize, const P: usize>(
+    s: &Scenario,
+    arm: A,
+) -> anyhow::Result<()> {
+    Ok(s.validate_for(&arm)?)
+}
+
+/// `(a(0), a(payload_max))` of a URDF arm: the file's links and damping (or `arm.friction`),
+/// plus a point payload of `payload_max` at `payload_com` in the last link's frame.
+fn urdf_params<const N: usize, const P: usize>(
+    text: &str,
+    gravity: [f64; 3],
+    a: &ArmSpec,
+) -> Result<(Vec<f64>, Vec<f64>), SynthError> {
+    let arm = rled_synth::urdf::load::<N, P>(text, nalgebra::Vector3::from(gravity))?;
+    let mut empty = arm.params;
+    if let Some(f) = &a.friction {
+        length("arm.friction", f.len(), N)?;
+        for (i, x) in f.iter().enumerate() {
+            non_negative(&format!("arm.friction[{i}]"), *x)?;
+            empty[10 * N + i] = *x;
+        }
+    }
+    let c = match &a.payload_com {
+        None => nalgebra::Vector3::zeros(),
+        Some(c) => {
+            length("arm.payload_com", c.len(), 3)?;
+            for (i, x) in c.iter().enumerate() {
+                finite(&format!("arm.payload_com[{i}]"), *x)?;
+            }
+            nalgebra::Vector3::new(c[0], c[1], c[2])
+        }
+    };
+    positive("arm.payload_max", a.payload_max)?;
+    let point =
+        rled_synth::spatial::inertial_from_com(a.payload_max, &c, &nalgebra::Matrix3::zeros());
+    let mut loaded = empty;
+    for k in 0..10 {
+        loaded[10 * (N - 1) + k] += point[k];
+    }
+    Ok((
+        empty.iter().copied().collect(),
+        loaded.iter().copied().collect(),
+    ))
 }

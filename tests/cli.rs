@@ -47,7 +47,7 @@ fn paper_toml_is_the_default_scenario() {
     // And the default takes its numbers from rled_synth::paper.
     assert_eq!(
         parsed.arm.params_loaded,
-        rled_synth::paper::PARAMS_LOADED.to_vec()
+        Some(rled_synth::paper::PARAMS_LOADED.to_vec())
     );
     assert_eq!(parsed.gains, rled_synth::paper::gains());
 }

@@ -3,12 +3,12 @@
 //! (`--out`) and prints a table beside the paper's values (or the JSON with `--json`).
 
 use crate::output::{json_bytes, write_atomic};
-use crate::scenario::{ArmModel, Scenario};
+use crate::scenario::Scenario;
 use anyhow::Context;
 use clap::Args;
 use rled_bounds::fit::{Fit, Validation};
 use rled_bounds::{BoundsReport, FitMode, Problem, Selected};
-use rled_synth::{Arm, ControllerKind, Gains, Motors, TwoLinkHorizontal, paper};
+use rled_synth::{Arm, ControllerKind, Gains, Motors, paper};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -37,9 +37,7 @@ pub struct BoundsArgs {
 /// Compute the bounds of a scenario (validating it first).
 pub fn compute(s: &Scenario) -> anyhow::Result<BoundsReport> {
     s.validate()?;
-    match s.arm.model {
-        ArmModel::TwoLinkHorizontal => compute_arm::<_, 2, 5>(s, TwoLinkHorizontal),
-    }
+    crate::with_arm!(s, compute_arm, [s], [])
 }
 
 fn compute_arm<A: Arm<N, P>, const N: usize, const P: usize>(

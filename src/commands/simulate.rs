@@ -2,8 +2,8 @@
 
 use crate::cli::SimulateArgs;
 use crate::output::{json_bytes, write_all_atomic};
-use crate::scenario::{ArmModel, Scenario};
-use rled_synth::{Arm, ControllerKind, Motors, TwoLinkHorizontal, VoltageLaw};
+use crate::scenario::Scenario;
+use rled_synth::{Arm, ControllerKind, Motors, VoltageLaw};
 use rled_verify::{DisturbanceSpec, Plant, RunOptions, RunSummary, Trace, simulate};
 use std::process::ExitCode;
 
@@ -46,9 +46,7 @@ pub fn apply_bounds(s: &mut Scenario) -> anyhow::Result<()> {
 /// Run the scenario's closed loop once (validating it first).
 pub fn run_scenario(s: &Scenario, opts: RunOptions) -> anyhow::Result<(RunSummary, Option<Trace>)> {
     s.validate()?;
-    match s.arm.model {
-        ArmModel::TwoLinkHorizontal => run_arm::<_, 2, 5>(s, TwoLinkHorizontal, opts),
-    }
+    crate::with_arm!(s, run_arm, [s], [opts])
 }
 
 fn run_arm<A: Arm<N, P>, const N: usize, const P: usize>(

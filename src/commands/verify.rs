@@ -2,11 +2,11 @@
 //! controller and `γ`, a JSON report, JUnit XML, exit 1 if any design is falsified.
 
 use crate::output::{json_bytes, write_atomic};
-use crate::scenario::{ArmModel, Scenario};
+use crate::scenario::Scenario;
 use anyhow::Context;
 use clap::Args;
 use rled_synth::error::SynthError;
-use rled_synth::{Arm, ControllerKind, Motors, TwoLinkHorizontal, VoltageLaw};
+use rled_synth::{Arm, ControllerKind, Motors, VoltageLaw};
 use rled_verify::report::{Candidate, DesignReport, Report, Row, SCHEMA_VERSION, Status};
 use rled_verify::{ArmSystem, Plant, Probe, Progress, RowsKept, TestSystem};
 use std::io::IsTerminal;
@@ -152,13 +152,9 @@ pub fn with_systems<R>(
     s: &Scenario,
     f: impl FnOnce(&[&dyn TestSystem]) -> anyhow::Result<R>,
 ) -> anyhow::Result<R> {
-    match s.arm.model {
-        ArmModel::TwoLinkHorizontal => {
-            let systems = arm_systems::<_, 2, 5>(s, TwoLinkHorizontal)?;
-            let refs: Vec<&dyn TestSystem> = systems.iter().map(|b| b.as_ref()).collect();
-            f(&refs)
-        }
-    }
+    let systems = crate::with_arm!(s, arm_systems, [s], [])?;
+    let refs: Vec<&dyn TestSystem> = systems.iter().map(|b| b.as_ref()).collect();
+    f(&refs)
 }
 
 fn arm_systems<A: Arm<N, P> + Sync + 'static, const N: usize, const P: usize>(

@@ -20,6 +20,6 @@ pub use report::{Report, SCHEMA_VERSION, Status};
 pub use settings::{DivergenceSettings, MeasurementSettings, SimSettings, VelocityMeasurement};
 pub use sim::{
     Dissipation, L2Figures, Outcome, Plant, PlantState, RunOptions, RunSummary, SteadyState, Trace,
-    simulate,
+    open_loop, simulate,
 };
 pub use system::{ArmSystem, Eval, FirstOrder, TestSystem};

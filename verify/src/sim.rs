@@ -338,6 +338,58 @@ struct DissipationAcc {
     id_worst: f64,
 }
 
+/// Integrate the plant alone under a constant voltage `v` and the disturbance, with the
+/// simulator's own RK4 (same stage grid and step as [`simulate`]), and return the state
+/// after each of `periods` sampling periods of `ts` (the initial state first). Used to
+/// test the integrator on physics it must conserve.
+pub fn open_loop<A: Arm<N, P>, const N: usize, const P: usize>(
+    plant: &Plant<A, N, P>,
+    x0: PlantState<N>,
+    v: Vector<N>,
+    dist: &dyn Disturbance<N>,
+    ts: f64,
+    substeps: usize,
+    periods: usize,
+) -> Vec<PlantState<N>> {
+    let lp = Loop {
+        plant,
+        q1sq: 0.0,
+        q2sq: 0.0,
+    };
+    let h = ts / substeps as f64;
+    let mut w_grid = vec![Vector::<N>::zeros(); 2 * substeps + 1];
+    let mut x = X {
+        q: x0.q,
+        qd: x0.qd,
+        i: x0.current,
+        zz: 0.0,
+        ww: 0.0,
+    };
+    let mut out = Vec::with_capacity(periods + 1);
+    out.push(x0);
+    for k in 0..periods {
+        dist.torque_grid((k * substeps) as f64 * h, 0.5 * h, &mut w_grid);
+        let exo = |j: usize| Exo {
+            q: Vector::<N>::zeros(),
+            qd: Vector::<N>::zeros(),
+            w: w_grid[j],
+        };
+        for j in 0..substeps {
+            let Some(next) = lp.rk4(&x, &exo(2 * j), &exo(2 * j + 1), &exo(2 * j + 2), &v, h)
+            else {
+                return out;
+            };
+            x = next;
+        }
+        out.push(PlantState {
+            q: x.q,
+            qd: x.qd,
+            current: x.i,
+        });
+    }
+    out
+}
+
 /// Run the closed loop once. The settings must have been validated.
 pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
     plant: &Plant<A, N, P>,
