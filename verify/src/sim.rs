@@ -137,8 +137,9 @@ pub struct Dissipation {
     pub df_violated_fraction: f64,
     /// Largest `‖Δf‖ − ρΔf`.
     pub df_worst_excess: f64,
-    /// Fraction of the grid where `‖İ_d‖ > ρId` (premise (21)); `İ_d` by finite
-    /// differences along the substep grid, within each sample period.
+    /// Fraction of the grid where `‖İ_d‖ > ρId` (premise (21)); `İ_d` is the exact time
+    /// derivative of the law's `I_d` along the plant's motion with the estimate's
+    /// continuous-time update (`rled_synth::rate`), at the true acceleration.
     pub id_violated_fraction: f64,
     /// Largest `‖İ_d‖ − ρId`.
     pub id_worst_excess: f64,
@@ -474,24 +475,29 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
     let mut w_grid = vec![Vector::<N>::zeros(); 2 * n_sub + 1];
 
     // Continuous-time view of the law (exact measurement) for the dissipation check.
-    let exact_eval = |t: f64, x: &X<N>, ls: &LawState<P>| {
+    // Continuous-time view of the law (exact measurement) for the dissipation check: the
+    // law's output, the storage V2, the exact İ_d (including RAL's â update) and ‖Δf‖,
+    // all at the plant's true acceleration.
+    let exact_eval = |t: f64, x: &X<N>, ls: &LawState<P>, w: &Vector<N>| {
         let r = traj.reference(t);
-        let out = law.step(
-            t,
-            &Measurement {
-                q: x.q,
-                qd: x.qd,
-                current: x.i,
-            },
-            &r,
-            ls,
-        );
-        let v2 = law.storage(&x.q, &out, ls, &plant.params);
-        (out, v2)
+        let meas = Measurement {
+            q: x.q,
+            qd: x.qd,
+            current: x.i,
+        };
+        let tau = plant.motors.torque(&x.i) - w;
+        let qdd = plant
+            .arm
+            .forward_dynamics(&plant.params, &x.q, &x.qd, &tau)
+            .unwrap_or_else(|| Vector::<N>::repeat(f64::NAN));
+        let rate = rled_synth::rate::desired_current_rate(law, t, &meas, &r, ls, &qdd);
+        let v2 = law.storage(&x.q, &rate.out, ls, &plant.params);
+        let df = model_error(plant, law, x, &qdd, ls);
+        (rate.out, v2, rate.i_d_rate.norm(), df)
     };
     let (alpha, eps, beta) = (gains.alpha(), gains.eps(), gains.beta());
     if check_dissipation {
-        diss.v2_initial = exact_eval(0.0, &x, &lstate).1;
+        diss.v2_initial = exact_eval(0.0, &x, &lstate, &dist.torque(0.0)).1;
     }
 
     'periods: for k in 0..periods {
@@ -551,11 +557,10 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
         }
 
         // Dissipation bookkeeping at the start of the period.
-        let (mut v2_prev, mut id_prev, zz0, ww0) = if check_dissipation {
-            let (o, v2) = exact_eval(t_k, &x, &lstate);
-            (v2, o.i_d, x.zz, x.ww)
+        let (mut v2_prev, zz0, ww0) = if check_dissipation {
+            (exact_eval(t_k, &x, &lstate, &w_grid[0]).1, x.zz, x.ww)
         } else {
-            (0.0, Vector::<N>::zeros(), 0.0, 0.0)
+            (0.0, 0.0, 0.0)
         };
         let v2_period_start = v2_prev;
         let mut period_int = 0.0;
@@ -591,12 +596,11 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
                 }
             }
             if check_dissipation {
-                let (o, v2) = exact_eval(t1, &xn, &lstate);
+                let (o, v2, id_rate, df) = exact_eval(t1, &xn, &lstate, &e1.w);
                 // ∫ −2αV2 by the trapezoid rule; ∫ 2ε e^{−βt} exactly.
                 period_int += -alpha * (v2_prev + v2) * h
                     + 2.0 * eps / beta * ((-beta * t0).exp() - (-beta * t1).exp());
-                // Premise (3): ‖Δf‖ ≤ ρΔf with the true acceleration at t1.
-                let df = model_error(plant, law, &xn, &e1, &lstate);
+                // Premise (3): ‖Δf‖ ≤ ρΔf.
                 let s = (o.e.norm_squared() + o.ed.norm_squared()).sqrt();
                 let df_ex = df - law.rho_df(s);
                 diss.grid += 1;
@@ -604,14 +608,13 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
                     diss.df_viol += 1;
                     diss.df_worst = diss.df_worst.max(df_ex);
                 }
-                // Premise (21): ‖İ_d‖ ≤ ρId, İ_d by a backward difference within the period.
-                let id_ex = ((o.i_d - id_prev) / h).norm() - o.rho_id;
+                // Premise (21): ‖İ_d‖ ≤ ρId, with the exact İ_d.
+                let id_ex = id_rate - o.rho_id;
                 if id_ex > 0.0 {
                     diss.id_viol += 1;
                     diss.id_worst = diss.id_worst.max(id_ex);
                 }
                 v2_prev = v2;
-                id_prev = o.i_d;
             }
             x = xn;
         }
@@ -638,7 +641,7 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
 
         if check_dissipation {
             // V2 at the end of the period with the advanced estimate (RAL's ã jumps here).
-            let v2_end = exact_eval(t_end, &x, &lstate).1;
+            let v2_end = exact_eval(t_end, &x, &lstate, &w_grid[2 * n_sub]).1;
             let g2 = gamma.unwrap_or(0.0).powi(2);
             period_int += g2 * (x.ww - ww0) - (x.zz - zz0);
             let excess = (v2_end - v2_period_start) - period_int;
@@ -723,19 +726,14 @@ fn model_error<A: Arm<N, P>, const N: usize, const P: usize>(
     plant: &Plant<A, N, P>,
     law: &VoltageLaw<A, N, P>,
     x: &X<N>,
-    exo: &Exo<N>,
+    qdd: &Vector<N>,
     ls: &LawState<P>,
 ) -> f64 {
     if law.kind() == ControllerKind::Ral {
         return 0.0;
     }
-    let tau = plant.motors.torque(&x.i) - exo.w;
-    let Some(qdd) = plant.arm.forward_dynamics(&plant.params, &x.q, &x.qd, &tau) else {
-        return f64::INFINITY;
-    };
-    let truth = plant.arm.regressor(&x.q, &x.qd, &qdd, &x.qd) * plant.params;
-    let model = plant.arm.regressor(&x.q, &x.qd, &qdd, &x.qd) * ls.a_hat;
-    (truth - model).norm()
+    let phi = plant.arm.regressor(&x.q, &x.qd, qdd, &x.qd);
+    (phi * (plant.params - ls.a_hat)).norm()
 }
 
 fn trace_columns(n: usize, p: usize) -> Vec<String> {
