@@ -456,13 +456,7 @@ impl Scenario {
                 }
             }
         }
-        rled_synth::Motors::<N>::new(
-            "motors",
-            &self.motors.inductance,
-            &self.motors.resistance,
-            &self.motors.back_emf,
-            &self.motors.torque_constant,
-        )?;
+        self.motors_for::<N>()?;
         let period = self.trajectory_for::<N>()?.period;
         self.gains.validate(P)?;
         self.disturbance.build::<N>()?;
@@ -478,6 +472,18 @@ impl Scenario {
         Params::<P>::from_fn(|i, _| {
             get(&e, i) + (get(&l, i) - get(&e, i)) * (m / self.arm.payload_max)
         })
+    }
+
+    /// The motors of an `N`-joint arm, validated.
+    pub fn motors_for<const N: usize>(&self) -> Result<rled_synth::Motors<N>, SynthError> {
+        let m = &self.motors;
+        rled_synth::Motors::<N>::new(
+            "motors",
+            &m.inductance,
+            &m.resistance,
+            &m.back_emf,
+            &m.torque_constant,
+        )
     }
 
     /// The reference trajectory for an `N`-joint arm.

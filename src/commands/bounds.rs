@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::Args;
 use rled_bounds::fit::{Fit, Validation};
 use rled_bounds::{BoundsReport, FitMode, Problem, Selected};
-use rled_synth::{Arm, ControllerKind, Gains, Motors, paper};
+use rled_synth::{Arm, ControllerKind, Gains, paper};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -44,14 +44,7 @@ fn compute_arm<A: Arm<N, P>, const N: usize, const P: usize>(
     s: &Scenario,
     arm: A,
 ) -> anyhow::Result<BoundsReport> {
-    let m = &s.motors;
-    let motors = Motors::<N>::new(
-        "motors",
-        &m.inductance,
-        &m.resistance,
-        &m.back_emf,
-        &m.torque_constant,
-    )?;
+    let motors = s.motors_for::<N>()?;
     let traj = s.trajectory_for::<N>()?;
     let period = traj.period.ok_or_else(|| {
         anyhow::anyhow!(

@@ -3,7 +3,7 @@
 use crate::cli::SimulateArgs;
 use crate::output::{json_bytes, write_all_atomic};
 use crate::scenario::Scenario;
-use rled_synth::{Arm, ControllerKind, Motors, VoltageLaw};
+use rled_synth::{Arm, ControllerKind, VoltageLaw};
 use rled_verify::{DisturbanceSpec, Plant, RunOptions, RunSummary, Trace, simulate};
 use std::process::ExitCode;
 
@@ -54,14 +54,7 @@ fn run_arm<A: Arm<N, P>, const N: usize, const P: usize>(
     arm: A,
     opts: RunOptions,
 ) -> anyhow::Result<(RunSummary, Option<Trace>)> {
-    let m = &s.motors;
-    let motors = Motors::<N>::new(
-        "motors",
-        &m.inductance,
-        &m.resistance,
-        &m.back_emf,
-        &m.torque_constant,
-    )?;
+    let motors = s.motors_for::<N>()?;
     let plant = Plant {
         arm: arm.clone(),
         params: s.params_at::<P>(s.arm.payload),

@@ -6,7 +6,7 @@ use crate::scenario::Scenario;
 use anyhow::Context;
 use clap::Args;
 use rled_synth::error::SynthError;
-use rled_synth::{Arm, ControllerKind, Motors, VoltageLaw};
+use rled_synth::{Arm, ControllerKind, VoltageLaw};
 use rled_verify::report::{Candidate, DesignReport, Report, Row, SCHEMA_VERSION, Status};
 use rled_verify::{ArmSystem, Plant, Probe, Progress, RowsKept, TestSystem};
 use std::io::IsTerminal;
@@ -161,14 +161,7 @@ fn arm_systems<A: Arm<N, P> + Sync + 'static, const N: usize, const P: usize>(
     s: &Scenario,
     arm: A,
 ) -> anyhow::Result<Vec<Box<dyn TestSystem>>> {
-    let m = &s.motors;
-    let motors = Motors::<N>::new(
-        "motors",
-        &m.inductance,
-        &m.resistance,
-        &m.back_emf,
-        &m.torque_constant,
-    )?;
+    let motors = s.motors_for::<N>()?;
     let traj = s.trajectory_for::<N>()?.trajectory;
     let mut out: Vec<Box<dyn TestSystem>> = Vec::new();
     for (kind, gamma) in design_list(s) {

@@ -66,5 +66,74 @@ fn bench_closed_loop(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_derivative, bench_closed_loop);
+/// The 6-joint URDF arm of `examples/arm6.toml` (issue 6 target: ≤ 50 ms).
+fn bench_closed_loop_6(c: &mut Criterion) {
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arm6.urdf"),
+    )
+    .expect("examples/arm6.urdf");
+    let arm = rled_synth::urdf::load::<6, 66>(&text, nalgebra::Vector3::new(0.0, 0.0, -9.81))
+        .expect("arm6.urdf loads");
+    let k = [8.0, 8.0, 5.0, 1.0, 1.0, 0.5];
+    let motors = rled_synth::Motors::<6>::new(
+        "motors",
+        &[0.002, 0.002, 0.002, 0.001, 0.001, 0.001],
+        &[0.5, 0.5, 0.6, 1.5, 1.5, 2.0],
+        &k,
+        &k,
+    )
+    .expect("valid motors");
+    let plant = Plant {
+        arm: arm.chain.clone(),
+        params: arm.params,
+        motors,
+    };
+    let traj = rled_synth::Sinusoid::<6>::new(
+        &[0.5, 0.3, -0.4, 0.5, 0.4, 0.6],
+        &[0.0, -0.8, 1.2, -0.4, 0.6, 0.0],
+        0.4,
+    )
+    .expect("valid trajectory");
+    let dist = Sinusoid::<6>::new(&[1.0, 2.0, 1.0, 0.2, 0.2, 0.1], &[0.75; 6], &[0.0; 6])
+        .expect("valid disturbance");
+    let gains = rled_synth::Gains {
+        gamma: 1.0,
+        adaptation: vec![0.01; 66],
+        param_min: arm.params.iter().map(|a| a - 0.2 * a.abs()).collect(),
+        param_max: arm.params.iter().map(|a| a + 0.2 * a.abs()).collect(),
+        lambda_max: 5.8,
+        ..paper::gains()
+    };
+    let law = VoltageLaw::new(
+        ControllerKind::Rbl,
+        arm.chain.clone(),
+        motors,
+        arm.params,
+        gains,
+    )
+    .expect("valid law");
+    let settings = SimSettings::default();
+    let mut g = c.benchmark_group("closed loop 10 s, 1 kHz, 10 substeps, 6 joints");
+    g.sample_size(10);
+    g.bench_function("rbl", |b| {
+        b.iter(|| {
+            simulate(
+                &plant,
+                &law,
+                &traj,
+                &dist,
+                black_box(&settings),
+                RunOptions::default(),
+            )
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    bench_derivative,
+    bench_closed_loop,
+    bench_closed_loop_6
+);
 criterion_main!(benches);
