@@ -19,14 +19,17 @@ pub fn hat(x: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -x[2], x[1], x[2], 0.0, -x[0], -x[1], x[0], 0.0)
 }
 
+#[inline(always)]
 fn ang(v: &Twist) -> Vector3<f64> {
     Vector3::new(v[0], v[1], v[2])
 }
 
+#[inline(always)]
 fn lin(v: &Twist) -> Vector3<f64> {
     Vector3::new(v[3], v[4], v[5])
 }
 
+#[inline(always)]
 fn join(a: Vector3<f64>, b: Vector3<f64>) -> Twist {
     Twist::new(a[0], a[1], a[2], b[0], b[1], b[2])
 }
