@@ -234,6 +234,13 @@ impl Scenario {
         let mut s =
             Self::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         let dir = path.parent().unwrap_or(Path::new(""));
+        // Absolute paths, so that a report's copy of the scenario works from anywhere.
+        let dir = std::fs::canonicalize(if dir.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            dir
+        })
+        .unwrap_or_else(|_| dir.to_path_buf());
         for p in [&mut s.controller.bounds, &mut s.arm.urdf]
             .into_iter()
             .flatten()
@@ -242,11 +249,25 @@ impl Scenario {
                 *p = dir.join(&*p);
             }
         }
-        if s.arm.model == ArmModel::Urdf {
-            s.resolve_urdf()?;
-        }
-        s.derive_gains();
+        s.resolve()?;
         Ok(s)
+    }
+
+    /// A scenario stored in a report (JSON): the same as reading its file, but the paths
+    /// in it are taken as they are.
+    pub fn from_json(value: serde_json::Value) -> anyhow::Result<Self> {
+        let mut s: Scenario = serde_json::from_value(value)?;
+        s.resolve()?;
+        Ok(s)
+    }
+
+    /// Read a URDF arm's file and derive the gains given as empty lists.
+    fn resolve(&mut self) -> anyhow::Result<()> {
+        if self.arm.model == ArmModel::Urdf && self.arm.resolved.is_none() {
+            self.resolve_urdf()?;
+        }
+        self.derive_gains();
+        Ok(())
     }
 
     /// Read `arm.urdf` and compute `a(0)` and `a(payload_max)` from it.

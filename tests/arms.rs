@@ -71,7 +71,15 @@ fn through_the_pipeline(example: &str, joints: usize) {
     }
     let b = json(&["bounds", "--config", ps, "--json"]);
     assert!(b.is_object(), "{example}: bounds JSON");
-    let o = rled(&["verify", "--config", ps, "--json"]);
+    let report = p.with_extension("verify.json");
+    let o = rled(&[
+        "verify",
+        "--config",
+        ps,
+        "--json",
+        "--out",
+        report.to_str().unwrap(),
+    ]);
     let code = o.status.code();
     assert!(
         code == Some(0) || code == Some(1),

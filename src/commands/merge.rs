@@ -79,8 +79,8 @@ pub fn run(args: &MergeArgs) -> anyhow::Result<ExitCode> {
             );
         }
     }
-    let s: Scenario = serde_json::from_value(first.scenario.clone())
-        .map_err(|e| anyhow::anyhow!("{}: scenario: {e}", first_path.display()))?;
+    let s = Scenario::from_json(first.scenario.clone())
+        .map_err(|e| anyhow::anyhow!("{}: scenario: {e:#}", first_path.display()))?;
     validate(&s)?;
     let designs = first.designs.len();
     let mut rows: Vec<Vec<Row>> = vec![Vec::new(); designs];

@@ -67,7 +67,7 @@ pub fn load_report(path: &Path) -> anyhow::Result<Report> {
 
 /// The scenario stored in a report.
 pub fn report_scenario(path: &Path, r: &Report) -> anyhow::Result<Scenario> {
-    let s: Scenario = serde_json::from_value(r.scenario.clone())
+    let s = Scenario::from_json(r.scenario.clone())
         .with_context(|| format!("{}: scenario", path.display()))?;
     s.validate()
         .with_context(|| format!("{}: scenario", path.display()))?;

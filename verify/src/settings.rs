@@ -126,7 +126,7 @@ impl SimSettings {
             }
         }
         if let Some(e0) = self.eps0 {
-            crate::settings::non_negative_finite("simulation.eps0", e0)?;
+            rled_synth::error::non_negative("simulation.eps0", e0)?;
         }
         if self.trace_every == 0 {
             return Err(SynthError::new("simulation.trace_every", 0, "must be >= 1"));
@@ -157,8 +157,4 @@ impl SimSettings {
     pub fn steady_from(&self) -> f64 {
         self.steady_from.unwrap_or(0.5 * self.horizon)
     }
-}
-
-fn non_negative_finite(field: &str, x: f64) -> Result<(), SynthError> {
-    rled_synth::error::non_negative(field, x)
 }
