@@ -220,9 +220,13 @@ const DOCS: &[(&str, &str)] = &[
     ),
     (
         "verify.sensitivity",
-        "Sampling-rate sensitivity: the probe set at each ts, and the largest ts not falsified.",
+        "Sampling-rate sensitivity: the probe set and `samples` Monte-Carlo runs at each ts, and the largest ts not falsified.",
     ),
     ("verify.sensitivity.ts", "s: sampling periods tested"),
+    (
+        "verify.sensitivity.samples",
+        "Monte-Carlo samples re-run at each listed ts (violation count and Clopper-Pearson bound there)",
+    ),
     ("verify.sensitivity.ts_min", "s: bisection range"),
     (
         "bounds",

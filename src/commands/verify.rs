@@ -479,10 +479,23 @@ fn verdict_line(d: &DesignReport) -> String {
     };
     let mc = d.monte_carlo.as_ref();
     let sens = d.sensitivity.as_ref().map_or(String::new(), |s| {
+        let per_ts: Vec<String> = s
+            .rows
+            .iter()
+            .filter_map(|r| {
+                let (n, k, u) = (r.mc_samples?, r.mc_violations?, r.mc_violation_upper?);
+                Some(format!("ts {:.1e}: k = {k}/{n}, p ≤ {u:.3}", r.ts))
+            })
+            .collect();
         format!(
-            "; sampling margin: largest ts not falsified {} (smallest falsified {})",
+            "; sampling margin: largest ts not falsified {} (smallest falsified {}){}",
             opt(s.largest_not_falsified_ts),
-            opt(s.smallest_falsified_ts)
+            opt(s.smallest_falsified_ts),
+            if per_ts.is_empty() {
+                String::new()
+            } else {
+                format!("; Monte Carlo at {}", per_ts.join(", "))
+            }
         )
     });
     match v.status {

@@ -78,6 +78,9 @@ pub struct SensitivitySettings {
     /// Worst Monte-Carlo samples in the probe set (besides the scenario's disturbance and
     /// the search's best per energy level).
     pub probes: usize,
+    /// Monte-Carlo samples (indices `0 … samples − 1` of the distribution) run again at
+    /// each listed `ts`, for a violation count and its Clopper–Pearson bound there.
+    pub samples: u64,
 }
 
 impl Default for SensitivitySettings {
@@ -88,6 +91,9 @@ impl Default for SensitivitySettings {
             ts_max: 4e-3,
             bisection_steps: 5,
             probes: 4,
+            // 100 runs at 0.1 ms cost as much as 1 000 at 1 ms: enough for a rate at each
+            // ts within the 5-minute default budget.
+            samples: 100,
         }
     }
 }
@@ -264,7 +270,7 @@ fn fin(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
-fn row_of(s: &crate::families::Sample, e: &Eval, eps0: f64, gamma: Option<f64>) -> Row {
+pub(crate) fn row_of(s: &crate::families::Sample, e: &Eval, eps0: f64, gamma: Option<f64>) -> Row {
     Row {
         index: s.index,
         payload: s.payload,

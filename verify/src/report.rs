@@ -312,6 +312,15 @@ pub struct SensitivityRow {
     pub margin_max: Option<f64>,
     /// Part of the bisection (not of the requested list).
     pub bisection: bool,
+    /// Monte-Carlo samples run at this `ts` (listed `ts` only; `None` in the bisection).
+    #[serde(default)]
+    pub mc_samples: Option<u64>,
+    /// How many of them violate the spec at this `ts`.
+    #[serde(default)]
+    pub mc_violations: Option<u64>,
+    /// One-sided Clopper–Pearson upper bound on the violation probability at this `ts`.
+    #[serde(default)]
+    pub mc_violation_upper: Option<f64>,
 }
 
 /// The sampling-rate sensitivity of one design.

@@ -222,6 +222,9 @@ fn test_at(sys: &dyn TestSystem, probes: &[Probe], ts: f64, bisection: bool) -> 
         ts,
         falsified: cs.iter().any(|c| c.counter_example),
         gamma_eff_max: cs.iter().map(|c| c.gamma_eff).fold(0.0, f64::max),
+        mc_samples: None,
+        mc_violations: None,
+        mc_violation_upper: None,
         margin_max: if diverged {
             None
         } else {
@@ -233,6 +236,25 @@ fn test_at(sys: &dyn TestSystem, probes: &[Probe], ts: f64, bisection: bool) -> 
         },
         bisection,
     }
+}
+
+/// Samples `0 … sensitivity.samples − 1` of the distribution at sampling period `ts`:
+/// `(N, k)` with `k` the runs that violate the spec (a diverged run violates).
+fn monte_carlo_at(sys: &dyn TestSystem, vs: &VerifySettings, ts: f64) -> (u64, u64) {
+    let d = &vs.distribution;
+    let horizon = d.run_horizon();
+    let sub = sys.sampling().1;
+    let n = vs.sensitivity.samples;
+    let k = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let s = crate::families::draw(d, vs.seed, i, sys.channels());
+            let e = sys.evaluate(&s.disturbance, s.payload, ts, sub, horizon, false);
+            crate::mc::row_of(&s, &e, sys.eps0(), sys.gamma()).violation == Some(true)
+        })
+        .filter(|v| *v)
+        .count() as u64;
+    (n, k)
 }
 
 /// The probe set at each `ts` of the list, and the largest not-falsified `ts` in
@@ -255,6 +277,14 @@ pub fn sensitivity(
     };
     for &ts in &t.ts {
         at(ts, false, &mut rows);
+        if t.samples > 0 && sys.gamma().is_some() {
+            let (n, k) = monte_carlo_at(sys, vs, ts);
+            if let Some(r) = rows.iter_mut().find(|r| r.ts == ts) {
+                r.mc_samples = Some(n);
+                r.mc_violations = Some(k);
+                r.mc_violation_upper = Some(crate::stats::clopper_pearson_upper(k, n, vs.beta));
+            }
+        }
     }
     let (lo, hi) = (t.ts_min, t.ts_max);
     let (largest, smallest) = if !at(hi, true, &mut rows) {
