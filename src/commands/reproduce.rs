@@ -247,6 +247,7 @@ fn verify_budget(s: &mut Scenario, quick: bool) {
         v.sensitivity.ts_max = 2e-3;
         v.sensitivity.bisection_steps = 1;
         v.sensitivity.probes = 1;
+        v.sensitivity.samples = 0;
     } else {
         v.samples = 200;
         v.search.energy_levels = vec![1.0, 0.1];
@@ -255,6 +256,8 @@ fn verify_budget(s: &mut Scenario, quick: bool) {
         v.sensitivity.ts = vec![2e-3, 1e-3, 5e-4, 2e-4, 1e-4];
         v.sensitivity.bisection_steps = 3;
         v.sensitivity.probes = 2;
+        // Five ts down to 0.1 ms: 20 re-run samples each keeps the whole run under 2 min.
+        v.sensitivity.samples = 20;
     }
 }
 
