@@ -236,28 +236,19 @@ pub fn compute<A: Arm<N, P>, T: Trajectory<N> + Clone, const N: usize, const P: 
     let w_max = settings.w_max.unwrap_or(pb.w_max_default);
     non_negative("bounds.w_max", w_max)?;
     pb.gains.validate(P)?;
+    let law = |kind| {
+        VoltageLaw::new(
+            kind,
+            pb.arm.clone(),
+            pb.motors,
+            pb.nominal,
+            pb.gains.clone(),
+        )
+    };
     let laws: [VoltageLaw<A, N, P>; 3] = [
-        VoltageLaw::new(
-            ControllerKind::Rb,
-            pb.arm.clone(),
-            pb.motors,
-            pb.nominal,
-            pb.gains.clone(),
-        )?,
-        VoltageLaw::new(
-            ControllerKind::Rbl,
-            pb.arm.clone(),
-            pb.motors,
-            pb.nominal,
-            pb.gains.clone(),
-        )?,
-        VoltageLaw::new(
-            ControllerKind::Ral,
-            pb.arm.clone(),
-            pb.motors,
-            pb.nominal,
-            pb.gains.clone(),
-        )?,
+        law(ControllerKind::Rb)?,
+        law(ControllerKind::Rbl)?,
+        law(ControllerKind::Ral)?,
     ];
     let ranges = settings.joint_ranges(N);
     let a_min = Params::<P>::from_column_slice(&pb.gains.param_min);

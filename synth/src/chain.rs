@@ -289,15 +289,6 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
         self.names
     }
 
-    fn terms(&self, a: &Params<P>, q: &Vector<N>, qd: &Vector<N>) -> crate::arm::Terms<N> {
-        crate::arm::Terms {
-            m: self.mass_matrix(a, q),
-            c: self.coriolis_matrix(a, q, qd),
-            d: self.friction(a, qd),
-            g: self.gravity_torque(a, q),
-        }
-    }
-
     fn forward_dynamics(
         &self,
         a: &Params<P>,
