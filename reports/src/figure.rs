@@ -272,7 +272,17 @@ impl Figure {
                     .configure_mesh()
                     .x_desc(&p.x_label)
                     .y_desc(&p.y_label)
-                    .x_label_formatter(&|x| tick(*x))
+                    .x_label_formatter(&|x| {
+                        // A log axis gets a label at 1, 2 and 5 × 10^k only: the
+                        // sub-decade ticks would overprint each other.
+                        let m = *x / 10f64.powf(x.abs().log10().floor());
+                        let round = [1.0, 2.0, 5.0, 10.0].iter().any(|r| (m - r).abs() < 1e-6);
+                        if p.log_x && !round {
+                            String::new()
+                        } else {
+                            tick(*x)
+                        }
+                    })
                     .label_style(("sans-serif", 16))
                     .axis_desc_style(("sans-serif", 18))
                     .draw()
