@@ -129,15 +129,37 @@ pub struct Extreme {
     pub vertex: Option<f64>,
     /// The SDP over the vertices and its re-check (`None` without structure).
     pub sdp: Option<SdpCertificate>,
+    /// Without vertex structure: a grid of θ at the parameter set's vertices plus the
+    /// arm's certified Lipschitz margin (`None` where the arm gives no Lipschitz
+    /// constants, or the set is a box with too many vertices to enumerate).
+    #[serde(default)]
+    pub lipschitz: Option<LipschitzCertificate>,
+}
+
+/// `λ` on a grid of θ plus a margin `Σ_j K_j h_j` (`h_j` the largest distance from a θ_j
+/// in the range to the nearest grid value): a certified bound, usually loose.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LipschitzCertificate {
+    /// Grid points per joint.
+    pub grid: Vec<usize>,
+    /// The arm's constants `K_j`.
+    pub constants: Vec<f64>,
+    /// The extreme eigenvalue on the grid.
+    pub grid_value: f64,
+    /// `Σ_j K_j h_j`.
+    pub margin: f64,
+    /// `grid_value ± margin`: the certified bound.
+    pub bound: f64,
 }
 
 impl Extreme {
     /// The bound to use: the certified SDP bound (`λ ± δ`), else the exact vertex value,
-    /// else the sampled estimate (not a bound).
+    /// else the Lipschitz-certified grid bound, else the sampled estimate (not a bound).
     pub fn best(&self) -> f64 {
-        match (&self.sdp, self.vertex) {
-            (Some(c), _) if c.certified => c.recheck.bound,
-            (_, Some(v)) => v,
+        match (&self.sdp, self.vertex, &self.lipschitz) {
+            (Some(c), _, _) if c.certified => c.recheck.bound,
+            (_, Some(v), _) => v,
+            (_, _, Some(l)) => l.bound,
             _ => self.sampled,
         }
     }
@@ -245,12 +267,31 @@ pub fn lambda_bounds<A: Arm<N, P>, const N: usize, const P: usize>(
         InertiaStructure::General => (None, 0),
     };
 
+    let lipschitz = match (&vertex_mats, set) {
+        (None, ParamSet::Point(_) | ParamSet::Segment(..)) => {
+            lipschitz_grid(arm, set, ranges, samples)
+        }
+        _ => None,
+    };
     let extreme = |side: Side, sampled: f64| -> Extreme {
         let Some(mats) = &vertex_mats else {
             return Extreme {
                 sampled,
                 vertex: None,
                 sdp: None,
+                lipschitz: lipschitz.as_ref().map(|(grid, k, lo, hi, margin)| {
+                    let (grid_value, bound) = match side {
+                        Side::Upper => (*hi, hi + margin),
+                        Side::Lower => (*lo, lo - margin),
+                    };
+                    LipschitzCertificate {
+                        grid: grid.clone(),
+                        constants: k.clone(),
+                        grid_value,
+                        margin: *margin,
+                        bound,
+                    }
+                }),
             };
         };
         let eigs = mats.iter().map(|m| m.clone().symmetric_eigenvalues());
@@ -267,6 +308,7 @@ pub fn lambda_bounds<A: Arm<N, P>, const N: usize, const P: usize>(
         let recheck = recheck(mats, bound, margin, side);
         Extreme {
             sampled,
+            lipschitz: None,
             vertex: Some(vertex),
             sdp: Some(SdpCertificate {
                 certified: sol.solved && recheck.passed,
@@ -288,6 +330,69 @@ pub fn lambda_bounds<A: Arm<N, P>, const N: usize, const P: usize>(
     }
 }
 
+/// `λ` of `M` on a cell-centred grid of θ over `ranges`, at each vertex of `set` (λmax is
+/// convex and λmin concave along the segment, so its ends suffice), with the arm's
+/// Lipschitz constants: `(grid, K, min λmin, max λmax, margin)`. About `budget`
+/// evaluations; joints with `K_j = 0` or an empty range get one grid value.
+#[allow(clippy::type_complexity)]
+fn lipschitz_grid<A: Arm<N, P>, const N: usize, const P: usize>(
+    arm: &A,
+    set: &ParamSet<P>,
+    ranges: &[(f64, f64)],
+    budget: usize,
+) -> Option<(Vec<usize>, Vec<f64>, f64, f64, f64)> {
+    let vertices = set.vertices();
+    // The constants at each vertex; the largest is valid along the whole segment because
+    // ‖I_l‖ is convex in the parameters.
+    let mut k = vec![0.0f64; N];
+    for a in &vertices {
+        let kv = arm.inertia_lipschitz(a)?;
+        for j in 0..N {
+            k[j] = k[j].max(kv[j]);
+        }
+    }
+    let active: Vec<usize> = (0..N)
+        .filter(|&j| k[j] > 0.0 && ranges[j].1 > ranges[j].0)
+        .collect();
+    let per = (budget.max(1) as f64 / vertices.len() as f64).max(1.0);
+    let g = if active.is_empty() {
+        1
+    } else {
+        (per.powf(1.0 / active.len() as f64).floor() as usize).max(1)
+    };
+    let grid: Vec<usize> = (0..N)
+        .map(|j| if active.contains(&j) { g } else { 1 })
+        .collect();
+    let total: usize = grid.iter().product();
+    let at = |idx: usize| {
+        let mut rem = idx;
+        Vector::<N>::from_fn(|j, _| {
+            let (lo, hi) = ranges[j];
+            let c = rem % grid[j];
+            rem /= grid[j];
+            lo + (hi - lo) * (c as f64 + 0.5) / grid[j] as f64
+        })
+    };
+    let (lo, hi) = vertices
+        .iter()
+        .flat_map(|a| (0..total).map(move |i| (a, i)))
+        .collect::<Vec<_>>()
+        .into_par_iter()
+        .map(|(a, i)| {
+            let e = to_dmatrix(&arm.mass_matrix(a, &at(i))).symmetric_eigenvalues();
+            (e.min(), e.max())
+        })
+        .reduce(
+            || (f64::INFINITY, f64::NEG_INFINITY),
+            |x, y| (x.0.min(y.0), x.1.max(y.1)),
+        );
+    // Every θ_j in [lo, hi] is within half a cell of a grid value.
+    let margin: f64 = (0..N)
+        .map(|j| k[j] * (ranges[j].1 - ranges[j].0) / (2.0 * grid[j] as f64))
+        .sum();
+    Some((grid, k, lo, hi, margin))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -306,6 +411,46 @@ mod tests {
             1,
             1e-6,
         )
+    }
+
+    /// The paper's arm as a URDF chain has no declared vertex structure, so λ comes from
+    /// the Lipschitz grid: its certified bound must contain the exact value the closed form
+    /// gives by vertex enumeration (0.329568…), and the grid value must not exceed it.
+    #[test]
+    fn lipschitz_certificate_contains_the_exact_value() {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../examples/paper_arm.urdf"
+        ))
+        .unwrap();
+        let arm = rled_synth::urdf::load::<2, 22>(&text, nalgebra::Vector3::new(0.0, 0.0, -9.81))
+            .unwrap();
+        let tau = std::f64::consts::TAU;
+        let l = lambda_bounds(
+            &arm.chain,
+            "loaded",
+            "",
+            &ParamSet::Point(arm.params),
+            &[(0.0, tau), (0.0, tau)],
+            2000,
+            1,
+            1e-6,
+        );
+        let exact = loaded().max.vertex.unwrap();
+        let c = l
+            .max
+            .lipschitz
+            .as_ref()
+            .expect("a chain gives Lipschitz constants");
+        assert!(
+            c.grid_value <= exact + 1e-12 && exact <= c.bound,
+            "{} ≤ {exact} ≤ {}",
+            c.grid_value,
+            c.bound
+        );
+        assert_eq!(l.max.best(), c.bound);
+        let lo = l.min.lipschitz.as_ref().unwrap();
+        assert!(lo.bound <= loaded().min.vertex.unwrap());
     }
 
     /// §5: "λmax was estimated as λmax = 0.3295 by calculating λ(M(θ)) for 0 ≤ θ2 ≤ 2π".

@@ -247,7 +247,14 @@ pub fn human(r: &BoundsReport) -> String {
                         format!("FAIL ({})", c.status)
                     },
                 ),
-                None => ("-".into(), "-".into(), "-".into()),
+                None => match &ex.lipschitz {
+                    Some(c) => (
+                        "-".into(),
+                        format!("{:.6}", c.bound),
+                        format!("Lipschitz (grid {:.4} ± {:.3e})", c.grid_value, c.margin),
+                    ),
+                    None => ("-".into(), "-".into(), "none: sampled only".into()),
+                },
             };
             o.push_str(&format!(
                 "  {:<14} {which}  {:<12.6} {:<12} {:<12} {:<12} {:<10} {paper}\n",

@@ -87,6 +87,14 @@ pub trait Arm<const N: usize, const P: usize>: Clone + Send + Sync + std::fmt::D
         InertiaStructure::General
     }
 
+    /// Constants `K_j` with `|λ(M(θ)) − λ(M(θ'))| ≤ Σ_j K_j |θ_j − θ'_j|` for every
+    /// eigenvalue ordering λ (λmax, λmin) and all `θ, θ'`, at parameters `a`: a certified
+    /// Lipschitz bound that lets `rled-bounds` turn a grid of samples into a bound when
+    /// `M` has no vertex structure. `None` when the model provides none.
+    fn inertia_lipschitz(&self, _a: &Params<P>) -> Option<Vector<N>> {
+        None
+    }
+
     /// Names of the parameters, in the order of `a`, for reports.
     fn param_names(&self) -> [&'static str; P];
 

@@ -285,6 +285,30 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
         out
     }
 
+    /// With body twists `V_l = J_l x` (`‖x‖ = 1`), `xᵀ M x = Σ_l V_lᵀ I_l V_l` and
+    /// `∂V_l/∂θ_j = −ad_{s_j} Σ_{i<j} Ad_{l←i} S_i x_i` (`s_j`: joint j's unit twist in link
+    /// l's frame). Every joint axis passes within `R = Σ_k ‖p_k‖` of every link origin, so
+    /// `‖Ad S_i‖ ≤ √(1+R²)`, `‖ad_{s_j}‖ ≤ 1 + R`, and
+    /// `|∂(xᵀMx)/∂θ_j| ≤ 2 (1+R)(1+R²) √(N·j) Σ_{l≥j} ‖I_l‖_F` (0-based `j`; Weyl's
+    /// inequality carries the bound from `xᵀMx` to every eigenvalue). Loose, but certified;
+    /// `K_0 = 0`: `M` does not depend on the first joint.
+    fn inertia_lipschitz(&self, a: &Params<P>) -> Option<Vector<N>> {
+        let r: f64 = self.origin.iter().skip(1).map(|o| o.p.norm()).sum();
+        let frob = |l: usize| {
+            let pi = Self::pi(a, l);
+            let io2 = pi[4] * pi[4]
+                + pi[7] * pi[7]
+                + pi[9] * pi[9]
+                + 2.0 * (pi[5] * pi[5] + pi[6] * pi[6] + pi[8] * pi[8]);
+            let h2 = pi[1] * pi[1] + pi[2] * pi[2] + pi[3] * pi[3];
+            (io2 + 4.0 * h2 + 3.0 * pi[0] * pi[0]).sqrt()
+        };
+        let c = 2.0 * (1.0 + r) * (1.0 + r * r);
+        Some(Vector::<N>::from_fn(|j, _| {
+            c * ((N * j) as f64).sqrt() * (j..N).map(frob).sum::<f64>()
+        }))
+    }
+
     fn param_names(&self) -> [&'static str; P] {
         self.names
     }

@@ -226,3 +226,32 @@ fn random_chain_identities_6() {
 fn random_chain_identities_7() {
     identities::<7, 77>(7);
 }
+
+/// The chain's Lipschitz constants bound how fast λmax and λmin of M can change with θ
+/// (checked on random pairs of configurations of random chains), and M does not depend
+/// on the first joint (K_0 = 0).
+#[test]
+fn inertia_lipschitz_constants_hold() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    for _ in 0..5 {
+        let (chain, a) = random_chain::<4, 44>(&mut rng);
+        let k = chain.inertia_lipschitz(&a).unwrap();
+        assert_eq!(k[0], 0.0);
+        for _ in 0..50 {
+            let q = rand_vec::<4>(&mut rng, 3.0);
+            let dq = rand_vec::<4>(&mut rng, 0.5);
+            let e0 = chain.mass_matrix(&a, &q).symmetric_eigenvalues();
+            let e1 = chain.mass_matrix(&a, &(q + dq)).symmetric_eigenvalues();
+            let allowed: f64 = (0..4).map(|j| k[j] * dq[j].abs()).sum();
+            assert!(
+                (e1.max() - e0.max()).abs() <= allowed,
+                "λmax moved {} > {allowed}",
+                (e1.max() - e0.max()).abs()
+            );
+            assert!(
+                (e1.min() - e0.min()).abs() <= allowed,
+                "λmin moved more than allowed"
+            );
+        }
+    }
+}
