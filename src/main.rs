@@ -18,7 +18,14 @@ fn main() -> ExitCode {
             // Usage errors: clap's first line (it names the argument, the value and the
             // reason), on one line like every other error.
             let text = e.render().to_string();
-            let first = text.lines().next().unwrap_or("error: invalid usage");
+            let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+            let mut first = lines.next().unwrap_or("error: invalid usage").to_string();
+            // "the following required arguments were not provided:" names them on the next line.
+            if first.ends_with(':') {
+                if let Some(next) = lines.next() {
+                    first = format!("{first} {next}");
+                }
+            }
             let hint = text
                 .lines()
                 .find_map(|l| l.trim().strip_prefix("[possible values: "))
