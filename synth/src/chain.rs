@@ -174,25 +174,8 @@ impl<const N: usize, const P: usize> SerialChain<N, P> {
         tau
     }
 
-    /// Inverse dynamics `τ = M θ̈ + C θ̇ + D + G` by recursive Newton–Euler.
-    #[doc(alias = "rnea")]
-    pub fn inverse_dynamics(
-        &self,
-        a: &Params<P>,
-        q: &Vector<N>,
-        qd: &Vector<N>,
-        qdd: &Vector<N>,
-    ) -> Vector<N> {
-        let x = self.poses(q);
-        self.newton_euler(a, &x, qd, qdd, qd, true) + self.friction(a, qd)
-    }
-}
-
-impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
-    /// Composite-rigid-body algorithm.
-    #[doc(alias = "crba")]
-    fn mass_matrix(&self, a: &Params<P>, q: &Vector<N>) -> Matrix<N> {
-        let x = self.poses(q);
+    /// `M` by the composite-rigid-body algorithm at precomputed link poses.
+    fn mass_matrix_at(&self, a: &Params<P>, x: &[Pose; N]) -> Matrix<N> {
         // Composite inertias, moved tip to base in ten-parameter form.
         let mut ic: [Inertial; N] =
             std::array::from_fn(|i| Inertial::from_column_slice(Self::pi(a, i)));
@@ -215,6 +198,27 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
             }
         }
         m
+    }
+
+    /// Inverse dynamics `τ = M θ̈ + C θ̇ + D + G` by recursive Newton–Euler.
+    #[doc(alias = "rnea")]
+    pub fn inverse_dynamics(
+        &self,
+        a: &Params<P>,
+        q: &Vector<N>,
+        qd: &Vector<N>,
+        qdd: &Vector<N>,
+    ) -> Vector<N> {
+        let x = self.poses(q);
+        self.newton_euler(a, &x, qd, qdd, qd, true) + self.friction(a, qd)
+    }
+}
+
+impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
+    /// Composite-rigid-body algorithm.
+    #[doc(alias = "crba")]
+    fn mass_matrix(&self, a: &Params<P>, q: &Vector<N>) -> Matrix<N> {
+        self.mass_matrix_at(a, &self.poses(q))
     }
 
     fn coriolis_matrix(&self, a: &Params<P>, q: &Vector<N>, qd: &Vector<N>) -> Matrix<N> {
@@ -324,7 +328,7 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
         let z = Vector::<N>::zeros();
         // C θ̇ + G in one Newton–Euler pass.
         let bias = self.newton_euler(a, &x, qd, &z, qd, true) + self.friction(a, qd);
-        let m = self.mass_matrix(a, q);
+        let m = self.mass_matrix_at(a, &x);
         m.cholesky().map(|ch| ch.solve(&(tau - bias)))
     }
 }
