@@ -15,7 +15,6 @@ use rled_reports::verification::{
     WitnessRun, design_name, dissipation_notes, report_figures, verdict_table, witness_choices,
     witness_figures,
 };
-use rled_synth::ControllerKind;
 use rled_verify::RunOptions;
 use rled_verify::report::Report;
 use std::path::{Path, PathBuf};
@@ -86,23 +85,19 @@ pub fn replay_witnesses(s: &Scenario, r: &Report) -> anyhow::Result<Vec<WitnessR
                 .iter()
                 .find(|d| rled_reports::verification::design_id(d) == c.design)
                 .context("witness without a design")?;
-            let mut w = s.clone();
-            w.controller.kind = match d.controller.as_str() {
-                "rb" => ControllerKind::Rb,
-                "ral" => ControllerKind::Ral,
-                _ => ControllerKind::Rbl,
-            };
-            if let Some(g) = d.gamma {
-                w.gains.gamma = g;
-            }
-            w.arm.payload = c.payload;
-            w.disturbance = c.disturbance.clone();
-            w.simulation.ts = c.ts;
-            w.simulation.substeps = c.substeps;
-            w.simulation.horizon = c
+            let horizon = c
                 .horizon
                 .unwrap_or_else(|| s.verify.distribution.run_horizon());
-            w.simulation.steady_from = None;
+            let mut w = super::verify::replay_scenario(
+                s,
+                &d.controller,
+                d.gamma,
+                c.payload,
+                &c.disturbance,
+                c.ts,
+                c.substeps,
+                horizon,
+            )?;
             w.simulation.trace_every = 1;
             let (_, trace) = super::simulate::run_scenario(
                 &w,

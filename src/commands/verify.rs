@@ -390,23 +390,51 @@ pub fn witness_name(d: &DesignReport) -> String {
     )
 }
 
-/// A scenario that `rled simulate --config` runs to reproduce the witness exactly.
-pub fn witness_toml(s: &Scenario, w: &Candidate) -> anyhow::Result<String> {
+/// The scenario that replays one run of a design: `s` with the design's controller and γ,
+/// and the run's payload, disturbance, sampling and horizon. Shared by the witness files
+/// and `rled report`, so both replay exactly what `verify` ran.
+#[allow(clippy::too_many_arguments)]
+pub fn replay_scenario(
+    s: &Scenario,
+    controller: &str,
+    gamma: Option<f64>,
+    payload: f64,
+    disturbance: &rled_verify::DisturbanceSpec,
+    ts: f64,
+    substeps: usize,
+    horizon: f64,
+) -> anyhow::Result<Scenario> {
     let mut r = s.clone();
-    r.controller.kind = match w.controller.as_str() {
+    r.controller.kind = match controller {
         "rb" => ControllerKind::Rb,
+        "rbl" => ControllerKind::Rbl,
         "ral" => ControllerKind::Ral,
-        _ => ControllerKind::Rbl,
+        other => anyhow::bail!("controller = {other:?}: not rb, rbl or ral"),
     };
-    if let Some(g) = w.gamma {
+    if let Some(g) = gamma {
         r.gains.gamma = g;
     }
-    r.arm.payload = w.payload;
-    r.disturbance = w.disturbance.clone();
-    r.simulation.ts = w.ts;
-    r.simulation.substeps = w.substeps;
-    r.simulation.horizon = w.horizon;
+    r.arm.payload = payload;
+    r.disturbance = disturbance.clone();
+    r.simulation.ts = ts;
+    r.simulation.substeps = substeps;
+    r.simulation.horizon = horizon;
     r.simulation.steady_from = None;
+    Ok(r)
+}
+
+/// A scenario that `rled simulate --config` runs to reproduce the witness exactly.
+pub fn witness_toml(s: &Scenario, w: &Candidate) -> anyhow::Result<String> {
+    let r = replay_scenario(
+        s,
+        &w.controller,
+        w.gamma,
+        w.payload,
+        &w.disturbance,
+        w.ts,
+        w.substeps,
+        w.horizon,
+    )?;
     Ok(format!(
         "# rled verify witness: {} with γ = {:?} violates ‖z‖_T ≤ γ‖w‖_T + ε0\n# ({}; eps0_required = {:?}, {:?} with {} substeps).\n# Replay: rled simulate --config THIS_FILE\n{}",
         w.controller,
