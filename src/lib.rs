@@ -1,6 +1,7 @@
 //! The `rled` command line as a library: the scenario file and one module per subcommand.
 //! `main.rs` only parses arguments, prints and exits.
 
+pub mod app;
 pub mod cli;
 pub mod commands;
 pub mod init;

@@ -92,7 +92,7 @@ pub fn replay_witnesses(s: &Scenario, r: &Report) -> anyhow::Result<Vec<WitnessR
             let horizon = c
                 .horizon
                 .unwrap_or_else(|| s.verify.distribution.run_horizon());
-            let mut w = super::verify::replay_scenario(
+            let mut w = crate::app::replay_scenario(
                 s,
                 &d.controller,
                 d.gamma,
@@ -103,7 +103,7 @@ pub fn replay_witnesses(s: &Scenario, r: &Report) -> anyhow::Result<Vec<WitnessR
                 horizon,
             )?;
             w.simulation.trace_every = 1;
-            let (_, trace) = super::simulate::run_scenario(
+            let (_, trace) = crate::app::run_scenario(
                 &w,
                 RunOptions {
                     trace: true,

@@ -191,7 +191,7 @@ fn run_jobs(base: &Scenario, jobs: &[Job], stage: &Stage) -> anyhow::Result<Vec<
     jobs.par_iter()
         .map(|j| {
             let s = scenario_for(base, j);
-            let (summary, trace) = super::simulate::run_scenario(
+            let (summary, trace) = crate::app::run_scenario(
                 &s,
                 RunOptions {
                     trace: true,
@@ -308,7 +308,7 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     let mut s = Scenario::default();
     verify_budget(&mut s, args.quick);
     s.validate()?;
-    super::verify::validate(&s)?;
+    crate::app::validate(&s)?;
     let gammas = paper::GAMMAS.to_vec();
     let mut stages = Vec::new();
 
@@ -382,10 +382,10 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     let n = s.verify.sample_count();
     let indices: Vec<u64> = (0..n).collect();
     bar.phase("verify: monte carlo", n);
-    let rows = super::verify::with_systems(&s, |sys| {
+    let rows = crate::app::with_systems(&s, |sys| {
         Ok(rled_verify::run_samples(sys, &s.verify, &indices, &bar))
     })?;
-    let verify_report = super::verify::complete(&s, rows, &bar)?;
+    let verify_report = crate::app::complete(&s, rows, &bar)?;
     bar.finish();
     stages.push(st.done());
 

@@ -1,10 +1,11 @@
 //! `rled simulate`: one closed-loop run of the scenario.
 
+use crate::app::run_scenario;
 use crate::cli::SimulateArgs;
 use crate::output::{json_bytes, write_all_atomic};
 use crate::scenario::Scenario;
-use rled_synth::{Arm, ControllerKind, VoltageLaw};
-use rled_verify::{DisturbanceSpec, Plant, RunOptions, RunSummary, Trace, simulate};
+use rled_synth::ControllerKind;
+use rled_verify::{DisturbanceSpec, RunOptions, RunSummary};
 use std::process::ExitCode;
 
 /// Apply the command-line overrides to a scenario.
@@ -41,42 +42,6 @@ pub fn apply_bounds(s: &mut Scenario) -> anyhow::Result<()> {
         super::bounds::apply_bounds_file_for(&path, s.controller.kind, &mut s.gains)?;
     }
     Ok(())
-}
-
-/// Run the scenario's closed loop once (validating it first).
-pub fn run_scenario(s: &Scenario, opts: RunOptions) -> anyhow::Result<(RunSummary, Option<Trace>)> {
-    s.validate()?;
-    crate::with_arm!(s, run_arm, [s], [opts])
-}
-
-fn run_arm<A: Arm<N, P>, const N: usize, const P: usize>(
-    s: &Scenario,
-    arm: A,
-    opts: RunOptions,
-) -> anyhow::Result<(RunSummary, Option<Trace>)> {
-    let motors = s.motors_for::<N>()?;
-    let plant = Plant {
-        arm: arm.clone(),
-        params: s.params_at::<P>(s.arm.payload),
-        motors,
-    };
-    let law = VoltageLaw::new(
-        s.controller.kind,
-        arm,
-        motors,
-        s.params_at::<P>(s.controller.nominal_payload),
-        s.gains.clone(),
-    )?;
-    let traj = s.trajectory_for::<N>()?.trajectory;
-    let dist = s.disturbance.build::<N>()?;
-    Ok(simulate(
-        &plant,
-        &law,
-        &traj,
-        dist.as_ref(),
-        &s.simulation,
-        opts,
-    ))
 }
 
 /// `rled simulate`.

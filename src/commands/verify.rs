@@ -1,14 +1,14 @@
 //! `rled verify`: Monte-Carlo and worst-case tests of `‖z‖_T ≤ γ‖w‖_T + ε0` per
 //! controller and `γ`, a JSON report, JUnit XML, exit 1 if any design is falsified.
 
+use crate::app::{complete, header, replay_scenario, validate, with_systems};
 use crate::output::{json_bytes, write_atomic};
 use crate::scenario::Scenario;
 use anyhow::Context;
 use clap::Args;
 use rled_synth::error::SynthError;
-use rled_synth::{Arm, ControllerKind, VoltageLaw};
-use rled_verify::report::{Candidate, DesignReport, Report, Row, SCHEMA_VERSION, Status};
-use rled_verify::{ArmSystem, Plant, Probe, Progress, RowsKept, TestSystem};
+use rled_verify::report::{Candidate, DesignReport, Report, Row, Status};
+use rled_verify::{Progress, RowsKept, TestSystem};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -138,81 +138,6 @@ pub fn parse_shard(text: &str) -> Result<(u64, u64), SynthError> {
     Ok((k, n))
 }
 
-/// Check a scenario for `rled verify`.
-pub fn validate(s: &Scenario) -> anyhow::Result<()> {
-    s.validate()?;
-    s.verify.validate(s.arm.payload_max)?;
-    Ok(())
-}
-
-/// The designs of a scenario: RB once, RBL and RAL at every γ.
-fn design_list(s: &Scenario) -> Vec<(ControllerKind, Option<f64>)> {
-    let mut out = Vec::new();
-    for &c in &s.verify.controllers {
-        if c.has_gamma() {
-            out.extend(s.verify.gammas.iter().map(|&g| (c, Some(g))));
-        } else {
-            out.push((c, None));
-        }
-    }
-    out
-}
-
-/// Build the closed loops and run `f` on them.
-pub fn with_systems<R>(
-    s: &Scenario,
-    f: impl FnOnce(&[&dyn TestSystem]) -> anyhow::Result<R>,
-) -> anyhow::Result<R> {
-    let systems = crate::with_arm!(s, arm_systems, [s], [])?;
-    let refs: Vec<&dyn TestSystem> = systems.iter().map(|b| b.as_ref()).collect();
-    f(&refs)
-}
-
-fn arm_systems<A: Arm<N, P> + Sync + 'static, const N: usize, const P: usize>(
-    s: &Scenario,
-    arm: A,
-) -> anyhow::Result<Vec<Box<dyn TestSystem>>> {
-    let motors = s.motors_for::<N>()?;
-    let traj = s.trajectory_for::<N>()?.trajectory;
-    let mut out: Vec<Box<dyn TestSystem>> = Vec::new();
-    for (kind, gamma) in design_list(s) {
-        let mut gains = s.gains.clone();
-        if let Some(g) = gamma {
-            gains.gamma = g;
-        }
-        let law = VoltageLaw::new(
-            kind,
-            arm.clone(),
-            motors,
-            s.params_at::<P>(s.controller.nominal_payload),
-            gains,
-        )?;
-        let sc = s.clone();
-        out.push(Box::new(ArmSystem {
-            plant: Plant {
-                arm: arm.clone(),
-                params: s.params_at::<P>(s.arm.payload),
-                motors,
-            },
-            law,
-            trajectory: traj,
-            settings: s.simulation.clone(),
-            params_at: Box::new(move |m| sc.params_at::<P>(m)),
-        }));
-    }
-    Ok(out)
-}
-
-/// The scenario's own disturbance, as `rled simulate` runs it.
-fn nominal(s: &Scenario) -> Probe {
-    Probe {
-        source: "scenario disturbance ([disturbance])".into(),
-        disturbance: s.disturbance.clone(),
-        payload: s.arm.payload,
-        horizon: s.simulation.horizon,
-    }
-}
-
 /// A progress bar on stderr, drawn only on a terminal.
 #[derive(Debug)]
 pub struct Bar(Option<indicatif::ProgressBar>);
@@ -250,31 +175,6 @@ impl Progress for Bar {
             b.inc(n);
         }
     }
-}
-
-fn header(
-    s: &Scenario,
-    shard: Option<String>,
-    designs: Vec<DesignReport>,
-) -> anyhow::Result<Report> {
-    Ok(Report {
-        schema_version: SCHEMA_VERSION,
-        tool: format!("rled {}", env!("CARGO_PKG_VERSION")),
-        shard,
-        scenario: serde_json::to_value(s)?,
-        seed: s.verify.seed,
-        seeding: "sample i: ChaCha8, key (seed, 0), stream i; search: key (seed, 1)".into(),
-        samples: s.verify.sample_count(),
-        designs,
-    })
-}
-
-/// Finish a report from all rows (shared by `verify` and `merge`).
-pub fn complete(s: &Scenario, rows: Vec<Vec<Row>>, bar: &Bar) -> anyhow::Result<Report> {
-    let designs = with_systems(s, |sys| {
-        Ok(rled_verify::finish(sys, &s.verify, &nominal(s), rows, bar))
-    })?;
-    header(s, None, designs)
 }
 
 /// `rled verify`.
@@ -403,39 +303,6 @@ pub fn witness_name(d: &DesignReport) -> String {
         d.controller,
         d.gamma.map_or("inf".into(), |g| g.to_string())
     )
-}
-
-/// The scenario that replays one run of a design: `s` with the design's controller and γ,
-/// and the run's payload, disturbance, sampling and horizon. Shared by the witness files
-/// and `rled report`, so both replay exactly what `verify` ran.
-#[allow(clippy::too_many_arguments)]
-pub fn replay_scenario(
-    s: &Scenario,
-    controller: &str,
-    gamma: Option<f64>,
-    payload: f64,
-    disturbance: &rled_verify::DisturbanceSpec,
-    ts: f64,
-    substeps: usize,
-    horizon: f64,
-) -> anyhow::Result<Scenario> {
-    let mut r = s.clone();
-    r.controller.kind = match controller {
-        "rb" => ControllerKind::Rb,
-        "rbl" => ControllerKind::Rbl,
-        "ral" => ControllerKind::Ral,
-        other => anyhow::bail!("controller = {other:?}: not rb, rbl or ral"),
-    };
-    if let Some(g) = gamma {
-        r.gains.gamma = g;
-    }
-    r.arm.payload = payload;
-    r.disturbance = disturbance.clone();
-    r.simulation.ts = ts;
-    r.simulation.substeps = substeps;
-    r.simulation.horizon = horizon;
-    r.simulation.steady_from = None;
-    Ok(r)
 }
 
 /// A scenario that `rled simulate --config` runs to reproduce the witness exactly.
