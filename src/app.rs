@@ -30,12 +30,28 @@ pub fn design_list(s: &Scenario) -> Vec<(ControllerKind, Option<f64>)> {
     out
 }
 
+/// The closed loops of the scenario's designs, in [`design_list`] order.
+pub fn systems(s: &Scenario) -> anyhow::Result<Vec<Box<dyn TestSystem>>> {
+    crate::with_arm!(s, arm_systems, [s], [])
+}
+
+/// `rled verify` of the whole scenario (no shards): every sample, then the finishing phase.
+pub fn verify(s: &Scenario, progress: &dyn Progress) -> anyhow::Result<Report> {
+    validate(s)?;
+    let indices: Vec<u64> = (0..s.verify.sample_count()).collect();
+    progress.phase("monte carlo", indices.len() as u64);
+    let rows = with_systems(s, |sys| {
+        Ok(rled_verify::run_samples(sys, &s.verify, &indices, progress))
+    })?;
+    complete(s, rows, progress)
+}
+
 /// Build the closed loops and run `f` on them.
 pub fn with_systems<R>(
     s: &Scenario,
     f: impl FnOnce(&[&dyn TestSystem]) -> anyhow::Result<R>,
 ) -> anyhow::Result<R> {
-    let systems = crate::with_arm!(s, arm_systems, [s], [])?;
+    let systems = systems(s)?;
     let refs: Vec<&dyn TestSystem> = systems.iter().map(|b| b.as_ref()).collect();
     f(&refs)
 }

@@ -24,6 +24,9 @@ pub enum Command {
     Bounds(crate::commands::bounds::BoundsArgs),
     /// Test ‖z‖_T ≤ γ‖w‖_T + ε0 by Monte Carlo and worst-case search; exit 1 if falsified.
     Verify(crate::commands::verify::VerifyArgs),
+    /// Search the free gains until `rled verify` no longer falsifies the design at the
+    /// deployment sampling period (the spec stays fixed).
+    Tune(crate::commands::tune::TuneArgs),
     /// Combine shard reports of `rled verify --shard` into the report one run makes.
     Merge(crate::commands::merge::MergeArgs),
     /// Draw the figures and the HTML page of a verify report.

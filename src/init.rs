@@ -270,6 +270,38 @@ const DOCS: &[(&str, &str)] = &[
         "bounds.sdp_margin",
         "kg m^2: margin added to the SDP's lambda before the independent eigenvalue/Cholesky re-check",
     ),
+    (
+        "tune",
+        "rled tune: which gains it may move (in log space, within boxes) and its budget. The spec (gamma, eps0, q1, q2, [disturbance], [verify.distribution], ts, the voltage limit) is never changed.",
+    ),
+    (
+        "tune.free",
+        "zeta, xi, adaptation scale the lists in [gains]; also zeta0..zeta2, xi0..xi4, lambda_max",
+    ),
+    ("tune.rounds", "CMA-ES generations at most (--budget)"),
+    (
+        "tune.population",
+        "CMA-ES population; 0: 4 + 3 ln(number of free gains)",
+    ),
+    (
+        "tune.sigma",
+        "initial step, a fraction of each box's log-width",
+    ),
+    (
+        "tune.pool_samples",
+        "Monte-Carlo samples 0.. scored from the start, beside the scenario's w and the witnesses found",
+    ),
+    (
+        "tune.attack_every",
+        "rounds between attacks of the falsifier on the incumbent",
+    ),
+    ("tune.attack_samples", "Monte-Carlo samples per attack"),
+    ("tune.max_pool", "largest pool of disturbances"),
+    ("tune.seed", "seed of the search"),
+    (
+        "tune.boxes",
+        "[lower, upper] per free gain, both > 0 (default: the scenario's value x [0.01, 100]).",
+    ),
     ("bounds.theta_min", "rad per joint (empty: 0)"),
     ("bounds.theta_max", "rad per joint (empty: 2 pi)"),
 ];
@@ -332,6 +364,7 @@ const OPTIONAL: &[(&str, &str)] = &[
         "bounds",
         "# w_max = 1.005           # N m: largest |w| sampled (default: the [disturbance] peak)",
     ),
+    ("tune.boxes", "# alpha1 = [1.0, 300.0]          # 1/s"),
     (
         "simulation",
         "# steady_from = 5.0        # s: start of the steady-state window (default: half the horizon)",

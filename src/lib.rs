@@ -6,6 +6,8 @@ pub mod cli;
 pub mod commands;
 pub mod init;
 pub mod output;
+pub mod progress;
 pub mod scenario;
+pub mod tuning;
 
 pub use scenario::Scenario;

@@ -40,6 +40,7 @@ fn main() -> ExitCode {
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Bounds(a) => commands::bounds::run(a),
         Command::Verify(a) => commands::verify::run(a),
+        Command::Tune(a) => commands::tune::run(a),
         Command::Merge(a) => commands::merge::run(a),
         Command::Report(a) => commands::report::run(a),
         Command::Reproduce(a) => commands::reproduce::run(a),

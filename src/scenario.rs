@@ -292,6 +292,8 @@ pub struct Scenario {
     pub bounds: BoundsSettings,
     /// How `rled verify` tests the L2 spec.
     pub verify: VerifySettings,
+    /// What `rled tune` may change, and its budget.
+    pub tune: crate::tuning::TuneSettings,
 }
 
 impl Scenario {
@@ -327,6 +329,14 @@ impl Scenario {
     /// in it are taken as they are.
     pub fn from_json(value: serde_json::Value) -> anyhow::Result<Self> {
         let mut s: Scenario = serde_json::from_value(value)?;
+        s.resolve()?;
+        Ok(s)
+    }
+
+    /// A scenario from TOML text whose paths are already absolute (a file this program
+    /// wrote): parsed and resolved as [`Scenario::from_file`] does.
+    pub fn from_toml_resolved(text: &str) -> anyhow::Result<Self> {
+        let mut s = Self::from_toml(text).map_err(|e| anyhow::anyhow!("{e}"))?;
         s.resolve()?;
         Ok(s)
     }

@@ -2,8 +2,9 @@
 //! single run makes (byte-identical): the rows are concatenated, then the same finishing
 //! phase runs (search, validation, sensitivity, verdicts), which depends only on the rows.
 
-use super::verify::{Bar, emit};
+use super::verify::emit;
 use crate::app::{complete, validate};
+use crate::progress::Bar;
 use crate::scenario::Scenario;
 use anyhow::{Context, bail};
 use clap::Args;

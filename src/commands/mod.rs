@@ -6,6 +6,7 @@ pub mod merge;
 pub mod report;
 pub mod reproduce;
 pub mod simulate;
+pub mod tune;
 pub mod verify;
 
 use crate::scenario::Scenario;

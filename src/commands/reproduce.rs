@@ -378,7 +378,7 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     // 4. Verify.
     // `rled verify`'s own bar (one per phase: Monte Carlo, search, validation, sensitivity).
     let st = Stage::new("verify", 0);
-    let bar = super::verify::Bar::new(false);
+    let bar = crate::progress::Bar::new(false);
     let n = s.verify.sample_count();
     let indices: Vec<u64> = (0..n).collect();
     bar.phase("verify: monte carlo", n);

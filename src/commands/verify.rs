@@ -3,13 +3,13 @@
 
 use crate::app::{complete, header, replay_scenario, validate, with_systems};
 use crate::output::{json_bytes, write_atomic};
+use crate::progress::Bar;
 use crate::scenario::Scenario;
 use anyhow::Context;
 use clap::Args;
 use rled_synth::error::SynthError;
 use rled_verify::report::{Candidate, DesignReport, Report, Row, Status};
 use rled_verify::{Progress, RowsKept, TestSystem};
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -136,45 +136,6 @@ pub fn parse_shard(text: &str) -> Result<(u64, u64), SynthError> {
         return Err(bad("K must lie between 1 and N"));
     }
     Ok((k, n))
-}
-
-/// A progress bar on stderr, drawn only on a terminal.
-#[derive(Debug)]
-pub struct Bar(Option<indicatif::ProgressBar>);
-
-impl Bar {
-    /// A bar, hidden when stderr is not a terminal or `quiet`.
-    pub fn new(quiet: bool) -> Self {
-        Bar((!quiet && std::io::stderr().is_terminal()).then(|| {
-            let b = indicatif::ProgressBar::new(0);
-            b.set_style(
-                indicatif::ProgressStyle::with_template("{msg:>20} [{bar:40}] {pos}/{len} ({eta})")
-                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-            );
-            b
-        }))
-    }
-    /// Remove the bar.
-    pub fn finish(&self) {
-        if let Some(b) = &self.0 {
-            b.finish_and_clear();
-        }
-    }
-}
-
-impl Progress for Bar {
-    fn phase(&self, name: &str, total: u64) {
-        if let Some(b) = &self.0 {
-            b.set_message(name.to_string());
-            b.set_length(total);
-            b.set_position(0);
-        }
-    }
-    fn inc(&self, n: u64) {
-        if let Some(b) = &self.0 {
-            b.inc(n);
-        }
-    }
 }
 
 /// `rled verify`.

@@ -11,6 +11,7 @@ pub mod settings;
 pub mod sim;
 pub mod stats;
 pub mod system;
+pub mod tune;
 pub mod worst;
 
 pub use disturbance::{Disturbance, DisturbanceSpec, Signal};

@@ -1,0 +1,502 @@
+//! `[tune]` and the tuning of a scenario's designs (`rled tune`): which gains are free and
+//! their boxes, how the scenario's gains are built from a point of that space, the
+//! spec that stays fixed, and the result written to `tune.json`. The search itself is
+//! [`rled_verify::tune`].
+
+use crate::app;
+use crate::scenario::Scenario;
+use rled_synth::error::SynthError;
+use rled_synth::{ControllerKind, Gains};
+use rled_verify::report::{DesignReport, Report, Status};
+use rled_verify::tune::{DesignFactory, Ending, FreeGain, FullVerify, Problem, Score, TuneBudget};
+use rled_verify::{Progress, RunOptions, TestSystem};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Gains a tuner may move. `zeta`, `xi` and `adaptation` are scale factors on the
+/// scenario's lists (so the shape of ρΔf, ρId and Γ is kept); the others are the gains
+/// themselves. `adaptation` is used by RAL only.
+pub const GAIN_NAMES: [&str; 19] = [
+    "alpha1",
+    "alpha2",
+    "alpha3",
+    "eps1",
+    "eps2",
+    "beta1",
+    "beta2",
+    "zeta",
+    "xi",
+    "adaptation",
+    "zeta0",
+    "zeta1",
+    "zeta2",
+    "xi0",
+    "xi1",
+    "xi2",
+    "xi3",
+    "xi4",
+    "lambda_max",
+];
+
+/// The default free gains: every gain of the law that is not part of the spec.
+pub const DEFAULT_FREE: [&str; 10] = [
+    "alpha1",
+    "alpha2",
+    "alpha3",
+    "eps1",
+    "eps2",
+    "beta1",
+    "beta2",
+    "zeta",
+    "xi",
+    "adaptation",
+];
+
+/// `[tune]`: what `rled tune` may change and how long it searches. Every key is optional.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TuneSettings {
+    /// Free gains (names of [`GAIN_NAMES`]); `adaptation` is ignored for RBL.
+    pub free: Vec<String>,
+    /// Box of a free gain, `[lower, upper]`, both > 0 (searched in log space). Default:
+    /// the scenario's value × [0.01, 100] (a scale factor: [0.01, 100]).
+    pub boxes: BTreeMap<String, Vec<f64>>,
+    /// CMA-ES generations at most (the budget).
+    pub rounds: usize,
+    /// CMA-ES population; 0: `4 + ⌊3 ln n⌋` for n free gains.
+    pub population: usize,
+    /// Initial CMA-ES step, as a fraction of each box's log-width.
+    pub sigma: f64,
+    /// Monte-Carlo samples (indices 0 …) in the pool from the start.
+    pub pool_samples: u64,
+    /// The falsifier attacks the incumbent every this many rounds.
+    pub attack_every: usize,
+    /// Monte-Carlo samples per attack.
+    pub attack_samples: u64,
+    /// Largest pool of disturbances.
+    pub max_pool: usize,
+    /// Seed of the search.
+    pub seed: u64,
+}
+
+impl Default for TuneSettings {
+    fn default() -> Self {
+        Self {
+            free: DEFAULT_FREE.iter().map(|s| s.to_string()).collect(),
+            boxes: BTreeMap::new(),
+            rounds: 40,
+            population: 0,
+            sigma: 0.15,
+            pool_samples: 8,
+            attack_every: 5,
+            attack_samples: 200,
+            max_pool: 40,
+            seed: 1,
+        }
+    }
+}
+
+impl TuneSettings {
+    /// The reduced budget of `--quick` (tests, CI): a few rounds, a small pool and attack.
+    pub fn quick(&mut self) {
+        self.rounds = self.rounds.min(6);
+        self.pool_samples = self.pool_samples.min(3);
+        self.attack_every = self.attack_every.min(3);
+        self.attack_samples = self.attack_samples.min(20);
+        self.max_pool = self.max_pool.min(16);
+    }
+
+    /// The search's budget.
+    pub fn budget(&self) -> TuneBudget {
+        TuneBudget {
+            rounds: self.rounds,
+            population: (self.population > 0).then_some(self.population),
+            sigma: self.sigma,
+            pool_samples: self.pool_samples,
+            attack_every: self.attack_every,
+            attack_samples: self.attack_samples,
+            max_pool: self.max_pool,
+            seed: self.seed,
+        }
+    }
+
+    /// Check names and boxes (for `kind`'s law, starting from `gains`) and the budget.
+    /// Errors name `tune.<field>`.
+    pub fn validate(&self, kind: ControllerKind, gains: &Gains) -> Result<(), SynthError> {
+        self.free_gains(kind, gains)?;
+        for name in self.boxes.keys() {
+            if !self.free.contains(name) {
+                return Err(SynthError::new(
+                    format!("tune.boxes.{name}"),
+                    "<given>",
+                    format!("is not a free gain (tune.free = {:?})", self.free),
+                ));
+            }
+        }
+        self.budget().validate()
+    }
+
+    /// The free gains of `kind`'s law with their boxes and starting values.
+    pub fn free_gains(
+        &self,
+        kind: ControllerKind,
+        gains: &Gains,
+    ) -> Result<Vec<FreeGain>, SynthError> {
+        if self.free.is_empty() {
+            return Err(SynthError::new(
+                "tune.free",
+                "[]",
+                "name at least one gain to tune",
+            ));
+        }
+        let mut out: Vec<FreeGain> = Vec::new();
+        for (i, name) in self.free.iter().enumerate() {
+            let field = format!("tune.free[{i}]");
+            let Some(start) = gain_value(gains, name) else {
+                return Err(SynthError::new(
+                    field,
+                    name,
+                    format!("unknown gain; one of {}", GAIN_NAMES.join(", ")),
+                ));
+            };
+            if out.iter().any(|g| &g.name == name) {
+                return Err(SynthError::new(field, name, "is listed twice"));
+            }
+            if name == "adaptation" && kind != ControllerKind::Ral {
+                continue;
+            }
+            let bfield = format!("tune.boxes.{name}");
+            let (lower, upper) = match self.boxes.get(name) {
+                Some(b) => {
+                    if b.len() != 2 {
+                        return Err(SynthError::new(
+                            bfield,
+                            format!("<{} entries>", b.len()),
+                            "must be [lower, upper]",
+                        ));
+                    }
+                    (b[0], b[1])
+                }
+                None => {
+                    if !(start > 0.0 && start.is_finite()) {
+                        return Err(SynthError::new(
+                            bfield,
+                            "<missing>",
+                            format!(
+                                "the scenario's {name} = {start} cannot anchor the default box (start × [0.01, 100]): give a box"
+                            ),
+                        ));
+                    }
+                    (start * 0.01, start * 100.0)
+                }
+            };
+            if !(lower > 0.0 && lower.is_finite()) {
+                return Err(SynthError::new(
+                    format!("{bfield}[0]"),
+                    lower,
+                    "must be > 0 (the box is searched in log space)",
+                ));
+            }
+            if !(upper > lower && upper.is_finite()) {
+                return Err(SynthError::new(
+                    format!("{bfield}[1]"),
+                    upper,
+                    format!("must be finite and > lower = {lower}"),
+                ));
+            }
+            out.push(FreeGain {
+                name: name.clone(),
+                lower,
+                upper,
+                start: start.clamp(lower, upper),
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// The value of a tunable gain (`zeta`, `xi`, `adaptation`: the scale factor 1).
+pub fn gain_value(g: &Gains, name: &str) -> Option<f64> {
+    Some(match name {
+        "alpha1" => g.alpha1,
+        "alpha2" => g.alpha2,
+        "alpha3" => g.alpha3,
+        "eps1" => g.eps1,
+        "eps2" => g.eps2,
+        "beta1" => g.beta1,
+        "beta2" => g.beta2,
+        "lambda_max" => g.lambda_max,
+        "zeta" | "xi" | "adaptation" => 1.0,
+        _ => {
+            if let Some(i) = indexed(name, "zeta", 3) {
+                g.zeta[i]
+            } else if let Some(i) = indexed(name, "xi", 5) {
+                g.xi[i]
+            } else {
+                return None;
+            }
+        }
+    })
+}
+
+fn indexed(name: &str, prefix: &str, n: usize) -> Option<usize> {
+    let i: usize = name.strip_prefix(prefix)?.parse().ok()?;
+    (i < n && name.len() == prefix.len() + 1).then_some(i)
+}
+
+/// `base` with the free gains set to `x`.
+pub fn apply(base: &Gains, free: &[FreeGain], x: &[f64]) -> Gains {
+    let mut g = base.clone();
+    for (f, &v) in free.iter().zip(x) {
+        match f.name.as_str() {
+            "alpha1" => g.alpha1 = v,
+            "alpha2" => g.alpha2 = v,
+            "alpha3" => g.alpha3 = v,
+            "eps1" => g.eps1 = v,
+            "eps2" => g.eps2 = v,
+            "beta1" => g.beta1 = v,
+            "beta2" => g.beta2 = v,
+            "lambda_max" => g.lambda_max = v,
+            "zeta" => g.zeta = base.zeta.map(|z| z * v),
+            "xi" => g.xi = base.xi.map(|z| z * v),
+            "adaptation" => g.adaptation = base.adaptation.iter().map(|z| z * v).collect(),
+            other => {
+                if let Some(i) = indexed(other, "zeta", 3) {
+                    g.zeta[i] = v;
+                } else if let Some(i) = indexed(other, "xi", 5) {
+                    g.xi[i] = v;
+                }
+            }
+        }
+    }
+    g
+}
+
+/// The spec of a design: what a tuner must never change. Two scenarios with equal specs
+/// pose the same verification problem.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Spec {
+    /// Controller.
+    pub controller: ControllerKind,
+    /// `γ`.
+    pub gamma: f64,
+    /// `ε0` in force (given, or the proof's `√(2ε/β)` of the scenario's gains).
+    pub eps0: f64,
+    /// The weights of `z`.
+    pub q: [f64; 2],
+    /// The scenario's own disturbance, as JSON.
+    pub disturbance: serde_json::Value,
+    /// The Monte-Carlo distribution, as JSON.
+    pub distribution: serde_json::Value,
+    /// The plant: arm (payload range included), motors, trajectory, as JSON.
+    pub plant: serde_json::Value,
+    /// Sampling period, substeps, horizon, measurement and divergence settings, as JSON
+    /// (the voltage limit is part of the measurement).
+    pub simulation: serde_json::Value,
+    /// The controller's nominal payload.
+    pub nominal_payload: f64,
+}
+
+impl Spec {
+    /// The spec of `s`'s design `(kind, γ)` (with `γ` as the scenario's `gains.gamma`).
+    pub fn of(s: &Scenario) -> Self {
+        let mut sim = s.simulation.clone();
+        sim.eps0 = None;
+        Spec {
+            controller: s.controller.kind,
+            gamma: s.gains.gamma,
+            eps0: s.simulation.eps0.unwrap_or_else(|| s.gains.eps0()),
+            q: [s.gains.q1, s.gains.q2],
+            disturbance: js(&s.disturbance),
+            distribution: js(&s.verify.distribution),
+            plant: serde_json::json!({
+                "arm": js(&s.arm),
+                "motors": js(&s.motors),
+                "trajectory": js(&s.trajectory),
+            }),
+            simulation: js(&sim),
+            nominal_payload: s.controller.nominal_payload,
+        }
+    }
+}
+
+fn js<T: Serialize>(v: &T) -> serde_json::Value {
+    serde_json::to_value(v).unwrap_or(serde_json::Value::Null)
+}
+
+/// The scenario of one design, ready to tune: `s` with `verify.controllers = [kind]`,
+/// `verify.gammas = [γ]`, `gains.gamma = γ`, `controller.kind = kind`, and `ε0` pinned to
+/// the value in force, so that moving ε or β cannot loosen the spec.
+pub fn design_scenario(s: &Scenario, kind: ControllerKind, gamma: f64) -> Scenario {
+    let mut d = s.clone();
+    d.controller.kind = kind;
+    d.gains.gamma = gamma;
+    d.simulation.eps0 = Some(s.simulation.eps0.unwrap_or_else(|| d.gains.eps0()));
+    d.verify.controllers = vec![kind];
+    d.verify.gammas = vec![gamma];
+    d
+}
+
+/// The scenario with the free gains at `x`, as `rled verify --config` will read it back
+/// (written to TOML and parsed again, so that the tuned file replays exactly).
+pub fn tuned_scenario(
+    base: &Scenario,
+    free: &[FreeGain],
+    x: &[f64],
+) -> anyhow::Result<(Scenario, String)> {
+    let mut s = base.clone();
+    s.gains = apply(&base.gains, free, x);
+    let text = toml::to_string(&s)?;
+    let back = Scenario::from_toml_resolved(&text)?;
+    Ok((back, text))
+}
+
+/// Builds the arm's closed loop from a point of the gain space.
+struct Factory<'a> {
+    base: &'a Scenario,
+    free: &'a [FreeGain],
+}
+
+impl DesignFactory for Factory<'_> {
+    fn build(&self, x: &[f64]) -> Result<Box<dyn TestSystem>, SynthError> {
+        let mut s = self.base.clone();
+        s.gains = apply(&self.base.gains, self.free, x);
+        app::systems(&s)
+            .map_err(|e| SynthError::new("gains", "<tuned>", format!("{e:#}")))?
+            .pop()
+            .ok_or_else(|| SynthError::new("verify.controllers", "[]", "no design"))
+    }
+}
+
+/// The full verification: `rled verify` of the tuned scenario.
+struct Full<'a> {
+    base: &'a Scenario,
+    free: &'a [FreeGain],
+}
+
+impl FullVerify for Full<'_> {
+    fn verify(&self, x: &[f64], progress: &dyn Progress) -> Result<DesignReport, SynthError> {
+        let err = |e: anyhow::Error| SynthError::new("tune", "<final verify>", format!("{e:#}"));
+        let (s, _) = tuned_scenario(self.base, self.free, x).map_err(err)?;
+        let r = app::verify(&s, progress).map_err(err)?;
+        r.designs
+            .into_iter()
+            .next()
+            .ok_or_else(|| SynthError::new("verify.controllers", "[]", "no design"))
+    }
+}
+
+/// What `tune.json` holds for one design.
+#[derive(Debug, Clone, Serialize)]
+pub struct DesignTuning {
+    /// Controller.
+    pub controller: ControllerKind,
+    /// `γ`.
+    pub gamma: f64,
+    /// `ε0` of the spec (pinned).
+    pub eps0: f64,
+    /// The free gains and their boxes.
+    pub free: Vec<FreeGain>,
+    /// The gains as given (the paper's, for the built-in scenario).
+    pub gains_start: Gains,
+    /// The tuned gains.
+    pub gains_tuned: Gains,
+    /// The free gains' tuned values, in the order of `free`.
+    pub best: Vec<f64>,
+    /// Not falsified, or the budget ran out.
+    pub ending: Ending,
+    /// The starting design's score on the initial pool.
+    pub start_score: Score,
+    /// The tuned design's score on the final pool.
+    pub best_score: Score,
+    /// Per round.
+    pub rounds: Vec<rled_verify::tune::Round>,
+    /// Simulations of the search and its attacks.
+    pub runs: u64,
+    /// The verify report of the starting gains.
+    pub start_verify: Report,
+    /// The verify report of the tuned gains (`rled verify --config <tuned_file>` gives it).
+    pub final_verify: Report,
+    /// The scenario's own run with the starting and the tuned gains.
+    pub nominal_run: NominalRuns,
+    /// The tuned scenario file, relative to the output directory.
+    pub tuned_file: String,
+    /// The final verify report file, relative to the output directory.
+    pub verify_file: String,
+}
+
+/// The scenario's own run (its `w`, payload and horizon) with both designs.
+#[derive(Debug, Clone, Serialize)]
+pub struct NominalRuns {
+    /// With the starting gains.
+    pub start: rled_verify::RunSummary,
+    /// With the tuned gains.
+    pub tuned: rled_verify::RunSummary,
+}
+
+/// Tune one design of `s` (already the [`design_scenario`]).
+pub fn tune_design(
+    s: &Scenario,
+    settings: &TuneSettings,
+    progress: &dyn Progress,
+) -> anyhow::Result<(DesignTuning, String)> {
+    let kind = s.controller.kind;
+    let free = settings.free_gains(kind, &s.gains)?;
+    let factory = Factory {
+        base: s,
+        free: &free,
+    };
+    let full = Full {
+        base: s,
+        free: &free,
+    };
+    let problem = Problem {
+        factory: &factory,
+        full: &full,
+        free: &free,
+        verify: &s.verify,
+        nominal: app::nominal(s),
+        voltage_limit: s.simulation.measurement.voltage_limit.clone(),
+    };
+    let out = rled_verify::tune::tune(&problem, &settings.budget(), progress)?;
+    let (tuned, text) = tuned_scenario(s, &free, &out.best)?;
+    let start_verify = app::verify(s, progress)?;
+    let final_verify = app::header(&tuned, None, vec![out.final_verify.clone()])?;
+    let run = |sc: &Scenario| -> anyhow::Result<rled_verify::RunSummary> {
+        Ok(app::run_scenario(sc, RunOptions::default())?.0)
+    };
+    let name = design_stem(kind, s.gains.gamma);
+    let d = DesignTuning {
+        controller: kind,
+        gamma: s.gains.gamma,
+        eps0: s.simulation.eps0.unwrap_or_else(|| s.gains.eps0()),
+        free: free.clone(),
+        gains_start: s.gains.clone(),
+        gains_tuned: tuned.gains.clone(),
+        best: out.best.clone(),
+        ending: out.ending,
+        start_score: out.start_score,
+        best_score: out.best_score,
+        rounds: out.rounds,
+        runs: out.runs,
+        nominal_run: NominalRuns {
+            start: run(s)?,
+            tuned: run(&tuned)?,
+        },
+        start_verify,
+        final_verify,
+        tuned_file: format!("tuned-{name}.toml"),
+        verify_file: format!("verify-{name}.json"),
+    };
+    Ok((d, text))
+}
+
+/// `rbl-0.3`.
+pub fn design_stem(kind: ControllerKind, gamma: f64) -> String {
+    format!("{}-{gamma}", kind.name())
+}
+
+/// The status of a verify report's only design.
+pub fn status_of(r: &Report) -> Option<Status> {
+    r.designs.first()?.verdict.as_ref().map(|v| v.status)
+}

@@ -1,0 +1,555 @@
+//! Counter-example-guided synthesis of a design's free gains (`rled tune`).
+//!
+//! The spec (`γ`, `ε0`, the disturbance class, the sampling period, the voltage limit) is
+//! fixed by the caller's [`DesignFactory`]; only the free gains move. The outer search is
+//! the project's CMA-ES over the gains in log space, normalised to the unit cube of their
+//! boxes. A candidate is scored on a *pool* of disturbances:
+//!
+//! - the scenario's own `w` (the nominal probe),
+//! - a fixed subset of Monte-Carlo samples (indices `0 … pool_samples − 1`),
+//! - every witness the falsifier found against an earlier incumbent.
+//!
+//! The score ([`Score::objective`], minimised) is
+//! `max_i (γ_eff,i − γ)/γ + 10 · (#diverged) + 0.01 · ratio_nominal/γ + 0.05 · (#motors at
+//! the voltage limit on the nominal run)`: the spec term is negative exactly when every
+//! pool run meets `‖z‖_T ≤ γ‖w‖_T + ε0` with room to spare (a signed margin that keeps
+//! climbing below `γ`, unlike `eps0_required`, which is flat at 0 there); divergence is a
+//! large constant per diverged run; the secondary term prefers a smaller `‖z‖/‖w‖` on the
+//! scenario's own `w`; the voltage term prefers designs that leave the limit unused.
+//!
+//! Every `attack_every` rounds, if the incumbent meets the spec on the whole pool, the
+//! falsifier (Monte Carlo on `attack_samples` samples and the worst-case search, the same
+//! code as `rled verify`) attacks it; what violates joins the pool together with the
+//! search's best input per energy level. If the attack finds nothing, the caller's full
+//! verification runs ([`FullVerify`]); the tuning ends when that does not falsify the
+//! incumbent, or when the rounds are spent.
+//!
+//! Everything is deterministic: the CMA-ES draws from ChaCha8 keyed by `(seed, 3)`, pool
+//! runs are evaluated in parallel but reduced in index order.
+
+use crate::cmaes::Cmaes;
+use crate::families::{draw, rng_for};
+use crate::mc::{Probe, Progress, VerifySettings, finish, run_samples};
+use crate::report::{DesignReport, Status};
+use crate::sim::Outcome;
+use crate::system::{Eval, TestSystem};
+use rayon::prelude::*;
+use rled_synth::error::SynthError;
+use serde::{Deserialize, Serialize};
+
+/// One free gain: its name and its box (searched in log space, both ends > 0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FreeGain {
+    /// Name (as the factory understands it).
+    pub name: String,
+    /// Lower end of the box (> 0).
+    pub lower: f64,
+    /// Upper end of the box (> lower).
+    pub upper: f64,
+    /// The starting value (the design as given), clamped into the box.
+    pub start: f64,
+}
+
+impl FreeGain {
+    fn to_unit(&self, x: f64) -> f64 {
+        let (l, u) = (self.lower.ln(), self.upper.ln());
+        ((x.clamp(self.lower, self.upper).ln() - l) / (u - l)).clamp(0.0, 1.0)
+    }
+    fn from_unit(&self, y: f64) -> f64 {
+        let (l, u) = (self.lower.ln(), self.upper.ln());
+        (l + y.clamp(0.0, 1.0) * (u - l))
+            .exp()
+            .clamp(self.lower, self.upper)
+    }
+}
+
+/// Builds the design under test from a point of the gain space (natural units, in the
+/// order of the [`FreeGain`] list). Everything but the free gains is fixed.
+pub trait DesignFactory: Sync {
+    /// The closed loop with gains `x`, or why it cannot be built (a point that the law
+    /// rejects scores as diverged).
+    fn build(&self, x: &[f64]) -> Result<Box<dyn TestSystem>, SynthError>;
+}
+
+/// The full verification of an incumbent (for `rled tune`: `rled verify` of the tuned
+/// scenario, so that the tuned file replays the verdict).
+pub trait FullVerify: Sync {
+    /// Verify the design with gains `x`.
+    fn verify(&self, x: &[f64], progress: &dyn Progress) -> Result<DesignReport, SynthError>;
+}
+
+/// How the tuner searches (`[tune]` minus the gain boxes).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TuneBudget {
+    /// CMA-ES generations at most.
+    pub rounds: usize,
+    /// CMA-ES population (`None`: `4 + ⌊3 ln n⌋`).
+    pub population: Option<usize>,
+    /// Initial step in the unit cube of the boxes.
+    pub sigma: f64,
+    /// Monte-Carlo samples `0 … pool_samples − 1` in the pool from the start.
+    pub pool_samples: u64,
+    /// The falsifier attacks the incumbent every this many rounds.
+    pub attack_every: usize,
+    /// Monte-Carlo samples of an attack (the search runs with the scenario's settings).
+    pub attack_samples: u64,
+    /// Largest pool (the oldest witnesses beyond the fixed part are dropped first).
+    pub max_pool: usize,
+    /// Seed of the CMA-ES.
+    pub seed: u64,
+}
+
+impl TuneBudget {
+    /// Check the budget; errors name `tune.<field>`.
+    pub fn validate(&self) -> Result<(), SynthError> {
+        if self.rounds == 0 {
+            return Err(SynthError::new("tune.rounds", 0, "must be >= 1"));
+        }
+        if let Some(p) = self.population {
+            if p < 2 {
+                return Err(SynthError::new("tune.population", p, "must be >= 2"));
+            }
+        }
+        if !(self.sigma > 0.0 && self.sigma <= 1.0) {
+            return Err(SynthError::new(
+                "tune.sigma",
+                self.sigma,
+                "must lie in (0, 1] (a step in the unit cube of the boxes)",
+            ));
+        }
+        if self.attack_every == 0 {
+            return Err(SynthError::new("tune.attack_every", 0, "must be >= 1"));
+        }
+        if self.attack_samples == 0 {
+            return Err(SynthError::new("tune.attack_samples", 0, "must be >= 1"));
+        }
+        if self.max_pool < 1 + self.pool_samples as usize {
+            return Err(SynthError::new(
+                "tune.max_pool",
+                self.max_pool,
+                format!(
+                    "must hold at least the scenario's w and the {} pool samples",
+                    self.pool_samples
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The score of one design on the pool.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Score {
+    /// The minimised objective (see the module documentation).
+    pub objective: f64,
+    /// `max_i (γ_eff,i − γ)/γ` over the completed pool runs (`None`: all diverged).
+    pub spec_term: Option<f64>,
+    /// Pool runs that violate the spec (diverged ones included).
+    pub violations: usize,
+    /// Pool runs that diverged.
+    pub diverged: usize,
+    /// `‖z‖_T/‖w‖_T` of the scenario's own `w`.
+    pub nominal_ratio: Option<f64>,
+    /// Peak `|v|` per motor on the scenario's own `w`, V.
+    pub nominal_peak_voltage: Vec<f64>,
+}
+
+/// Per-round record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Round {
+    /// 1-based.
+    pub round: usize,
+    /// The incumbent after this round (natural units, in the order of the free gains).
+    pub incumbent: Vec<f64>,
+    /// Its score on the pool as it stands after the round.
+    pub score: Score,
+    /// The pool size after the round.
+    pub pool: usize,
+    /// What the falsifier did this round: `none`, `attack` or `full-verify`.
+    pub check: String,
+    /// Sources of the witnesses that joined the pool this round.
+    pub witnesses: Vec<String>,
+    /// Simulations run this round.
+    pub runs: u64,
+}
+
+/// How a tuning ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Ending {
+    /// The full verification did not falsify the incumbent.
+    NotFalsified,
+    /// The rounds ran out; the final verification of the best design is reported.
+    BudgetSpent,
+}
+
+/// The outcome of one tuning.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TuneOutcome {
+    /// Why it stopped.
+    pub ending: Ending,
+    /// The best design (natural units).
+    pub best: Vec<f64>,
+    /// Its score on the final pool.
+    pub best_score: Score,
+    /// The starting design's score on the initial pool.
+    pub start_score: Score,
+    /// Per round.
+    pub rounds: Vec<Round>,
+    /// Simulations run in all (pool and attacks; the full verifications not included).
+    pub runs: u64,
+    /// The full verification of the returned design.
+    pub final_verify: DesignReport,
+}
+
+fn score_of(evals: &[Eval], gamma: f64, eps0: f64, voltage_limit: Option<&[f64]>) -> Score {
+    let mut spec: Option<f64> = None;
+    let (mut violations, mut diverged) = (0, 0);
+    for e in evals {
+        if e.outcome == Outcome::Diverged {
+            diverged += 1;
+            violations += 1;
+            continue;
+        }
+        let r = (e.gamma_eff - gamma) / gamma;
+        spec = Some(spec.map_or(r, |s: f64| s.max(r)));
+        if e.margin(eps0).is_some_and(|m| m > 0.0) {
+            violations += 1;
+        }
+    }
+    let nominal = &evals[0];
+    let nominal_ratio = (nominal.outcome == Outcome::Completed)
+        .then_some(nominal.ratio)
+        .flatten();
+    let at_limit = voltage_limit.map_or(0, |lim| {
+        nominal
+            .peak_voltage
+            .iter()
+            .zip(lim)
+            .filter(|(v, l)| **v >= **l * (1.0 - 1e-12))
+            .count()
+    });
+    let objective = spec.unwrap_or(10.0)
+        + 10.0 * diverged as f64
+        + 0.01 * nominal_ratio.map_or(10.0, |r| (r / gamma).min(10.0))
+        + 0.05 * at_limit as f64;
+    Score {
+        objective,
+        spec_term: spec,
+        violations,
+        diverged,
+        nominal_ratio,
+        nominal_peak_voltage: nominal.peak_voltage.clone(),
+    }
+}
+
+/// The inputs of a tuning that do not change while it runs.
+#[derive(Debug)]
+pub struct Problem<'a> {
+    /// Builds the design from the free gains.
+    pub factory: &'a dyn DesignFactory,
+    /// The full verification.
+    pub full: &'a dyn FullVerify,
+    /// The free gains.
+    pub free: &'a [FreeGain],
+    /// The scenario's `[verify]` settings (distribution, search, seed): used by the pool
+    /// samples and the attacks.
+    pub verify: &'a VerifySettings,
+    /// The scenario's own disturbance.
+    pub nominal: Probe,
+    /// The voltage limit per motor, if the loop has one.
+    pub voltage_limit: Option<Vec<f64>>,
+}
+
+impl std::fmt::Debug for dyn DesignFactory + '_ {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("DesignFactory")
+    }
+}
+
+impl std::fmt::Debug for dyn FullVerify + '_ {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("FullVerify")
+    }
+}
+
+struct Pool {
+    probes: Vec<Probe>,
+    fixed: usize,
+}
+
+impl Pool {
+    fn add(&mut self, p: Probe, max: usize) -> bool {
+        if self
+            .probes
+            .iter()
+            .any(|q| q.disturbance == p.disturbance && q.payload == p.payload)
+        {
+            return false;
+        }
+        if self.probes.len() >= max {
+            self.probes.remove(self.fixed);
+        }
+        self.probes.push(p);
+        true
+    }
+}
+
+impl Problem<'_> {
+    fn decode(&self, y: &[f64]) -> Vec<f64> {
+        self.free
+            .iter()
+            .zip(y)
+            .map(|(g, &v)| g.from_unit(v))
+            .collect()
+    }
+
+    /// Score every design of `xs` on the pool: `xs.len() × pool` runs, in parallel,
+    /// reduced in index order.
+    fn score_all(&self, xs: &[Vec<f64>], pool: &Pool) -> Vec<Score> {
+        let systems: Vec<Option<Box<dyn TestSystem>>> =
+            xs.iter().map(|x| self.factory.build(x).ok()).collect();
+        let np = pool.probes.len();
+        let evals: Vec<Option<Eval>> = (0..xs.len() * np)
+            .into_par_iter()
+            .map(|k| {
+                let sys = systems[k / np].as_ref()?;
+                let p = &pool.probes[k % np];
+                let (ts, sub) = sys.sampling();
+                Some(sys.evaluate(&p.disturbance, p.payload, ts, sub, p.horizon, false))
+            })
+            .collect();
+        (0..xs.len())
+            .map(|i| match &systems[i] {
+                Some(sys) => {
+                    let e: Vec<Eval> = evals[i * np..(i + 1) * np]
+                        .iter()
+                        .map(|e| e.clone().expect("built system was evaluated"))
+                        .collect();
+                    score_of(
+                        &e,
+                        sys.gamma().unwrap_or(f64::INFINITY),
+                        sys.eps0(),
+                        self.voltage_limit.as_deref(),
+                    )
+                }
+                None => Score {
+                    objective: 10.0 + 10.0 * np as f64 + 0.1,
+                    spec_term: None,
+                    violations: np,
+                    diverged: np,
+                    nominal_ratio: None,
+                    nominal_peak_voltage: Vec::new(),
+                },
+            })
+            .collect()
+    }
+
+    /// The falsifier's attack on `x`: Monte Carlo plus the worst-case search, as
+    /// `rled verify` runs them, with `samples` samples and no sampling-rate sensitivity.
+    /// Returns the probes that should join the pool and whether any violated.
+    fn attack(&self, x: &[f64], samples: u64, progress: &dyn Progress) -> (Vec<Probe>, bool, u64) {
+        let Ok(sys) = self.factory.build(x) else {
+            return (Vec::new(), true, 0);
+        };
+        let mut vs = self.verify.clone();
+        vs.samples = samples;
+        vs.violation_rate = None;
+        vs.dissipation = false;
+        vs.sensitivity.ts.clear();
+        vs.sensitivity.samples = 0;
+        vs.sensitivity.bisection_steps = 0;
+        vs.sensitivity.probes = 0;
+        let indices: Vec<u64> = (0..samples).collect();
+        let designs = [sys.as_ref()];
+        let rows = run_samples(&designs, &vs, &indices, progress);
+        let d = finish(&designs, &vs, &self.nominal, rows, progress).remove(0);
+        from_report(&d, &vs, sys.channels(), sys.eps0(), samples)
+    }
+}
+
+/// The probes a verify report offers to the pool: its violating Monte-Carlo rows, its
+/// candidates that violate, and the search's best input per energy level.
+fn from_report(
+    d: &DesignReport,
+    vs: &VerifySettings,
+    channels: usize,
+    eps0: f64,
+    samples: u64,
+) -> (Vec<Probe>, bool, u64) {
+    let horizon = vs.distribution.run_horizon();
+    let mut out = Vec::new();
+    let mut violated = d
+        .verdict
+        .as_ref()
+        .is_some_and(|v| v.status == Status::Falsified);
+    for r in &d.rows {
+        if r.violation == Some(true) {
+            violated = true;
+            let s = draw(&vs.distribution, vs.seed, r.index, channels);
+            out.push(Probe {
+                source: format!("attack: Monte-Carlo sample {}", r.index),
+                disturbance: s.disturbance,
+                payload: s.payload,
+                horizon,
+            });
+        }
+    }
+    for c in &d.candidates {
+        if c.margin.is_none_or(|m| m > 0.0) || c.counter_example {
+            violated = true;
+            out.push(Probe {
+                source: format!("attack: {}", c.source),
+                disturbance: c.disturbance.clone(),
+                payload: c.payload,
+                horizon: c.horizon,
+            });
+        }
+    }
+    let mut runs = samples;
+    if let Some(s) = &d.search {
+        runs += s.evaluations;
+        for l in &s.levels {
+            if l.best_eps0_required > 0.0 && l.best_eps0_required > eps0 {
+                violated = true;
+            }
+            out.push(l.best_probe(horizon));
+        }
+    }
+    (out, violated, runs)
+}
+
+/// Tune the free gains of `problem` within `budget`.
+pub fn tune(
+    problem: &Problem<'_>,
+    budget: &TuneBudget,
+    progress: &dyn Progress,
+) -> Result<TuneOutcome, SynthError> {
+    let vs = problem.verify;
+    let start = problem
+        .factory
+        .build(&problem.free.iter().map(|g| g.start).collect::<Vec<_>>())?;
+    let (channels, eps0) = (start.channels(), start.eps0());
+    let horizon = vs.distribution.run_horizon();
+    let mut pool = Pool {
+        probes: std::iter::once(problem.nominal.clone())
+            .chain((0..budget.pool_samples).map(|i| {
+                let s = draw(&vs.distribution, vs.seed, i, channels);
+                Probe {
+                    source: format!("Monte-Carlo sample {i}"),
+                    disturbance: s.disturbance,
+                    payload: s.payload,
+                    horizon,
+                }
+            }))
+            .collect(),
+        fixed: 1 + budget.pool_samples as usize,
+    };
+    let y0: Vec<f64> = problem.free.iter().map(|g| g.to_unit(g.start)).collect();
+    let x0 = problem.decode(&y0);
+    let start_score = problem
+        .score_all(std::slice::from_ref(&x0), &pool)
+        .remove(0);
+    let mut incumbent = (x0, start_score.clone());
+    let mut es = Cmaes::new(y0, budget.sigma, budget.population);
+    let mut rng = rng_for(budget.seed, 3, 0);
+    let mut rounds = Vec::new();
+    let mut runs_total = pool.probes.len() as u64;
+    progress.phase("tune", budget.rounds as u64);
+    let mut ending = Ending::BudgetSpent;
+    let mut final_verify = None;
+    for round in 1..=budget.rounds {
+        let ys = es.ask(&mut rng);
+        let xs: Vec<Vec<f64>> = ys.iter().map(|y| problem.decode(y)).collect();
+        let scores = problem.score_all(&xs, &pool);
+        let mut runs = (xs.len() * pool.probes.len()) as u64;
+        // Box handling: the decoded point is clamped; the distance outside the unit cube
+        // is penalised so that the mean returns into it.
+        let fitness: Vec<f64> = ys
+            .iter()
+            .zip(&scores)
+            .map(|(y, s)| {
+                let out: f64 = y.iter().map(|v| (v - v.clamp(0.0, 1.0)).powi(2)).sum();
+                -(s.objective + out)
+            })
+            .collect();
+        es.tell(&fitness);
+        for (x, s) in xs.iter().zip(&scores) {
+            if s.objective < incumbent.1.objective {
+                incumbent = (x.clone(), s.clone());
+            }
+        }
+        let mut check = "none".to_string();
+        let mut witnesses = Vec::new();
+        let last = round == budget.rounds;
+        if incumbent.1.violations == 0 && (round % budget.attack_every == 0 || last) {
+            check = "attack".into();
+            let (probes, violated, r) =
+                problem.attack(&incumbent.0, budget.attack_samples, progress);
+            runs += r;
+            let mut grew = false;
+            for p in probes {
+                let src = p.source.clone();
+                if pool.add(p, budget.max_pool) {
+                    witnesses.push(src);
+                }
+                grew = true;
+            }
+            if !violated {
+                check = "full-verify".into();
+                let d = problem.full.verify(&incumbent.0, progress)?;
+                let falsified = d
+                    .verdict
+                    .as_ref()
+                    .is_some_and(|v| v.status == Status::Falsified);
+                if !falsified {
+                    final_verify = Some(d);
+                    ending = Ending::NotFalsified;
+                } else {
+                    let (probes, _, _) = from_report(&d, vs, channels, eps0, 0);
+                    for p in probes {
+                        let src = p.source.replace("attack:", "full verify:");
+                        if pool.add(p, budget.max_pool) {
+                            witnesses.push(src);
+                        }
+                    }
+                    grew = true;
+                }
+            }
+            if grew {
+                // The pool changed: the incumbent is scored again on it.
+                incumbent.1 = problem
+                    .score_all(std::slice::from_ref(&incumbent.0), &pool)
+                    .remove(0);
+                runs += pool.probes.len() as u64;
+            }
+        }
+        runs_total += runs;
+        rounds.push(Round {
+            round,
+            incumbent: incumbent.0.clone(),
+            score: incumbent.1.clone(),
+            pool: pool.probes.len(),
+            check,
+            witnesses,
+            runs,
+        });
+        progress.inc(1);
+        if ending == Ending::NotFalsified {
+            break;
+        }
+    }
+    let final_verify = match final_verify {
+        Some(d) => d,
+        None => problem.full.verify(&incumbent.0, progress)?,
+    };
+    Ok(TuneOutcome {
+        ending,
+        best: incumbent.0,
+        best_score: incumbent.1,
+        start_score,
+        rounds,
+        runs: runs_total,
+        final_verify,
+    })
+}
