@@ -352,9 +352,12 @@ pub fn tuned_scenario(
 }
 
 /// Builds the arm's closed loop from a point of the gain space.
-struct Factory<'a> {
-    base: &'a Scenario,
-    free: &'a [FreeGain],
+#[derive(Debug)]
+pub struct Factory<'a> {
+    /// The design scenario.
+    pub base: &'a Scenario,
+    /// The free gains.
+    pub free: &'a [FreeGain],
 }
 
 impl DesignFactory for Factory<'_> {
@@ -369,9 +372,12 @@ impl DesignFactory for Factory<'_> {
 }
 
 /// The full verification: `rled verify` of the tuned scenario.
-struct Full<'a> {
-    base: &'a Scenario,
-    free: &'a [FreeGain],
+#[derive(Debug)]
+pub struct Full<'a> {
+    /// The design scenario.
+    pub base: &'a Scenario,
+    /// The free gains.
+    pub free: &'a [FreeGain],
 }
 
 impl FullVerify for Full<'_> {

@@ -273,12 +273,36 @@ impl std::fmt::Debug for dyn FullVerify + '_ {
     }
 }
 
-struct Pool {
-    probes: Vec<Probe>,
+/// The disturbances a candidate is scored on: a fixed part (the scenario's `w` and the
+/// pool samples) and the witnesses found so far.
+#[derive(Debug, Clone)]
+pub struct Pool {
+    /// The probes, fixed part first.
+    pub probes: Vec<Probe>,
     fixed: usize,
 }
 
 impl Pool {
+    /// The scenario's `w` and Monte-Carlo samples `0 … pool_samples − 1`.
+    pub fn initial(problem: &Problem<'_>, pool_samples: u64, channels: usize) -> Self {
+        let vs = problem.verify;
+        let horizon = vs.distribution.run_horizon();
+        Pool {
+            probes: std::iter::once(problem.nominal.clone())
+                .chain((0..pool_samples).map(|i| {
+                    let s = draw(&vs.distribution, vs.seed, i, channels);
+                    Probe {
+                        source: format!("Monte-Carlo sample {i}"),
+                        disturbance: s.disturbance,
+                        payload: s.payload,
+                        horizon,
+                    }
+                }))
+                .collect(),
+            fixed: 1 + pool_samples as usize,
+        }
+    }
+
     fn add(&mut self, p: Probe, max: usize) -> bool {
         if self
             .probes
@@ -296,7 +320,8 @@ impl Pool {
 }
 
 impl Problem<'_> {
-    fn decode(&self, y: &[f64]) -> Vec<f64> {
+    /// The point of the gain space (natural units) at `y` in the unit cube of the boxes.
+    pub fn decode(&self, y: &[f64]) -> Vec<f64> {
         self.free
             .iter()
             .zip(y)
@@ -306,7 +331,7 @@ impl Problem<'_> {
 
     /// Score every design of `xs` on the pool: `xs.len() × pool` runs, in parallel,
     /// reduced in index order.
-    fn score_all(&self, xs: &[Vec<f64>], pool: &Pool) -> Vec<Score> {
+    pub fn score_all(&self, xs: &[Vec<f64>], pool: &Pool) -> Vec<Score> {
         let systems: Vec<Option<Box<dyn TestSystem>>> =
             xs.iter().map(|x| self.factory.build(x).ok()).collect();
         let np = pool.probes.len();
@@ -430,21 +455,7 @@ pub fn tune(
         .factory
         .build(&problem.free.iter().map(|g| g.start).collect::<Vec<_>>())?;
     let (channels, eps0) = (start.channels(), start.eps0());
-    let horizon = vs.distribution.run_horizon();
-    let mut pool = Pool {
-        probes: std::iter::once(problem.nominal.clone())
-            .chain((0..budget.pool_samples).map(|i| {
-                let s = draw(&vs.distribution, vs.seed, i, channels);
-                Probe {
-                    source: format!("Monte-Carlo sample {i}"),
-                    disturbance: s.disturbance,
-                    payload: s.payload,
-                    horizon,
-                }
-            }))
-            .collect(),
-        fixed: 1 + budget.pool_samples as usize,
-    };
+    let mut pool = Pool::initial(problem, budget.pool_samples, channels);
     let y0: Vec<f64> = problem.free.iter().map(|g| g.to_unit(g.start)).collect();
     let x0 = problem.decode(&y0);
     let start_score = problem

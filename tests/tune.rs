@@ -1,0 +1,217 @@
+//! End-to-end tests of `rled tune`: the spec stays fixed, the tuned scenario replays its
+//! final verdict byte for byte, same seed gives the same bytes for 1 and 2 threads, and
+//! bad `[tune]` input is refused before any work. Budgets are tiny (a 3-s scenario,
+//! `--quick`) so the suite stays fast.
+
+use rled::Scenario;
+use rled::tuning::{Spec, design_scenario};
+use rled_synth::ControllerKind;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn rled(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rled"))
+        .args(args)
+        .output()
+        .expect("the rled binary runs")
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rled-tune-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// 3-s runs (the reference's period is 2.5 s), few samples, a short search, few rounds.
+const SMALL: &str = r#"
+[simulation]
+horizon = 3.0
+
+[verify]
+samples = 8
+worst_rows = 3
+
+[verify.distribution]
+horizon = 2.5
+tail = 0.5
+energy_max = 2.0
+
+[verify.search]
+energy_levels = [1.0]
+segments = [4, 8]
+evaluations_per_stage = 10
+population = 5
+starts = 1
+
+[verify.sensitivity]
+ts = [0.001]
+samples = 0
+ts_min = 0.0005
+ts_max = 0.002
+bisection_steps = 1
+probes = 1
+
+[tune]
+rounds = 4
+pool_samples = 2
+attack_every = 2
+attack_samples = 6
+"#;
+
+fn small(dir: &Path, extra: &str) -> PathBuf {
+    let p = dir.join("small.toml");
+    std::fs::write(&p, format!("{SMALL}{extra}")).unwrap();
+    p
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn without_timings(path: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(path).unwrap()).expect("tune.json parses");
+    v.as_object_mut().unwrap().remove("timings");
+    v
+}
+
+/// One tuning, run on 1 and on 2 threads: same bytes; every spec field of the tuned
+/// scenario equals the input's; `rled verify --config tuned.toml` reproduces the final
+/// report byte for byte.
+#[test]
+fn tuned_scenario_keeps_the_spec_and_replays_its_verdict() {
+    let d = tmpdir("replay");
+    let cfg = small(&d, "");
+    let (o1, o2) = (d.join("t1"), d.join("t2"));
+    for (out, threads) in [(&o1, "1"), (&o2, "2")] {
+        let o = rled(&[
+            "tune",
+            "--config",
+            s(&cfg),
+            "--controllers",
+            "rbl",
+            "--gammas",
+            "1.0",
+            "--out",
+            s(out),
+            "--threads",
+            threads,
+        ]);
+        let code = o.status.code();
+        assert!(
+            code == Some(0) || code == Some(1),
+            "{code:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let tuned_name = "tuned-rbl-1.toml";
+    let a = std::fs::read(o1.join(tuned_name)).unwrap();
+    assert_eq!(
+        a,
+        std::fs::read(o2.join(tuned_name)).unwrap(),
+        "tuned file, 1 vs 2 threads"
+    );
+    assert_eq!(
+        without_timings(&o1.join("tune.json")),
+        without_timings(&o2.join("tune.json")),
+        "tune.json but for timings, 1 vs 2 threads"
+    );
+
+    // The spec: the input scenario's design (rbl, γ = 1) against the tuned file.
+    let input = Scenario::from_file(&cfg).unwrap();
+    let tuned = Scenario::from_file(&o1.join(tuned_name)).unwrap();
+    assert_eq!(
+        Spec::of(&design_scenario(&input, ControllerKind::Rbl, 1.0)),
+        Spec::of(&tuned),
+        "the tuner changed part of the spec"
+    );
+    assert_eq!(tuned.verify.distribution, input.verify.distribution);
+    assert_eq!(tuned.disturbance, input.disturbance);
+    assert_eq!(
+        tuned.simulation.eps0,
+        Some(input.gains.eps0()),
+        "ε0 pinned to the input's √(2ε/β)"
+    );
+    // Something was tuned (the design is not the input's).
+    assert_ne!(tuned.gains, input.gains);
+
+    // Replay.
+    let replay = d.join("replay.json");
+    let o = rled(&[
+        "verify",
+        "--config",
+        s(&o1.join(tuned_name)),
+        "--out",
+        s(&replay),
+    ]);
+    assert!(o.status.code() == Some(0) || o.status.code() == Some(1));
+    assert_eq!(
+        std::fs::read(&replay).unwrap(),
+        std::fs::read(o1.join("verify-rbl-1.json")).unwrap(),
+        "rled verify --config tuned.toml reproduces the final verdict"
+    );
+    // tune.json embeds the same report.
+    let t = without_timings(&o1.join("tune.json"));
+    let embedded = &t["designs"][0]["final_verify"];
+    let replayed: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&replay).unwrap()).unwrap();
+    assert_eq!(embedded, &replayed);
+    // The exit code says whether the design was found.
+    let ending = t["designs"][0]["ending"].as_str().unwrap();
+    let status = replayed["designs"][0]["verdict"]["status"]
+        .as_str()
+        .unwrap();
+    assert!(
+        (ending == "not-falsified") == (status == "not-falsified"),
+        "{ending} vs {status}"
+    );
+}
+
+/// Bad `[tune]` input: exit 2, the field named, nothing written.
+#[test]
+fn bad_tune_settings_are_refused_naming_the_field() {
+    let d = tmpdir("bad");
+    for (extra, field) in [
+        (
+            "[tune.boxes]\nalpha1 = [50.0, 5.0]\n",
+            "tune.boxes.alpha1[1]",
+        ),
+        (
+            "[tune.boxes]\nalpha2 = [0.0, 5.0]\n",
+            "tune.boxes.alpha2[0]",
+        ),
+        (
+            "[tune.boxes]\nalpha2 = [-1.0, 5.0]\n",
+            "tune.boxes.alpha2[0]",
+        ),
+        ("[tune.boxes]\nalpha2 = [1.0]\n", "tune.boxes.alpha2"),
+        ("[tune.boxes]\nbogus = [1.0, 2.0]\n", "tune.boxes.bogus"),
+        ("[tune]\nfree = [\"alpha1\", \"kp\"]\n", "tune.free[1]"),
+        ("[tune]\nfree = []\n", "tune.free"),
+        ("[tune]\nrounds = 0\n", "tune.rounds"),
+        ("[tune]\nsigma = 0.0\n", "tune.sigma"),
+        ("[tune]\nfree = [\"zeta0\"]\n", "tune.boxes.zeta0"),
+    ] {
+        let cfg = d.join("bad.toml");
+        // The extra table replaces SMALL's [tune] so keys do not repeat.
+        let base = SMALL.split("[tune]").next().unwrap();
+        std::fs::write(&cfg, format!("{base}{extra}")).unwrap();
+        let out = d.join("out");
+        let o = rled(&["tune", "--config", s(&cfg), "--out", s(&out)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra}: {err}");
+        assert!(err.contains(field), "{extra}: expected {field} in: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!out.exists(), "{extra}: wrote output");
+    }
+    // A zero budget on the command line.
+    let cfg = small(&d, "");
+    let o = rled(&["tune", "--config", s(&cfg), "--budget", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("tune.rounds"));
+    // RB has no γ to tune for.
+    let o = rled(&["tune", "--config", s(&cfg), "--controllers", "rb"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--controllers"));
+}

@@ -1,0 +1,202 @@
+//! The tuner on a loop whose optimum is known in closed form.
+//!
+//! Plant `ẋ = −a x + b (w + u)` with the static feedback `u = −k x` and the penalty
+//! `z = [c x; r u]`: the closed loop is `ẋ = −(a + bk) x + b w`, `‖z‖ = √(c² + r²k²)|x|`, so
+//! its L2 gain (the H∞ norm of a first-order low-pass, attained at ω = 0) is
+//! `g(k) = b √(c² + r²k²) / (a + bk)`. Setting `d/dk log g = 0`:
+//! `r²k/(c² + r²k²) = b/(a + bk)` ⇔ `r² a k = b c²`, so `k* = b c² / (r² a)`.
+//! With `a = 1, b = 1, c = 1, r = 0.5`: `k* = 4`, `g(k*) = √5/5 ≈ 0.447`.
+
+use rled_synth::error::SynthError;
+use rled_verify::disturbance::{DisturbanceSpec, Signal};
+use rled_verify::mc::SearchSettings;
+use rled_verify::report::{DesignReport, Status};
+use rled_verify::tune::{DesignFactory, Ending, FreeGain, FullVerify, Problem, TuneBudget, tune};
+use rled_verify::{
+    FirstOrder, Probe, Progress, Silent, TestSystem, VerifySettings, finish, run_samples,
+};
+
+const A: f64 = 1.0;
+const B: f64 = 1.0;
+const C: f64 = 1.0;
+const R: f64 = 0.5;
+
+/// The closed loop at gain `k` is the [`FirstOrder`] fixture with pole `a + bk` and output
+/// gain `√(c² + r²k²)`.
+fn closed_loop(k: f64, gamma: f64) -> FirstOrder {
+    FirstOrder {
+        a: A + B * k,
+        b: B,
+        c: (C * C + R * R * k * k).sqrt(),
+        gamma,
+        eps0: 0.0,
+        ts: 0.02,
+        substeps: 4,
+    }
+}
+
+struct Feedback {
+    gamma: f64,
+}
+
+impl DesignFactory for Feedback {
+    fn build(&self, x: &[f64]) -> Result<Box<dyn TestSystem>, SynthError> {
+        Ok(Box::new(closed_loop(x[0], self.gamma)))
+    }
+}
+
+fn settings() -> VerifySettings {
+    let mut v = VerifySettings {
+        samples: 20,
+        search: SearchSettings {
+            energy_levels: vec![1.0],
+            segments: vec![4, 8],
+            evaluations_per_stage: 20,
+            ..SearchSettings::default()
+        },
+        ..VerifySettings::default()
+    };
+    v.distribution.payload_max = 0.0;
+    v.sensitivity.ts.clear();
+    v.sensitivity.samples = 0;
+    v.sensitivity.ts_min = 0.01;
+    v.sensitivity.ts_max = 0.02;
+    v.sensitivity.bisection_steps = 0;
+    v
+}
+
+/// `rled verify`'s phases on the design.
+struct Verify {
+    gamma: f64,
+    vs: VerifySettings,
+    nominal: Probe,
+}
+
+impl FullVerify for Verify {
+    fn verify(&self, x: &[f64], progress: &dyn Progress) -> Result<DesignReport, SynthError> {
+        let sys = closed_loop(x[0], self.gamma);
+        let designs: [&dyn TestSystem; 1] = [&sys];
+        let idx: Vec<u64> = (0..self.vs.samples).collect();
+        let rows = run_samples(&designs, &self.vs, &idx, progress);
+        Ok(finish(&designs, &self.vs, &self.nominal, rows, progress).remove(0))
+    }
+}
+
+/// A constant `w` over a long window: the worst input of a first-order low-pass.
+fn step() -> Probe {
+    Probe {
+        source: "constant w".into(),
+        disturbance: DisturbanceSpec::PerJoint {
+            until: None,
+            joints: vec![Signal::Steps {
+                times: vec![0.0],
+                levels: vec![1.0],
+            }],
+        },
+        payload: 0.0,
+        horizon: 200.0,
+    }
+}
+
+fn budget(rounds: usize) -> TuneBudget {
+    TuneBudget {
+        rounds,
+        population: None,
+        sigma: 0.2,
+        pool_samples: 0,
+        attack_every: 1000,
+        attack_samples: 10,
+        max_pool: 8,
+        seed: 5,
+    }
+}
+
+/// With a γ below every achievable gain nothing passes, so the search spends its whole
+/// budget minimising the gain: it must stop at `k*` (the finite 200-s window and the RK4
+/// grid move the optimum of the simulated ratio by well under 1 %).
+#[test]
+fn finds_the_closed_form_optimal_gain() {
+    let gamma = 0.3;
+    let free = [FreeGain {
+        name: "k".into(),
+        lower: 0.1,
+        upper: 100.0,
+        start: 0.5,
+    }];
+    let vs = settings();
+    let full = Verify {
+        gamma,
+        vs: vs.clone(),
+        nominal: step(),
+    };
+    let problem = Problem {
+        factory: &Feedback { gamma },
+        full: &full,
+        free: &free,
+        verify: &vs,
+        nominal: step(),
+        voltage_limit: None,
+    };
+    let out = tune(&problem, &budget(30), &Silent).unwrap();
+    let k_star = B * C * C / (R * R * A);
+    let k = out.best[0];
+    assert!(
+        (k - k_star).abs() / k_star < 0.02,
+        "tuned k = {k}, closed form k* = {k_star}"
+    );
+    let g_star = B * (C * C + R * R * k_star * k_star).sqrt() / (A + B * k_star);
+    assert!(g_star > gamma, "the test needs a γ below the optimum");
+    assert_eq!(out.ending, Ending::BudgetSpent);
+    assert_eq!(
+        out.final_verify.verdict.as_ref().map(|v| v.status),
+        Some(Status::Falsified),
+        "a γ below the optimal gain cannot be met"
+    );
+    // The rounds record a non-increasing objective (the incumbent is the best seen).
+    for w in out.rounds.windows(2) {
+        assert!(w[1].score.objective <= w[0].score.objective);
+    }
+}
+
+/// With a γ the optimum meets, the tuner stops as soon as the verifier cannot falsify
+/// the incumbent, and that incumbent's closed-form gain meets γ.
+#[test]
+fn stops_at_a_design_the_verifier_does_not_falsify() {
+    let gamma = 0.5;
+    let free = [FreeGain {
+        name: "k".into(),
+        lower: 0.1,
+        upper: 100.0,
+        start: 0.2,
+    }];
+    let vs = settings();
+    let full = Verify {
+        gamma,
+        vs: vs.clone(),
+        nominal: step(),
+    };
+    let problem = Problem {
+        factory: &Feedback { gamma },
+        full: &full,
+        free: &free,
+        verify: &vs,
+        nominal: step(),
+        voltage_limit: None,
+    };
+    let mut b = budget(40);
+    b.attack_every = 2;
+    let start_gain = closed_loop(0.2, gamma).l2_gain();
+    assert!(start_gain > gamma, "the start must fail: gain {start_gain}");
+    let out = tune(&problem, &b, &Silent).unwrap();
+    assert_eq!(out.ending, Ending::NotFalsified);
+    assert!(out.rounds.len() < 40, "stopped early");
+    let g = closed_loop(out.best[0], gamma).l2_gain();
+    assert!(
+        g <= gamma,
+        "closed-form gain {g} of the tuned design vs γ = {gamma}"
+    );
+    // Same seed, same path.
+    let again = tune(&problem, &b, &Silent).unwrap();
+    assert_eq!(again.best, out.best);
+    assert_eq!(again.rounds, out.rounds);
+}
