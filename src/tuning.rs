@@ -325,8 +325,9 @@ fn js<T: Serialize>(v: &T) -> serde_json::Value {
 }
 
 /// The scenario of one design, ready to tune: `s` with `verify.controllers = [kind]`,
-/// `verify.gammas = [γ]`, `gains.gamma = γ`, `controller.kind = kind`, and `ε0` pinned to
-/// the value in force, so that moving ε or β cannot loosen the spec.
+/// `verify.gammas = [γ]`, `gains.gamma = γ`, `controller.kind = kind`, every Monte-Carlo
+/// row kept, and `ε0` pinned to the value in force, so that moving ε or β cannot loosen
+/// the spec.
 pub fn design_scenario(s: &Scenario, kind: ControllerKind, gamma: f64) -> Scenario {
     let mut d = s.clone();
     d.controller.kind = kind;
@@ -334,6 +335,8 @@ pub fn design_scenario(s: &Scenario, kind: ControllerKind, gamma: f64) -> Scenar
     d.simulation.eps0 = Some(s.simulation.eps0.unwrap_or_else(|| d.gains.eps0()));
     d.verify.controllers = vec![kind];
     d.verify.gammas = vec![gamma];
+    // Every row, so that the report can draw the whole γ_eff distribution of both designs.
+    d.verify.rows = rled_verify::RowsKept::All;
     d
 }
 

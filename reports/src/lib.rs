@@ -9,12 +9,14 @@
 //! * [`html`]: the self-contained page.
 //! * [`paper`]: the §5 figure set (Figures 2–14), the γ sweep and the claims of §5.
 //! * [`verification`]: figures and tables of a `rled verify` report.
+//! * [`tuning`]: figures of a `rled tune` result.
 //! * [`page`]: rendering figure sets and the tables shared by `rled report` and `rled reproduce`.
 
 pub mod figure;
 pub mod html;
 pub mod page;
 pub mod paper;
+pub mod tuning;
 pub mod verification;
 
 pub use figure::{Figure, FigureError, Histogram, LinePlot, Series};
