@@ -51,11 +51,11 @@ pub struct FreeGain {
 }
 
 impl FreeGain {
-    fn to_unit(&self, x: f64) -> f64 {
+    fn unit_of(&self, x: f64) -> f64 {
         let (l, u) = (self.lower.ln(), self.upper.ln());
         ((x.clamp(self.lower, self.upper).ln() - l) / (u - l)).clamp(0.0, 1.0)
     }
-    fn from_unit(&self, y: f64) -> f64 {
+    fn at_unit(&self, y: f64) -> f64 {
         let (l, u) = (self.lower.ln(), self.upper.ln());
         (l + y.clamp(0.0, 1.0) * (u - l))
             .exp()
@@ -325,7 +325,7 @@ impl Problem<'_> {
         self.free
             .iter()
             .zip(y)
-            .map(|(g, &v)| g.from_unit(v))
+            .map(|(g, &v)| g.at_unit(v))
             .collect()
     }
 
@@ -456,7 +456,7 @@ pub fn tune(
         .build(&problem.free.iter().map(|g| g.start).collect::<Vec<_>>())?;
     let (channels, eps0) = (start.channels(), start.eps0());
     let mut pool = Pool::initial(problem, budget.pool_samples, channels);
-    let y0: Vec<f64> = problem.free.iter().map(|g| g.to_unit(g.start)).collect();
+    let y0: Vec<f64> = problem.free.iter().map(|g| g.unit_of(g.start)).collect();
     let x0 = problem.decode(&y0);
     let start_score = problem
         .score_all(std::slice::from_ref(&x0), &pool)
