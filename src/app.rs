@@ -14,7 +14,67 @@ use rled_verify::{
 pub fn validate(s: &Scenario) -> anyhow::Result<()> {
     s.validate()?;
     s.verify.validate(s.arm.payload_max)?;
+    if let Some(sys) = &s.system {
+        sys.build()?;
+        if s.verify.gammas.is_empty() {
+            anyhow::bail!(rled_synth::error::SynthError::new(
+                "verify.gammas",
+                "[]",
+                "list at least one γ for the [system]"
+            ));
+        }
+    }
     Ok(())
+}
+
+/// A `[system]` scenario's designs: the system at every γ of `verify.gammas`, with the
+/// scenario's sampling and `simulation.eps0` (default 0).
+fn lti_systems(
+    s: &Scenario,
+    spec: &rled_verify::lti::SystemSpec,
+) -> anyhow::Result<Vec<Box<dyn TestSystem>>> {
+    let base = spec.build()?;
+    Ok(s.verify
+        .gammas
+        .iter()
+        .map(|&g| {
+            let mut l = base.clone();
+            l.gamma = Some(g);
+            l.eps0 = s.simulation.eps0.unwrap_or(0.0);
+            l.ts = s.simulation.ts;
+            l.substeps = s.simulation.substeps;
+            Box::new(l) as Box<dyn TestSystem>
+        })
+        .collect())
+}
+
+/// For a `[system]` scenario: the exact H∞ norm and the best gain over the search's finest
+/// piecewise-constant basis on its window, next to what the search found.
+pub fn lti_summary(s: &Scenario, report: &Report) -> Option<String> {
+    let l = s.system.as_ref()?.build().ok()?;
+    let d = &s.verify.distribution;
+    let segs = s.verify.search.segments.last().copied().unwrap_or(64);
+    let opt = l.window_optimum(segs, d.horizon, d.run_horizon());
+    let mut out = format!(
+        "lti: exact H∞ norm {:.6} (continuous time); best gain over {segs}-segment piecewise-constant w on [0, {}) s, z on [0, {}] s: {opt:.6}\n",
+        l.hinf_norm()?,
+        d.horizon,
+        d.run_horizon()
+    );
+    for dr in &report.designs {
+        let best = dr.search.as_ref().map_or(0.0, |x| {
+            x.levels
+                .iter()
+                .map(|l| l.best_gamma_eff)
+                .fold(0.0, f64::max)
+        });
+        out += &format!(
+            "  γ = {}: search best {best:.6} ({:.1} % of the {segs}-segment optimum)\n",
+            dr.gamma.unwrap_or(f64::NAN),
+            100.0 * best / opt
+        );
+    }
+    Some(out)
 }
 
 /// The designs of a scenario: RB once, RBL and RAL at every γ.
@@ -32,7 +92,10 @@ pub fn design_list(s: &Scenario) -> Vec<(ControllerKind, Option<f64>)> {
 
 /// The closed loops of the scenario's designs, in [`design_list`] order.
 pub fn systems(s: &Scenario) -> anyhow::Result<Vec<Box<dyn TestSystem>>> {
-    crate::with_arm!(s, arm_systems, [s], [])
+    match &s.system {
+        Some(spec) => lti_systems(s, spec),
+        None => crate::with_arm!(s, arm_systems, [s], []),
+    }
 }
 
 /// `rled verify` of the whole scenario (no shards): every sample, then the finishing phase.
@@ -95,7 +158,14 @@ fn arm_systems<A: Arm<N, P> + Sync + 'static, const N: usize, const P: usize>(
 pub fn nominal(s: &Scenario) -> Probe {
     Probe {
         source: "scenario disturbance ([disturbance])".into(),
-        disturbance: s.disturbance.clone(),
+        // A `[system]` scenario without its own [disturbance] starts from w = 0, not the
+        // arm's two-joint (65).
+        disturbance: if s.system.is_some() && s.disturbance == rled_verify::DisturbanceSpec::paper()
+        {
+            rled_verify::DisturbanceSpec::Zero
+        } else {
+            s.disturbance.clone()
+        },
         payload: s.arm.payload,
         horizon: s.simulation.horizon,
     }
@@ -155,6 +225,11 @@ pub fn replay_scenario(
         "rb" => ControllerKind::Rb,
         "rbl" => ControllerKind::Rbl,
         "ral" => ControllerKind::Ral,
+        // A `[system]` scenario: the γ is the design's, the controller key unused.
+        _ if s.system.is_some() => {
+            r.verify.gammas = gamma.into_iter().collect();
+            r.controller.kind
+        }
         other => anyhow::bail!("controller = {other:?}: not rb, rbl or ral"),
     };
     if let Some(g) = gamma {

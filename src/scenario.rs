@@ -294,6 +294,10 @@ pub struct Scenario {
     pub verify: VerifySettings,
     /// What `rled tune` may change, and its budget.
     pub tune: crate::tuning::TuneSettings,
+    /// A known-gain system tested instead of the arm (`[system] kind = "lti"`), for
+    /// calibrating `rled verify`; absent: the arm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub system: Option<rled_verify::lti::SystemSpec>,
 }
 
 impl Scenario {

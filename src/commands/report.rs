@@ -280,7 +280,11 @@ fn tune_result(path: &Path) -> anyhow::Result<Option<serde_json::Value>> {
     Ok((value.get("kind").and_then(|k| k.as_str()) == Some("tune")).then_some(value))
 }
 
-fn field<'a>(v: &'a serde_json::Value, path: &str, what: &str) -> anyhow::Result<&'a serde_json::Value> {
+fn field<'a>(
+    v: &'a serde_json::Value,
+    path: &str,
+    what: &str,
+) -> anyhow::Result<&'a serde_json::Value> {
     v.pointer(path)
         .with_context(|| format!("tune.json: {what}: missing {path}"))
 }
@@ -312,7 +316,11 @@ fn verdict_cell(v: &serde_json::Value) -> (String, String) {
             .and_then(|x| x.as_f64())
             .map_or("?".into(), |x| format!("{x:.3}")),
     );
-    let class = if status == "not-falsified" { "pass" } else { "fail" };
+    let class = if status == "not-falsified" {
+        "pass"
+    } else {
+        "fail"
+    };
     (text, class.into())
 }
 
@@ -415,7 +423,10 @@ fn tune_page(args: &ReportArgs, v: &serde_json::Value) -> anyhow::Result<ExitCod
         rows.push(vec![
             (name, String::new()),
             (
-                field(d, "/ending", &what)?.as_str().unwrap_or("?").to_string(),
+                field(d, "/ending", &what)?
+                    .as_str()
+                    .unwrap_or("?")
+                    .to_string(),
                 String::new(),
             ),
             (sv, sc),

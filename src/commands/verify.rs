@@ -172,14 +172,20 @@ fn run_on_pool(args: &VerifyArgs) -> anyhow::Result<ExitCode> {
         None => complete(&s, rows, &bar)?,
     };
     bar.finish();
-    emit(
+    let code = emit(
         &s,
         &report,
         args.out.as_deref(),
         args.junit.as_deref(),
         args.witness_dir.as_deref(),
         args.json,
-    )
+    )?;
+    if !args.json && shard.is_none() {
+        if let Some(t) = crate::app::lti_summary(&s, &report) {
+            print!("{t}");
+        }
+    }
+    Ok(code)
 }
 
 fn shard_design(d: &dyn TestSystem, rows: Vec<Row>) -> DesignReport {

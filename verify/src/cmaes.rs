@@ -95,6 +95,69 @@ impl Cmaes {
         self.lambda
     }
 
+    /// The dimension.
+    pub fn dim(&self) -> usize {
+        self.n
+    }
+
+    /// The state carried onto a finer grid `x' = P x` (`P` repeats each of the first
+    /// `blocks · segments` coordinates `factor` times, block by block, and keeps the
+    /// trailing ones): mean and conjugate path `P m`, `P p_c`; covariance `P C Pᵀ` plus the
+    /// mean eigenvalue of `C` on the new (within-segment) directions, so they are explored
+    /// at the scale learnt so far; the same σ; the step-size path restarts at 0 (its
+    /// length is calibrated to the dimension). Strategy parameters are those of the new
+    /// dimension with population `lambda`.
+    pub fn refine(
+        &self,
+        blocks: usize,
+        segments: usize,
+        factor: usize,
+        lambda: Option<usize>,
+    ) -> Self {
+        let coarse = blocks * segments;
+        assert!(
+            coarse <= self.n,
+            "refine: {blocks}×{segments} > dimension {}",
+            self.n
+        );
+        let extra = self.n - coarse;
+        let fine = coarse * factor + extra;
+        let map = |i: usize| {
+            if i < coarse * factor {
+                i / factor
+            } else {
+                i - coarse * factor + coarse
+            }
+        };
+        let p = DMatrix::from_fn(fine, self.n, |i, j| if map(i) == j { 1.0 } else { 0.0 });
+        let mean: Vec<f64> = (&p * &self.mean).iter().copied().collect();
+        let mut es = Self::new(mean, self.sigma, lambda);
+        let detail = self.c.trace() / self.n as f64;
+        let mut c = &p * &self.c * p.transpose();
+        // I − P (PᵀP)⁻¹ Pᵀ: the directions that average to 0 within each coarse segment.
+        for i in 0..fine {
+            for j in 0..fine {
+                if map(i) == map(j) && i < coarse * factor {
+                    let q = if i == j { 1.0 } else { 0.0 } - 1.0 / factor as f64;
+                    c[(i, j)] += detail * q;
+                }
+            }
+        }
+        es.c = (&c + c.transpose()) * 0.5;
+        let eig = es.c.clone().symmetric_eigen();
+        es.b = eig.eigenvectors;
+        es.d = eig.eigenvalues.map(|l| l.max(1e-20).sqrt());
+        es.pc = &p * &self.pc;
+        es
+    }
+
+    /// Move the mean (e.g. to a better point found outside the strategy), keeping the
+    /// covariance, σ and paths.
+    pub fn set_mean(&mut self, mean: &[f64]) {
+        assert_eq!(mean.len(), self.n, "set_mean: dimension");
+        self.mean = DVector::from_column_slice(mean);
+    }
+
     /// Draw one generation of candidates.
     pub fn ask(&mut self, rng: &mut ChaCha8Rng) -> Vec<Vec<f64>> {
         self.z = (0..self.lambda)

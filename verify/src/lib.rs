@@ -5,6 +5,7 @@
 pub mod cmaes;
 pub mod disturbance;
 pub mod families;
+pub mod lti;
 pub mod mc;
 pub mod report;
 pub mod settings;
@@ -16,6 +17,7 @@ pub mod worst;
 
 pub use disturbance::{Disturbance, DisturbanceSpec, Signal};
 pub use families::{Distribution, Family};
+pub use lti::{Lti, hinf_norm, window_optimum};
 pub use mc::{Probe, Progress, RowsKept, Silent, VerifySettings, finish, run_samples};
 pub use report::{Report, SCHEMA_VERSION, Status};
 pub use settings::{DivergenceSettings, MeasurementSettings, SimSettings, VelocityMeasurement};

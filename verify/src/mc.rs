@@ -405,12 +405,12 @@ fn worst_by(rows: &[Row], k: usize, key: impl Fn(&Row) -> f64) -> Vec<usize> {
 }
 
 fn row_severity(r: &Row) -> f64 {
-    // Diverged runs first, then by eps0_required (or gamma_eff without γ).
-    let base = r.eps0_required.unwrap_or(r.gamma_eff);
+    // Diverged runs first, then by gamma_eff: it exceeds γ exactly on the violations, and
+    // unlike eps0_required (0 on every run below γ) it still orders the rest.
     if r.outcome == crate::sim::Outcome::Diverged {
         f64::MAX
     } else {
-        base
+        r.gamma_eff
     }
 }
 

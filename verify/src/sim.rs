@@ -99,6 +99,10 @@ pub struct L2Figures {
     pub eps0_required: Option<f64>,
     /// `max_T (‖z‖_T − ε0)⁺ / ‖w‖_T` over the grid points with `‖w‖_T > 0`.
     pub gamma_eff: f64,
+    /// `max_T (‖z‖_T − γ‖w‖_T)` over the grid points `T > 0`, not clamped at 0 (so that a
+    /// search can climb towards a violation from below); `None` for RB. Not serialised.
+    #[serde(skip)]
+    pub margin_signed: Option<f64>,
     /// The prefix length `T` (s) at which `eps0_required` (or, for RB, `gamma_eff`) peaks.
     pub worst_t: f64,
 }
@@ -464,6 +468,7 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
     let mut ss_sq = Vector::<N>::zeros();
     let mut ss_n = 0usize;
     let mut eps0_req = 0.0f64;
+    let mut margin_signed = f64::NEG_INFINITY;
     let mut gamma_eff = 0.0f64;
     let mut worst_t = 0.0f64;
     let mut outcome = Outcome::Completed;
@@ -581,6 +586,7 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
             let wn = xn.ww.max(0.0).sqrt();
             if let Some(g) = gamma {
                 let d = zn - g * wn;
+                margin_signed = margin_signed.max(d);
                 if d > eps0_req {
                     eps0_req = d;
                     worst_t = t1;
@@ -679,6 +685,7 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
             eps0,
             eps0_required: gamma.map(|_| eps0_req),
             gamma_eff,
+            margin_signed: gamma.map(|_| margin_signed),
             worst_t,
         },
         spec_holds: gamma.map(|_| completed && eps0_req <= eps0),

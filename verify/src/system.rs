@@ -20,6 +20,10 @@ pub struct Eval {
     pub eps0_required: Option<f64>,
     /// `max_T (‖z‖_T − ε0)⁺ / ‖w‖_T`.
     pub gamma_eff: f64,
+    /// `max_T (‖z‖_T − γ‖w‖_T)` over `T > 0`, not clamped (`eps0_required` is its positive
+    /// part); `None` without a `γ`. Not serialised.
+    #[serde(skip)]
+    pub margin_signed: Option<f64>,
     /// Time of the worst prefix, s.
     pub worst_t: f64,
     /// `max |v_i|`, V (empty when the system has no voltages).
@@ -67,6 +71,22 @@ pub trait TestSystem: Sync + std::fmt::Debug {
         horizon: f64,
         dissipation: bool,
     ) -> Eval;
+    /// For a linear system, `Mᵀ M v`, where `M` maps `w` piecewise constant on `segments`
+    /// equal segments of `[0, window)` (values `v`, channel-major) to `z` on `[0, horizon]`
+    /// and `Mᵀ` is its adjoint, averaged per segment, so that `⟨v, Mᵀ M v⟩ / ⟨v, v⟩` is the
+    /// squared gain of `v`: a power-iteration step towards the worst input. `None` (the
+    /// default) where no adjoint is available (the arm).
+    fn normal_map(
+        &self,
+        _values: &[f64],
+        _segments: usize,
+        _window: f64,
+        _ts: f64,
+        _substeps: usize,
+        _horizon: f64,
+    ) -> Option<Vec<f64>> {
+        None
+    }
 }
 
 /// The arm's sampled-data closed loop with one voltage law, the plant's parameters a
@@ -152,6 +172,7 @@ where
             ratio: r.l2.ratio,
             eps0_required: r.l2.eps0_required,
             gamma_eff: r.l2.gamma_eff,
+            margin_signed: r.l2.margin_signed,
             worst_t: r.l2.worst_t,
             peak_voltage: r.peak_voltage,
             w_norm: r.l2.w_norm,
@@ -160,12 +181,13 @@ where
     }
 }
 
-fn diverged() -> Eval {
+pub(crate) fn diverged() -> Eval {
     Eval {
         outcome: Outcome::Diverged,
         ratio: None,
         eps0_required: Some(f64::INFINITY),
         gamma_eff: 0.0,
+        margin_signed: Some(f64::INFINITY),
         worst_t: 0.0,
         peak_voltage: Vec::new(),
         w_norm: 0.0,
@@ -233,6 +255,7 @@ impl TestSystem for FirstOrder {
         let f = |x: f64, w: f64| [-self.a * x + self.b * w, self.c * self.c * x * x, w * w];
         let (mut x, mut zz, mut ww) = (0.0f64, 0.0f64, 0.0f64);
         let (mut req, mut ge, mut wt) = (0.0f64, 0.0f64, 0.0f64);
+        let mut signed = f64::NEG_INFINITY;
         let mut grid = [Vector::<1>::zeros(); 3];
         for k in 0..steps {
             let t0 = k as f64 * h;
@@ -247,6 +270,7 @@ impl TestSystem for FirstOrder {
             }
             let (zn, wn) = (zz.max(0.0).sqrt(), ww.max(0.0).sqrt());
             let t1 = (k + 1) as f64 * h;
+            signed = signed.max(zn - self.gamma * wn);
             if zn - self.gamma * wn > req {
                 req = zn - self.gamma * wn;
                 wt = t1;
@@ -261,6 +285,7 @@ impl TestSystem for FirstOrder {
             ratio: (wn > 0.0).then(|| zn / wn),
             eps0_required: Some(req),
             gamma_eff: ge,
+            margin_signed: Some(signed),
             worst_t: wt,
             peak_voltage: Vec::new(),
             w_norm: wn,

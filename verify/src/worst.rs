@@ -46,13 +46,35 @@ fn decode(
     )
 }
 
-/// The search objective: `eps0_required` (a diverged run counts as very large).
-fn fitness(e: &Eval) -> f64 {
+/// The search objective, to be maximised: `gamma_eff = max_T (‖z‖_T − ε0)⁺ / ‖w‖_T`, which
+/// exceeds the claimed `γ` exactly when the run violates the spec (on prefixes with
+/// `‖w‖_T > 0`), and which keeps climbing below `γ`, where `eps0_required` is flat at 0.
+/// Where `‖z‖_T` never exceeds `ε0` (so `gamma_eff = 0`) it falls back to the end-of-run
+/// ratio, mapped into `(−1, 0]`; a diverged run counts as very large.
+///
+/// The unclamped margin `max_T (‖z‖_T − γ‖w‖_T)` ([`Eval::margin_signed`]) was measured as
+/// the alternative (see `verify/tests/calibration.rs`): below `γ` its maximum sits at the
+/// first grid points, where both norms vanish, so it hardly depends on the input's shape.
+pub fn objective(e: &Eval) -> f64 {
     if e.outcome == crate::sim::Outcome::Diverged {
-        1e6 + e.eps0_required.unwrap_or(0.0).min(1e6)
-    } else {
-        e.eps0_required.unwrap_or(0.0)
+        return 1e6 + e.eps0_required.unwrap_or(0.0).min(1e6);
     }
+    if e.gamma_eff > 0.0 {
+        e.gamma_eff
+    } else {
+        let r = e.ratio.unwrap_or(0.0);
+        -1.0 / (1.0 + r)
+    }
+}
+
+/// The alternative objective measured against [`objective`]: the unclamped worst prefix
+/// margin `max_T (‖z‖_T − γ‖w‖_T)` (diverged runs very large).
+#[doc(hidden)]
+pub fn margin_objective(e: &Eval) -> f64 {
+    if e.outcome == crate::sim::Outcome::Diverged {
+        return 1e6;
+    }
+    e.margin_signed.unwrap_or(f64::NEG_INFINITY)
 }
 
 /// Search every energy level of `vs.search`, starting from `starts`.
@@ -61,6 +83,18 @@ pub fn search(
     vs: &VerifySettings,
     starts: &[Probe],
     progress: &dyn Progress,
+) -> SearchReport {
+    search_with(sys, vs, starts, progress, objective)
+}
+
+/// [`search`] with another objective (for measuring objectives against each other).
+#[doc(hidden)]
+pub fn search_with(
+    sys: &dyn TestSystem,
+    vs: &VerifySettings,
+    starts: &[Probe],
+    progress: &dyn Progress,
+    obj: fn(&Eval) -> f64,
 ) -> SearchReport {
     let s = &vs.search;
     let levels: Vec<LevelReport> = s
@@ -75,20 +109,78 @@ pub fn search(
                 li as u64,
                 frac * vs.distribution.energy_max,
                 progress,
+                obj,
             )
         })
         .collect();
+    let power = if has_adjoint(sys) {
+        ", the finest stage by power iteration on the adjoint (2 runs per step)"
+    } else {
+        ""
+    };
     SearchReport {
         method: format!(
-            "CMA-ES (population {}) over piecewise-constant w per joint, segments {:?}, {} runs per stage, energies {:?} × energy_max{}",
+            "CMA-ES (population {}, state carried across refinements) over piecewise-constant w per joint, segments {:?}, {} runs per stage{}, energies {:?} × energy_max{}; objective gamma_eff",
             s.population,
             s.segments,
-            s.evaluations_per_stage.div_ceil(s.population) * s.population,
+            stage_runs(s),
+            power,
             s.energy_levels,
             if s.payload { ", and the payload" } else { "" }
         ),
         evaluations: levels.iter().map(|l| l.evaluations).sum(),
         levels,
+    }
+}
+
+/// Whether `sys` offers [`TestSystem::normal_map`] (tried on one sample period).
+fn has_adjoint(sys: &dyn TestSystem) -> bool {
+    let (ts, sub) = sys.sampling();
+    sys.normal_map(&vec![1.0; sys.channels()], 1, ts, ts, sub, ts)
+        .is_some()
+}
+
+/// Runs per refinement stage (whole CMA-ES generations).
+fn stage_runs(s: &crate::mc::SearchSettings) -> usize {
+    s.evaluations_per_stage.div_ceil(s.population) * s.population
+}
+
+/// `x` (channel-major, `from` segments per channel, then the payload coordinate) on
+/// `to` segments: values repeated when refining, averaged when coarsening.
+fn regrid(x: &[f64], channels: usize, from: usize, to: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(channels * to + 1);
+    for j in 0..channels {
+        let v = &x[j * from..(j + 1) * from];
+        if to >= from {
+            let f = to / from;
+            out.extend((0..to).map(|k| v[k / f]));
+        } else {
+            let f = from / to;
+            out.extend((0..to).map(|k| v[k * f..(k + 1) * f].iter().sum::<f64>() / f as f64));
+        }
+    }
+    out.extend_from_slice(&x[channels * from..]);
+    out
+}
+
+/// The best point so far: objective, its evaluation, the point, its segments.
+struct Best {
+    f: f64,
+    e: Eval,
+    x: Vec<f64>,
+    segs: usize,
+}
+
+impl Best {
+    fn offer(&mut self, f: f64, e: &Eval, x: &[f64], segs: usize) {
+        if f > self.f {
+            *self = Best {
+                f,
+                e: e.clone(),
+                x: x.to_vec(),
+                segs,
+            };
+        }
     }
 }
 
@@ -99,6 +191,7 @@ fn level(
     li: u64,
     energy: f64,
     progress: &dyn Progress,
+    obj: fn(&Eval) -> f64,
 ) -> LevelReport {
     let s = &vs.search;
     let d = &vs.distribution;
@@ -109,21 +202,26 @@ fn level(
     let pr = s.payload.then_some((d.payload_min, d.payload_max));
     let span = (d.payload_max - d.payload_min).max(f64::MIN_POSITIVE);
     let fixed = starts.first().map_or(d.payload_min, |p| p.payload);
-    // Values are kept at unit RMS in search space.
-    let rms = (energy / (h * ch as f64)).sqrt();
     let mut rng = rng_for(vs.seed, 1, sys_stream(sys, li));
     let eval = |x: &[f64], segs: usize| {
         let (w, m) = decode(x, ch, segs, energy, h, pr, fixed);
         let e = sys.evaluate(&w, m, ts, sub, run_h, false);
-        (fitness(&e), e.gamma_eff)
+        (obj(&e), e)
     };
     let mut evaluations = 0u64;
     let segs0 = s.segments.first().copied().unwrap_or(4);
-    // Starting points: each start projected on the coarsest basis, and a constant.
-    let mut x0s: Vec<(String, Vec<f64>)> = starts
-        .iter()
-        .map(|p| {
-            let v = project(&p.disturbance, ch, h, segs0);
+    let finest = s.segments.last().copied().unwrap_or(segs0);
+    // Starting points: each start projected on the coarsest and on the finest basis, and
+    // a constant.
+    let mut x0s: Vec<(String, Vec<f64>, usize)> = Vec::new();
+    let bases = if finest != segs0 {
+        vec![segs0, finest]
+    } else {
+        vec![segs0]
+    };
+    for p in starts {
+        for &segs in &bases {
+            let v = project(&p.disturbance, ch, h, segs);
             let mut x: Vec<f64> = v.into_iter().flatten().collect();
             let norm = (x.iter().map(|a| a * a).sum::<f64>() / x.len() as f64).sqrt();
             if norm > 0.0 {
@@ -134,62 +232,92 @@ fn level(
             if pr.is_some() {
                 x.push((p.payload - d.payload_min) / span);
             }
-            (p.source.clone(), x)
-        })
-        .collect();
+            x0s.push((p.source.clone(), x, segs));
+        }
+    }
     let mut c = vec![1.0; ch * segs0];
     if pr.is_some() {
         c.push(1.0);
     }
-    x0s.push(("constant".into(), c));
-    let scored: Vec<(f64, f64)> = x0s.par_iter().map(|(_, x)| eval(x, segs0)).collect();
+    x0s.push(("constant".into(), c, segs0));
+    let scored: Vec<(f64, Eval)> = x0s.par_iter().map(|(_, x, g)| eval(x, *g)).collect();
     evaluations += x0s.len() as u64;
     let bi = (0..scored.len())
         .max_by(|&a, &b| scored[a].0.total_cmp(&scored[b].0).then(b.cmp(&a)))
         .unwrap_or(0);
     let started_from = x0s[bi].0.clone();
-    let mut best = (scored[bi].0, scored[bi].1, x0s[bi].1.clone(), segs0);
+    let mut best = Best {
+        f: scored[bi].0,
+        e: scored[bi].1.clone(),
+        x: x0s[bi].1.clone(),
+        segs: x0s[bi].2,
+    };
     let mut stages = Vec::new();
-    let gens = s.evaluations_per_stage.div_ceil(s.population);
-    let _ = rms;
-    for &segs in &s.segments {
-        // Refine the best point onto this basis.
-        let factor = segs / best.3;
-        let mut mean = Vec::with_capacity(ch * segs + 1);
-        for j in 0..ch {
-            for k in 0..segs {
-                mean.push(best.2[j * best.3 + k / factor.max(1)]);
+    let runs = stage_runs(s);
+    let gens = runs / s.population;
+    let mut es: Option<Cmaes> = None;
+    let mut es_segs = segs0;
+    let power = has_adjoint(sys);
+    for (si, &segs) in s.segments.iter().enumerate() {
+        let last = si + 1 == s.segments.len();
+        if power && last && s.segments.len() > 1 {
+            // The finest stage by power iteration from the best point (linear systems).
+            let steps = runs / 2;
+            let mut x = regrid(&best.x, ch, best.segs, segs);
+            for _ in 0..steps {
+                let vals = &x[..ch * segs];
+                let Some(y) = sys.normal_map(vals, segs, h, ts, sub, run_h) else {
+                    break;
+                };
+                let rms = (y.iter().map(|a| a * a).sum::<f64>() / y.len() as f64).sqrt();
+                if !(rms > 0.0 && rms.is_finite()) {
+                    break;
+                }
+                x[..ch * segs]
+                    .iter_mut()
+                    .zip(&y)
+                    .for_each(|(a, b)| *a = b / rms);
+                let (f, e) = eval(&x, segs);
+                best.offer(f, &e, &x, segs);
             }
+            evaluations += runs as u64;
+            progress.inc(runs as u64);
+            stages.push((segs, best.e.eps0_required.unwrap_or(0.0)));
+            continue;
         }
-        if pr.is_some() {
-            mean.push(best.2[ch * best.3]);
-        }
-        if factor != 1 {
-            best.2 = mean.clone();
-            best.3 = segs;
-        }
-        let mut es = Cmaes::new(mean, 0.3, Some(s.population));
+        // The strategy: carried onto this basis (or started), its mean at the best point.
+        let mut cur = match es.take() {
+            Some(prev) if segs > es_segs => {
+                prev.refine(ch, es_segs, segs / es_segs, Some(s.population))
+            }
+            Some(prev) => prev,
+            None => {
+                let m = regrid(&best.x, ch, best.segs, segs);
+                Cmaes::new(m, 0.3, Some(s.population))
+            }
+        };
+        es_segs = segs;
+        cur.set_mean(&regrid(&best.x, ch, best.segs, segs));
         for _ in 0..gens {
-            let xs = es.ask(&mut rng);
-            let fs: Vec<(f64, f64)> = xs.par_iter().map(|x| eval(x, segs)).collect();
+            let xs = cur.ask(&mut rng);
+            let fs: Vec<(f64, Eval)> = xs.par_iter().map(|x| eval(x, segs)).collect();
             evaluations += xs.len() as u64;
             progress.inc(xs.len() as u64);
             for (x, f) in xs.iter().zip(&fs) {
-                if f.0 > best.0 {
-                    best = (f.0, f.1, x.clone(), segs);
-                }
+                best.offer(f.0, &f.1, x, segs);
             }
-            es.tell(&fs.iter().map(|f| f.0).collect::<Vec<_>>());
+            cur.tell(&fs.iter().map(|f| f.0).collect::<Vec<_>>());
         }
-        stages.push((segs, best.0));
+        es = Some(cur);
+        stages.push((segs, best.e.eps0_required.unwrap_or(0.0)));
     }
-    let (w, m) = decode(&best.2, ch, best.3, energy, h, pr, fixed);
+    let (w, m) = decode(&best.x, ch, best.segs, energy, h, pr, fixed);
     LevelReport {
         energy,
         evaluations,
         stages,
-        best_eps0_required: best.0,
-        best_gamma_eff: best.1,
+        best_eps0_required: best.e.eps0_required.unwrap_or(0.0),
+        best_gamma_eff: best.e.gamma_eff,
         best_payload: m,
         best_disturbance: w,
         started_from,

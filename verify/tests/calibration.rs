@@ -1,0 +1,265 @@
+//! The falsifier calibrated on LTI systems whose gains are computed exactly: for each, the
+//! 64-segment finite-window optimum (`window_optimum`: top singular value of the lifted
+//! input–output matrix, same window as the search: w on [0, 10) s, z on [0, 12] s), the
+//! fraction of it the default search reaches, and a claimed γ = 0.9 × optimum that the
+//! search must falsify with a validated witness. README's calibration table is the output
+//! of `cargo test --release -p rled-verify --test calibration -- --nocapture`.
+
+use nalgebra::DMatrix;
+use rled_verify::disturbance::DisturbanceSpec;
+use rled_verify::{Lti, Probe, Silent, Status, TestSystem, VerifySettings, finish, run_samples};
+use std::f64::consts::PI;
+
+fn lti(name: &str, a: &[f64], b: &[f64], c: &[f64], n: usize, m: usize, p: usize) -> Lti {
+    Lti::new(
+        name,
+        DMatrix::from_row_slice(n, n, a),
+        DMatrix::from_row_slice(n, m, b),
+        DMatrix::from_row_slice(p, n, c),
+        None,
+    )
+    .unwrap()
+}
+
+/// `ωn² / (s² + 2ζωn s + ωn²)`, ωn = π rad/s.
+fn second_order(zeta: f64) -> Lti {
+    let w2 = PI * PI;
+    lti(
+        &format!("second-order ζ={zeta}"),
+        &[0.0, 1.0, -w2, -2.0 * zeta * PI],
+        &[0.0, w2],
+        &[1.0, 0.0],
+        2,
+        1,
+        1,
+    )
+}
+
+/// The calibration suite: first order, second order at ζ = 0.2, 0.05, 0.01, and a 2×2
+/// MIMO plant (non-symmetric transfer matrix) with a lightly damped mode (ζ = 0.02 at
+/// 0.8 Hz) and a first-order one.
+fn suite() -> Vec<Lti> {
+    let w = 2.0 * PI * 0.8;
+    vec![
+        lti("first-order", &[-5.0], &[2.0], &[1.5], 1, 1, 1),
+        second_order(0.2),
+        second_order(0.05),
+        second_order(0.01),
+        lti(
+            "mimo 2×2",
+            &[0.0, 1.0, 0.0, -w * w, -2.0 * 0.02 * w, 0.0, 0.0, 0.0, -2.0],
+            &[0.0, 0.0, w * w, 0.5 * w * w, 0.0, 2.0],
+            &[1.0, 0.0, 0.3, -0.2, 0.0, 1.0],
+            3,
+            2,
+            2,
+        ),
+    ]
+}
+
+fn settings(samples: u64) -> VerifySettings {
+    let mut v = VerifySettings {
+        samples,
+        ..VerifySettings::default()
+    };
+    // The sensitivity is not what is calibrated here: keep it small.
+    v.sensitivity.ts = vec![1e-3];
+    v.sensitivity.ts_min = 5e-4;
+    v.sensitivity.ts_max = 2e-3;
+    v.sensitivity.bisection_steps = 1;
+    v.sensitivity.samples = 0;
+    v
+}
+
+fn nominal() -> Probe {
+    Probe {
+        source: "zero".into(),
+        disturbance: DisturbanceSpec::Zero,
+        payload: 0.0,
+        horizon: 12.0,
+    }
+}
+
+fn with(mut s: Lti, gamma: f64) -> Lti {
+    s.gamma = Some(gamma);
+    s.eps0 = 0.0;
+    s.ts = 1e-3;
+    s.substeps = 4;
+    s
+}
+
+/// One full verify pass (Monte Carlo, default search, validation) on `sys`.
+fn verify(sys: &Lti, vs: &VerifySettings) -> rled_verify::report::DesignReport {
+    let designs: [&dyn TestSystem; 1] = [sys];
+    let idx: Vec<u64> = (0..vs.samples).collect();
+    let rows = run_samples(&designs, vs, &idx, &Silent);
+    finish(&designs, vs, &nominal(), rows, &Silent).remove(0)
+}
+
+fn search_best(r: &rled_verify::report::DesignReport) -> f64 {
+    r.search
+        .as_ref()
+        .unwrap()
+        .levels
+        .iter()
+        .map(|l| l.best_gamma_eff)
+        .fold(0.0, f64::max)
+}
+
+/// ≥ 95 % of the 64-segment optimum with the default budget, and γ = 0.9 × optimum
+/// falsified with a validated witness, on every system of the suite.
+#[test]
+fn default_search_reaches_the_window_optimum() {
+    let vs = settings(100);
+    let d = &vs.distribution;
+    eprintln!(
+        "| system | H∞ norm | 64-segment optimum | search best | fraction | γ = 0.9 × optimum | search runs |"
+    );
+    eprintln!("|---|---|---|---|---|---|---|");
+    let mut failures = Vec::new();
+    for sys in suite() {
+        let hinf = sys.hinf_norm().unwrap();
+        let opt = sys.window_optimum(64, d.horizon, d.run_horizon());
+        assert!(opt <= hinf * (1.0 + 1e-9), "{}: {opt} > {hinf}", sys.name);
+        let s = with(sys.clone(), 0.9 * opt);
+        let r = verify(&s, &vs);
+        let best = search_best(&r);
+        let v = r.verdict.as_ref().unwrap();
+        eprintln!(
+            "| {} | {:.4} | {:.4} | {:.4} | {:.1} % | {} | {} |",
+            sys.name,
+            hinf,
+            opt,
+            best,
+            100.0 * best / opt,
+            match v.status {
+                Status::Falsified => "falsified",
+                _ => "**not falsified**",
+            },
+            v.search_evaluations
+        );
+        // The search evaluates w on the substep grid and takes the worst prefix, so it may
+        // pass the optimum by the RK4 error only (prefixes end inside a segment: a little).
+        if best > opt * 1.01 {
+            failures.push(format!(
+                "{}: search {best} above the optimum {opt}",
+                sys.name
+            ));
+        }
+        if best < 0.95 * opt {
+            failures.push(format!("{}: search {best} < 95 % of {opt}", sys.name));
+        }
+        if v.status != Status::Falsified {
+            failures.push(format!("{}: γ = 0.9 × {opt} not falsified", sys.name));
+        } else {
+            let w = v.witness.as_ref().unwrap();
+            assert!(w.counter_example && w.fine_margin.unwrap() > w.difference.unwrap());
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// The case: `π²/(s² + 0.4πs + π²)` (H∞ 2.5516, 64-segment optimum ≈ 2.368 over
+/// this window), claimed γ = 2: falsified, and the witness replays.
+#[test]
+fn second_order_gamma_2_is_falsified() {
+    let s = with(second_order(0.2), 2.0);
+    let h = s.hinf_norm().unwrap();
+    assert!((h - 2.5516).abs() < 1e-4, "{h}");
+    let vs = settings(100);
+    let opt = s.window_optimum(64, vs.distribution.horizon, vs.distribution.run_horizon());
+    assert!((opt - 2.368).abs() < 1e-3, "{opt}");
+    let r = verify(&s, &vs);
+    let v = r.verdict.as_ref().unwrap();
+    assert_eq!(v.status, Status::Falsified, "best {}", search_best(&r));
+    let w = v.witness.as_ref().unwrap();
+    assert!(w.counter_example && w.fine_margin.unwrap() > w.difference.unwrap());
+    let e = s.evaluate(
+        &w.disturbance,
+        w.payload,
+        w.ts,
+        w.substeps,
+        w.horizon,
+        false,
+    );
+    assert_eq!(e.eps0_required, w.eps0_required);
+    assert!(e.eps0_required.unwrap() > 0.0);
+}
+
+/// The same report for 1 and 2 worker threads.
+#[test]
+fn search_is_thread_count_independent() {
+    let s = with(suite().remove(4), 1.0);
+    let vs = settings(30);
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| serde_json::to_string(&verify(&s, &vs)).unwrap())
+    };
+    assert_eq!(run(1), run(2));
+}
+
+/// `sys` without its adjoint: the search falls back to CMA-ES alone (as on the arm).
+#[derive(Debug)]
+struct NoAdjoint(Lti);
+
+impl TestSystem for NoAdjoint {
+    fn controller(&self) -> String {
+        self.0.controller()
+    }
+    fn gamma(&self) -> Option<f64> {
+        self.0.gamma()
+    }
+    fn eps0(&self) -> f64 {
+        self.0.eps0()
+    }
+    fn channels(&self) -> usize {
+        self.0.channels()
+    }
+    fn sampling(&self) -> (f64, usize) {
+        self.0.sampling()
+    }
+    fn evaluate(
+        &self,
+        w: &DisturbanceSpec,
+        payload: f64,
+        ts: f64,
+        substeps: usize,
+        horizon: f64,
+        dissipation: bool,
+    ) -> rled_verify::Eval {
+        self.0
+            .evaluate(w, payload, ts, substeps, horizon, dissipation)
+    }
+}
+
+/// The objective, measured with CMA-ES alone (no adjoint) and the default budget from the
+/// zero and constant starts: gamma_eff climbs at least as far as the unclamped prefix
+/// margin on every second-order plant of the suite.
+#[test]
+fn gamma_eff_objective_climbs_at_least_as_far_as_the_signed_margin() {
+    use rled_verify::worst::{margin_objective, objective, search_with};
+    let vs = settings(1);
+    let d = &vs.distribution;
+    let starts = [nominal()];
+    for zeta in [0.2, 0.05, 0.01] {
+        let s = NoAdjoint(with(second_order(zeta), 1.0));
+        let opt = s.0.window_optimum(64, d.horizon, d.run_horizon());
+        let best = |obj| {
+            search_with(&s, &vs, &starts, &Silent, obj)
+                .levels
+                .iter()
+                .map(|l| l.best_gamma_eff)
+                .fold(0.0, f64::max)
+        };
+        let (g, m) = (best(objective), best(margin_objective));
+        eprintln!(
+            "ζ = {zeta}: optimum {opt:.4}; CMA-ES alone reaches {g:.4} ({:.1} %) maximising gamma_eff, {m:.4} ({:.1} %) maximising the signed margin",
+            100.0 * g / opt,
+            100.0 * m / opt
+        );
+        assert!(g >= m, "ζ {zeta}: {g} vs {m}");
+    }
+}
