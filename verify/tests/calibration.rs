@@ -236,8 +236,9 @@ impl TestSystem for NoAdjoint {
 }
 
 /// The objective, measured with CMA-ES alone (no adjoint) and the default budget from the
-/// zero and constant starts: gamma_eff climbs at least as far as the unclamped prefix
-/// margin on every second-order plant of the suite.
+/// zero and constant starts, with γ claimed above the H∞ norm (nothing violates, the
+/// regime where `eps0_required` is flat): gamma_eff climbs at least as far as the
+/// unclamped prefix margin on every second-order plant of the suite.
 #[test]
 fn gamma_eff_objective_climbs_at_least_as_far_as_the_signed_margin() {
     use rled_verify::worst::{margin_objective, objective, search_with};
@@ -245,7 +246,8 @@ fn gamma_eff_objective_climbs_at_least_as_far_as_the_signed_margin() {
     let d = &vs.distribution;
     let starts = [nominal()];
     for zeta in [0.2, 0.05, 0.01] {
-        let s = NoAdjoint(with(second_order(zeta), 1.0));
+        let hinf = second_order(zeta).hinf_norm().unwrap();
+        let s = NoAdjoint(with(second_order(zeta), 1.2 * hinf));
         let opt = s.0.window_optimum(64, d.horizon, d.run_horizon());
         let best = |obj| {
             search_with(&s, &vs, &starts, &Silent, obj)
