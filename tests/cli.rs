@@ -383,3 +383,58 @@ fn threads_option() {
         }
     }
 }
+
+/// `[system] kind = "lti"` (examples/lti.toml, the second-order plant of issue 12):
+/// `verify` prints the exact H∞ norm (1/(2ζ√(1 − ζ²)) = 2.551552 for ζ = 0.2) and the
+/// 64-segment optimum next to the search's best, falsifies γ = 2 (exit 1) and not γ = 2.6.
+#[test]
+fn verify_lti_scenario_calibrates() {
+    let o = rled(&[
+        "verify",
+        "--config",
+        repo("examples/lti.toml").to_str().unwrap(),
+        "--samples",
+        "20",
+        "--sensitivity-samples",
+        "0",
+    ]);
+    let out = stdout(&o);
+    assert_eq!(o.status.code(), Some(1), "{out}{}", stderr(&o));
+    assert!(out.contains("exact H∞ norm 2.5515"), "{out}");
+    assert!(out.contains("64-segment"), "{out}");
+    let o = rled(&[
+        "verify",
+        "--config",
+        repo("examples/lti.toml").to_str().unwrap(),
+        "--samples",
+        "20",
+        "--sensitivity-samples",
+        "0",
+        "--json",
+    ]);
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let status: Vec<&str> = r["designs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| d["verdict"]["status"].as_str().unwrap())
+        .collect();
+    assert_eq!(status, ["falsified", "not-falsified"]);
+}
+
+/// An unstable `[system]` is bad input: exit 2, one line naming `system.a`.
+#[test]
+fn verify_rejects_an_unstable_lti_system() {
+    let d = tmpdir("lti-unstable");
+    let f = d.join("s.toml");
+    std::fs::write(
+        &f,
+        "[system]\nkind = \"lti\"\na = [[1.0]]\nb = [[1.0]]\nc = [[1.0]]\n",
+    )
+    .unwrap();
+    let o = rled(&["verify", "--config", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("system.a") && e.lines().count() == 1, "{e}");
+    assert!(o.stdout.is_empty());
+}
