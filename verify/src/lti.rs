@@ -578,7 +578,6 @@ pub fn hinf_norm(
     if lo == 0.0 {
         return Some(0.0);
     }
-    let mut lo = lo;
     let mut hi = 2.0 * lo;
     while imaginary_eig(hi)? {
         lo = hi;
