@@ -78,6 +78,18 @@ pub struct VerifyArgs {
     /// depend on it.
     #[arg(long, value_name = "N", value_parser = super::parse_threads, allow_hyphen_values = true)]
     pub threads: Option<usize>,
+    /// Monte-Carlo samples simulated together in SIMD lanes: 1, 2, 4 or 8 (default: the
+    /// widest the CPU supports); the report does not depend on it.
+    #[arg(long, value_name = "N", value_parser = parse_lanes, allow_hyphen_values = true)]
+    pub lanes: Option<usize>,
+}
+
+/// `--lanes N`: one of the lane widths.
+fn parse_lanes(text: &str) -> Result<usize, String> {
+    match text.trim().parse::<usize>() {
+        Ok(n) if rled_verify::lanes::WIDTHS.contains(&n) => Ok(n),
+        _ => Err("must be 1, 2, 4 or 8 (samples per SIMD pass)".into()),
+    }
 }
 
 fn apply_overrides(s: &mut Scenario, a: &VerifyArgs) {
@@ -156,7 +168,10 @@ fn run_on_pool(args: &VerifyArgs) -> anyhow::Result<ExitCode> {
     let bar = Bar::new(args.json);
     bar.phase("monte carlo", indices.len() as u64);
     let rows = with_systems(&s, |sys| {
-        Ok(rled_verify::run_samples(sys, &s.verify, &indices, &bar))
+        let exec = rled_verify::Exec::detect().with_lanes(args.lanes);
+        Ok(rled_verify::run_samples_with(
+            sys, &s.verify, &indices, &bar, &exec,
+        ))
     })?;
     let report = match shard {
         Some((k, m)) => {

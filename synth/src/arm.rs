@@ -5,6 +5,7 @@
 //! same structure with different parameters. Property 3 of the paper (linearity in `a`)
 //! makes this split exact: `M φ + C ψ + D(θ̇) + G = Φ(θ, θ̇, φ, ψ) a`.
 
+use crate::lanes::{LVec, Lane, LaneMask};
 use nalgebra::{SMatrix, SVector};
 
 /// A joint-space vector (rad, rad/s, N·m, A or V, depending on use).
@@ -19,11 +20,12 @@ pub type Regressor<const N: usize, const P: usize> = SMatrix<f64, N, P>;
 /// Step (in s) of the default central-difference `*_rate` methods of [`Arm`].
 pub const RATE_STEP: f64 = 1e-6;
 
-/// `(sin x, cos x)` with one shared range reduction (musl's `sincos` via the `libm`
-/// crate): about the cost of one `sin`, and the same bits on every platform.
+/// `(sin x, cos x)` with one shared range reduction: the project's own polynomial
+/// [`crate::lanes::sin_cos`] (within 1 ulp of musl's `sincos`), so that the simulator's
+/// scalar path and every lane width give the same bits on every platform and CPU.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    libm::sincos(x)
+    crate::lanes::sin_cos(x)
 }
 
 /// Solve `M x = b` for a symmetric positive-definite `M` by Cholesky (`M = L Lᵀ`, lower
@@ -256,6 +258,35 @@ pub trait Arm<const N: usize, const P: usize>: Clone + Send + Sync + std::fmt::D
         let t = self.terms(a, q, qd);
         let rhs = tau - t.c * qd - t.d - t.g;
         solve_spd(&t.m, &rhs)
+    }
+
+    /// Whether [`Arm::forward_dynamics_lanes`] is lane arithmetic (the closed forms) rather
+    /// than one scalar call per lane. The simulator batches samples into SIMD lanes only
+    /// for such arms: for the others a batch would cost code size and no time.
+    const LANE_ARITHMETIC: bool = false;
+
+    /// [`Arm::forward_dynamics`] for `T::WIDTH` samples at once (parameters and state per
+    /// lane), with the mask of the lanes where `M` is positive-definite; elsewhere the
+    /// acceleration is unspecified. Lane `i` is bit for bit the scalar call on lane `i`'s
+    /// inputs. The default makes one scalar call per lane; the closed forms override it
+    /// with lane arithmetic.
+    #[inline(always)]
+    fn forward_dynamics_lanes<T: Lane>(
+        &self,
+        a: &LVec<T, P>,
+        q: &LVec<T, N>,
+        qd: &LVec<T, N>,
+        tau: &LVec<T, N>,
+    ) -> (LVec<T, N>, T::Mask) {
+        let mut out = LVec::<T, N>::zeros();
+        let mut ok = T::Mask::splat(true);
+        for i in 0..T::WIDTH {
+            match self.forward_dynamics(&a.lane(i), &q.lane(i), &qd.lane(i), &tau.lane(i)) {
+                Some(x) => out.set_lane(i, &x),
+                None => ok.set(i, false),
+            }
+        }
+        (out, ok)
     }
 }
 

@@ -10,6 +10,8 @@
 //! * [`motor`] — armature-controlled DC motors, one per joint.
 //! * [`trajectory`] — reference trajectories with three derivatives.
 //! * [`law`] — the RB, RBL (Theorem 1) and RAL (Theorem 2) voltage laws.
+//! * [`lanes`] — several samples per SIMD register ([`lanes::Lane`]) and the one
+//!   `sin_cos` every path uses.
 //! * [`paper`] — the paper's constants, in exactly one place.
 //!
 //! Units are SI throughout: rad, rad/s, N·m, kg·m², A, V, Ω, H, s.
@@ -19,6 +21,7 @@ pub mod chain;
 pub mod dh;
 pub mod dual;
 pub mod error;
+pub mod lanes;
 pub mod law;
 pub mod motor;
 pub mod paper;

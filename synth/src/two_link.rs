@@ -12,6 +12,7 @@
 //! viscous friction coefficients `d1`, `d2` (N·m·s/rad). The regressor is (56).
 
 use crate::arm::{Arm, InertiaStructure, Matrix, Params, Regressor, Terms, Vector};
+use crate::lanes::{LVec, Lane};
 
 /// The horizontal two-link arm of the paper's experiment. It has no fields: its
 /// dynamics are fixed by the parameter vector `a = [j1, j2, j3, d1, d2]`.
@@ -174,23 +175,43 @@ impl Arm<2, 5> for TwoLinkHorizontal {
         qd: &Vector<2>,
         tau: &Vector<2>,
     ) -> Option<Vector<2>> {
-        let (s2, c2) = crate::arm::sin_cos(q[1]);
+        let (qdd, ok) = self.forward_dynamics_lanes::<f64>(
+            &LVec::splat(a),
+            &LVec::splat(q),
+            &LVec::splat(qd),
+            &LVec::splat(tau),
+        );
+        ok.then(|| qdd.lane(0))
+    }
+
+    const LANE_ARITHMETIC: bool = true;
+
+    /// The scalar [`Arm::forward_dynamics`] is this with one lane: one `sin_cos` of θ2,
+    /// `τ − C θ̇ − D`, and the 2×2 solve by the adjugate.
+    #[inline(always)]
+    fn forward_dynamics_lanes<T: Lane>(
+        &self,
+        a: &LVec<T, 5>,
+        q: &LVec<T, 2>,
+        qd: &LVec<T, 2>,
+        tau: &LVec<T, 2>,
+    ) -> (LVec<T, 2>, T::Mask) {
+        let (s2, c2) = q[1].sin_cos();
         let (j1, j2, j3, d1, d2) = (a[0], a[1], a[2], a[3], a[4]);
-        let m11 = j1 + j2 + 2.0 * j3 * c2;
+        let m11 = j1 + j2 + j3 * c2 * 2.0;
         let m12 = j2 + j3 * c2;
         let m22 = j2;
         let k = j3 * s2;
         // τ − C θ̇ − D (G = 0).
-        let r1 = tau[0] + k * qd[1] * (2.0 * qd[0] + qd[1]) - d1 * qd[0];
+        let r1 = tau[0] + k * qd[1] * (qd[0] * 2.0 + qd[1]) - d1 * qd[0];
         let r2 = tau[1] - k * qd[0] * qd[0] - d2 * qd[1];
         let det = m11 * m22 - m12 * m12;
-        if !(det > 0.0 && m22 > 0.0) {
-            return None;
-        }
-        let inv = 1.0 / det;
-        Some(Vector::<2>::new(
-            (m22 * r1 - m12 * r2) * inv,
-            (m11 * r2 - m12 * r1) * inv,
-        ))
+        let zero = T::splat(0.0);
+        let ok = det.gt(zero) & m22.gt(zero);
+        let inv = T::splat(1.0) / det;
+        (
+            LVec([(m22 * r1 - m12 * r2) * inv, (m11 * r2 - m12 * r1) * inv]),
+            ok,
+        )
     }
 }

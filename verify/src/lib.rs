@@ -5,6 +5,7 @@
 pub mod cmaes;
 pub mod disturbance;
 pub mod families;
+pub mod lanes;
 pub mod mc;
 pub mod report;
 pub mod settings;
@@ -16,11 +17,14 @@ pub mod worst;
 
 pub use disturbance::{Disturbance, DisturbanceSpec, Signal};
 pub use families::{Distribution, Family};
-pub use mc::{Probe, Progress, RowsKept, Silent, VerifySettings, finish, run_samples};
+pub use lanes::{Exec, Isa};
+pub use mc::{
+    Probe, Progress, RowsKept, Silent, VerifySettings, finish, run_samples, run_samples_with,
+};
 pub use report::{Report, SCHEMA_VERSION, Status};
 pub use settings::{DivergenceSettings, MeasurementSettings, SimSettings, VelocityMeasurement};
 pub use sim::{
     Dissipation, L2Figures, Outcome, Plant, PlantState, RunOptions, RunSummary, SteadyState, Trace,
     open_loop, simulate,
 };
-pub use system::{ArmSystem, Eval, FirstOrder, TestSystem};
+pub use system::{ArmSystem, Eval, EvalInput, FirstOrder, TestSystem};

@@ -12,9 +12,10 @@
 
 use crate::disturbance::DisturbanceSpec;
 use crate::families::{Distribution, Family, draw};
+use crate::lanes::Exec;
 use crate::report::*;
 use crate::stats::{clopper_pearson_upper, quantile, samples_for_rate};
-use crate::system::{Eval, TestSystem};
+use crate::system::{Eval, EvalInput, TestSystem};
 use rayon::prelude::*;
 use rled_synth::ControllerKind;
 use rled_synth::error::{SynthError, positive};
@@ -288,33 +289,67 @@ pub(crate) fn row_of(s: &crate::families::Sample, e: &Eval, eps0: f64, gamma: Op
 }
 
 /// The Monte-Carlo rows of `indices` for every design: `rows[d]` in index order.
+/// Batched as the CPU allows ([`Exec::detect`]); the rows do not depend on it.
 pub fn run_samples(
     designs: &[&dyn TestSystem],
     vs: &VerifySettings,
     indices: &[u64],
     progress: &dyn Progress,
 ) -> Vec<Vec<Row>> {
+    run_samples_with(designs, vs, indices, progress, &Exec::detect())
+}
+
+/// Samples per parallel task of [`run_samples_with`]: a multiple of every lane width.
+const SAMPLES_PER_TASK: usize = 8;
+
+/// [`run_samples`] with the lanes and dispatch level given: tasks of
+/// [`SAMPLES_PER_TASK`] consecutive samples in parallel, each design evaluating a task's
+/// samples as one batch ([`TestSystem::evaluate_batch`]).
+pub fn run_samples_with(
+    designs: &[&dyn TestSystem],
+    vs: &VerifySettings,
+    indices: &[u64],
+    progress: &dyn Progress,
+    exec: &Exec,
+) -> Vec<Vec<Row>> {
     let d = &vs.distribution;
     let horizon = d.run_horizon();
-    let per_sample: Vec<Vec<Row>> = indices
-        .par_iter()
-        .map(|&i| {
-            let s = draw(d, vs.seed, i, designs[0].channels());
+    let per_task: Vec<Vec<Vec<Row>>> = indices
+        .par_chunks(SAMPLES_PER_TASK)
+        .map(|chunk| {
+            let samples: Vec<_> = chunk
+                .iter()
+                .map(|&i| draw(d, vs.seed, i, designs[0].channels()))
+                .collect();
             let rows = designs
                 .iter()
                 .map(|sys| {
-                    let (ts, sub) = sys.sampling();
-                    let e =
-                        sys.evaluate(&s.disturbance, s.payload, ts, sub, horizon, vs.dissipation);
-                    row_of(&s, &e, sys.eps0(), sys.gamma())
+                    let (ts, substeps) = sys.sampling();
+                    let inputs: Vec<EvalInput<'_>> = samples
+                        .iter()
+                        .map(|s| EvalInput {
+                            w: &s.disturbance,
+                            payload: s.payload,
+                            ts,
+                            substeps,
+                            horizon,
+                            dissipation: vs.dissipation,
+                        })
+                        .collect();
+                    let evals = sys.evaluate_batch(&inputs, exec);
+                    samples
+                        .iter()
+                        .zip(&evals)
+                        .map(|(s, e)| row_of(s, e, sys.eps0(), sys.gamma()))
+                        .collect()
                 })
                 .collect();
-            progress.inc(1);
+            progress.inc(chunk.len() as u64);
             rows
         })
         .collect();
     (0..designs.len())
-        .map(|k| per_sample.iter().map(|r| r[k].clone()).collect())
+        .map(|k| per_task.iter().flat_map(|t| t[k].iter().cloned()).collect())
         .collect()
 }
 

@@ -16,8 +16,10 @@
 
 use crate::disturbance::Disturbance;
 use crate::settings::{SimSettings, VelocityMeasurement};
+use rled_synth::lanes::{LVec, Lane, LaneMask};
 use rled_synth::{
-    Arm, ControllerKind, LawState, Measurement, Motors, Params, Trajectory, Vector, VoltageLaw,
+    Arm, ControllerKind, LawOutput, LawState, Measurement, Motors, Params, Trajectory, Vector,
+    VoltageLaw,
 };
 use serde::{Deserialize, Serialize};
 
@@ -208,7 +210,7 @@ impl Trace {
     }
 }
 
-/// Integrator state: the plant plus the two L2 quadratures.
+/// Integrator state of one sample: the plant plus the two L2 quadratures.
 #[derive(Debug, Clone, Copy)]
 struct X<const N: usize> {
     q: Vector<N>,
@@ -218,10 +220,20 @@ struct X<const N: usize> {
     ww: f64,
 }
 
-impl<const N: usize> X<N> {
+/// The integrator state of `T::WIDTH` samples, one per lane.
+#[derive(Debug, Clone, Copy)]
+struct XL<T, const N: usize> {
+    q: LVec<T, N>,
+    qd: LVec<T, N>,
+    i: LVec<T, N>,
+    zz: T,
+    ww: T,
+}
+
+impl<T: Lane, const N: usize> XL<T, N> {
     #[inline(always)]
-    fn add_scaled(&self, d: &X<N>, h: f64) -> X<N> {
-        X {
+    fn add_scaled(&self, d: &Self, h: f64) -> Self {
+        XL {
             q: self.q + d.q * h,
             qd: self.qd + d.qd * h,
             i: self.i + d.i * h,
@@ -229,71 +241,112 @@ impl<const N: usize> X<N> {
             ww: self.ww + d.ww * h,
         }
     }
+
+    #[inline(always)]
+    fn select(m: T::Mask, a: &Self, b: &Self) -> Self {
+        XL {
+            q: LVec::select(m, &a.q, &b.q),
+            qd: LVec::select(m, &a.qd, &b.qd),
+            i: LVec::select(m, &a.i, &b.i),
+            zz: T::select(m, a.zz, b.zz),
+            ww: T::select(m, a.ww, b.ww),
+        }
+    }
+
+    fn lane(&self, l: usize) -> X<N> {
+        X {
+            q: self.q.lane(l),
+            qd: self.qd.lane(l),
+            i: self.i.lane(l),
+            zz: self.zz.lane(l),
+            ww: self.ww.lane(l),
+        }
+    }
 }
 
-/// Reference position/velocity and disturbance at one time.
+/// Reference position/velocity (the same in every lane) and each lane's disturbance at one
+/// stage time.
 #[derive(Debug, Clone, Copy)]
-struct Exo<const N: usize> {
-    q: Vector<N>,
-    qd: Vector<N>,
-    w: Vector<N>,
+struct Exo<T, const N: usize> {
+    q: LVec<T, N>,
+    qd: LVec<T, N>,
+    w: LVec<T, N>,
 }
 
-struct Loop<'a, A, const N: usize, const P: usize> {
-    plant: &'a Plant<A, N, P>,
+/// The plant of every lane: one arm structure and one set of motors, parameters per lane.
+struct Loop<'a, A, T, const N: usize, const P: usize> {
+    arm: &'a A,
+    motors: &'a Motors<N>,
+    params: LVec<T, P>,
     q1sq: f64,
     q2sq: f64,
 }
 
-impl<A: Arm<N, P>, const N: usize, const P: usize> Loop<'_, A, N, P> {
+impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Loop<'_, A, T, N, P> {
+    /// `(θ̇, θ̈, İ, ‖z‖², ‖w‖²)` and the lanes where `M` is positive-definite.
     #[inline(always)]
-    fn deriv(&self, x: &X<N>, exo: &Exo<N>, v: &Vector<N>) -> Option<X<N>> {
-        let p = PlantState {
-            q: x.q,
-            qd: x.qd,
-            current: x.i,
-        };
-        let d = self.plant.derivative(&p, v, &exo.w)?;
+    fn deriv(&self, x: &XL<T, N>, exo: &Exo<T, N>, v: &LVec<T, N>) -> (XL<T, N>, T::Mask) {
+        let m = self.motors;
+        let mut tau = LVec::<T, N>::zeros();
+        let mut di = LVec::<T, N>::zeros();
+        for j in 0..N {
+            // K_N I − w and L⁻¹ (v − R I − K_e θ̇), as `Motors` computes them.
+            tau[j] = x.i[j] * m.torque_constant[j] - exo.w[j];
+            di[j] = (v[j] - x.i[j] * m.resistance[j] - x.qd[j] * m.back_emf[j]) / m.inductance[j];
+        }
+        let (qdd, ok) = self
+            .arm
+            .forward_dynamics_lanes(&self.params, &x.q, &x.qd, &tau);
         let e = x.q - exo.q;
         let ed = x.qd - exo.qd;
-        Some(X {
-            q: d.q,
-            qd: d.qd,
-            i: d.current,
-            zz: self.q1sq * e.norm_squared() + self.q2sq * ed.norm_squared(),
-            ww: exo.w.norm_squared(),
-        })
+        (
+            XL {
+                q: x.qd,
+                qd: qdd,
+                i: di,
+                zz: e.dot(&e) * self.q1sq + ed.dot(&ed) * self.q2sq,
+                ww: exo.w.dot(&exo.w),
+            },
+            ok,
+        )
     }
 
     /// One RK4 step of length `h` from `x` with the exogenous values at the start, the
-    /// midpoint and the end of the step.
+    /// midpoint and the end of the step; the mask says where every stage's `M` was
+    /// positive-definite.
     #[inline(always)]
     fn rk4(
         &self,
-        x: &X<N>,
-        e0: &Exo<N>,
-        em: &Exo<N>,
-        e1: &Exo<N>,
-        v: &Vector<N>,
+        x: &XL<T, N>,
+        e0: &Exo<T, N>,
+        em: &Exo<T, N>,
+        e1: &Exo<T, N>,
+        v: &LVec<T, N>,
         h: f64,
-    ) -> Option<X<N>> {
-        let k1 = self.deriv(x, e0, v)?;
-        let k2 = self.deriv(&x.add_scaled(&k1, 0.5 * h), em, v)?;
-        let k3 = self.deriv(&x.add_scaled(&k2, 0.5 * h), em, v)?;
-        let k4 = self.deriv(&x.add_scaled(&k3, h), e1, v)?;
+    ) -> (XL<T, N>, T::Mask) {
+        let (k1, ok1) = self.deriv(x, e0, v);
+        let (k2, ok2) = self.deriv(&x.add_scaled(&k1, 0.5 * h), em, v);
+        let (k3, ok3) = self.deriv(&x.add_scaled(&k2, 0.5 * h), em, v);
+        let (k4, ok4) = self.deriv(&x.add_scaled(&k3, h), e1, v);
         let h6 = h / 6.0;
-        Some(X {
+        let x1 = XL {
             q: x.q + (k1.q + (k2.q + k3.q) * 2.0 + k4.q) * h6,
             qd: x.qd + (k1.qd + (k2.qd + k3.qd) * 2.0 + k4.qd) * h6,
             i: x.i + (k1.i + (k2.i + k3.i) * 2.0 + k4.i) * h6,
-            zz: x.zz + (k1.zz + 2.0 * (k2.zz + k3.zz) + k4.zz) * h6,
-            ww: x.ww + (k1.ww + 2.0 * (k2.ww + k3.ww) + k4.ww) * h6,
-        })
+            zz: x.zz + (k1.zz + (k2.zz + k3.zz) * 2.0 + k4.zz) * h6,
+            ww: x.ww + (k1.ww + (k2.ww + k3.ww) * 2.0 + k4.ww) * h6,
+        };
+        (x1, ok1 & ok2 & ok3 & ok4)
     }
 }
 
 /// Why a state counts as diverged, if it does.
-fn divergence<const N: usize>(x: &X<N>, exo: &Exo<N>, s: &SimSettings) -> Option<String> {
+fn divergence<const N: usize>(
+    x: &X<N>,
+    rq: &Vector<N>,
+    rqd: &Vector<N>,
+    s: &SimSettings,
+) -> Option<String> {
     let finite =
         x.q.iter()
             .chain(x.qd.iter())
@@ -305,7 +358,7 @@ fn divergence<const N: usize>(x: &X<N>, exo: &Exo<N>, s: &SimSettings) -> Option
         return Some("non-finite state".into());
     }
     let d = &s.divergence;
-    let e = (x.q - exo.q).amax().max((x.qd - exo.qd).amax());
+    let e = (x.q - rq).amax().max((x.qd - rqd).amax());
     if e > d.max_error {
         return Some(format!(
             "tracking error {e:.3e} exceeds simulation.divergence.max_error = {}",
@@ -352,40 +405,44 @@ pub fn open_loop<A: Arm<N, P>, const N: usize, const P: usize>(
     substeps: usize,
     periods: usize,
 ) -> Vec<PlantState<N>> {
-    let lp = Loop {
-        plant,
+    let lp = Loop::<A, f64, N, P> {
+        arm: &plant.arm,
+        motors: &plant.motors,
+        params: LVec::splat(&plant.params),
         q1sq: 0.0,
         q2sq: 0.0,
     };
     let h = ts / substeps as f64;
     let mut w_grid = vec![Vector::<N>::zeros(); 2 * substeps + 1];
-    let mut x = X {
-        q: x0.q,
-        qd: x0.qd,
-        i: x0.current,
+    let mut x = XL {
+        q: LVec::splat(&x0.q),
+        qd: LVec::splat(&x0.qd),
+        i: LVec::splat(&x0.current),
         zz: 0.0,
         ww: 0.0,
     };
+    let v = LVec::splat(&v);
     let mut out = Vec::with_capacity(periods + 1);
     out.push(x0);
     for k in 0..periods {
         dist.torque_grid((k * substeps) as f64 * h, 0.5 * h, &mut w_grid);
         let exo = |j: usize| Exo {
-            q: Vector::<N>::zeros(),
-            qd: Vector::<N>::zeros(),
-            w: w_grid[j],
+            q: LVec::zeros(),
+            qd: LVec::zeros(),
+            w: LVec::splat(&w_grid[j]),
         };
         for j in 0..substeps {
-            let Some(next) = lp.rk4(&x, &exo(2 * j), &exo(2 * j + 1), &exo(2 * j + 2), &v, h)
-            else {
+            let (next, ok) = lp.rk4(&x, &exo(2 * j), &exo(2 * j + 1), &exo(2 * j + 2), &v, h);
+            if !ok {
                 return out;
-            };
+            }
             x = next;
         }
+        let xs = x.lane(0);
         out.push(PlantState {
-            q: x.q,
-            qd: x.qd,
-            current: x.i,
+            q: xs.q,
+            qd: xs.qd,
+            current: xs.i,
         });
     }
     out
@@ -400,9 +457,74 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
     settings: &SimSettings,
     opts: RunOptions,
 ) -> (RunSummary, Option<Trace>) {
+    let mut runs = simulate_lanes::<f64, A, N, P>(&[plant], law, traj, &[dist], settings, opts);
+    runs.swap_remove(0)
+}
+
+/// One sample's share of a run: everything advanced once per sampling period (the law,
+/// its state, the velocity estimate, the error statistics, the trace, the dissipation
+/// check) is computed per sample in scalar code, exactly as a one-sample run does.
+struct Sample<const N: usize, const P: usize> {
+    lstate: LawState<P>,
+    out: Option<LawOutput<N, P>>,
+    qd_est: Vector<N>,
+    prev_q: Vector<N>,
+    peak_v: Vector<N>,
+    ss_max: Vector<N>,
+    ss_sq: Vector<N>,
+    ss_n: usize,
+    outcome: Outcome,
+    diverged_at: Option<f64>,
+    reason: Option<String>,
+    trace: Option<Trace>,
+    diss: DissipationAcc,
+    /// Dissipation bookkeeping of the current period: V2 at the last grid point and at
+    /// the period's start, the period's supply integral, ∫‖z‖² and ∫‖w‖² at its start.
+    v2_prev: f64,
+    v2_start: f64,
+    period_int: f64,
+    zz0: f64,
+    ww0: f64,
+}
+
+impl<const N: usize, const P: usize> Sample<N, P> {
+    fn diverge(&mut self, t: f64, why: String) {
+        self.outcome = Outcome::Diverged;
+        self.diverged_at = Some(t);
+        self.reason = Some(why);
+    }
+}
+
+/// Run the closed loop for `T::WIDTH` samples at once, lane `i` with `plants[i]` (one arm
+/// structure and one set of motors; the parameters per sample) and `dists[i]`, the same
+/// law, reference and settings. The substeps (RK4, the plant, the L2 quadratures and
+/// their running maxima) run in lane arithmetic with a mask of the samples still running;
+/// the rest, once per period, per sample. Result `i` is bit for bit [`simulate`] of sample
+/// `i` alone, whatever the width, the lane and the instruction set. Written to be inlined
+/// into a caller compiled for wider SIMD (`rled_verify::lanes`).
+#[inline(always)]
+pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
+    plants: &[&Plant<A, N, P>],
+    law: &VoltageLaw<A, N, P>,
+    traj: &dyn Trajectory<N>,
+    dists: &[&dyn Disturbance<N>],
+    settings: &SimSettings,
+    opts: RunOptions,
+) -> Vec<(RunSummary, Option<Trace>)> {
+    let width = T::WIDTH;
+    assert!(
+        plants.len() == width && dists.len() == width,
+        "one plant and one disturbance per lane"
+    );
     let gains = law.gains();
+    let mut params = LVec::<T, P>::zeros();
+    for (l, p) in plants.iter().enumerate() {
+        params.set_lane(l, &p.params);
+    }
     let lp = Loop {
-        plant,
+        arm: &plants[0].arm,
+        motors: &plants[0].motors,
+        params,
         q1sq: gains.q1 * gains.q1,
         q2sq: gains.q2 * gains.q2,
     };
@@ -421,9 +543,10 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
     let kind = law.kind();
     let check_dissipation = opts.dissipation && gamma.is_some();
 
-    // Zero initial conditions; I(0) = I_d(0) (I_d does not depend on I).
+    // Zero initial conditions; I(0) = I_d(0) (I_d does not depend on I). The law and the
+    // reference are shared, so every lane starts in the same state.
     let r0 = traj.reference(0.0);
-    let mut lstate: LawState<P> = law.initial_state();
+    let lstate0: LawState<P> = law.initial_state();
     let i0 = law
         .step(
             0.0,
@@ -433,52 +556,37 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
                 current: Vector::<N>::zeros(),
             },
             &r0,
-            &lstate,
+            &lstate0,
         )
         .i_d;
-    let mut x = X {
+    let x0 = X {
         q: r0.q,
         qd: r0.qd,
         i: i0,
         zz: 0.0,
         ww: 0.0,
     };
-
-    // Velocity estimator state.
-    let (filter_gain, mut prev_q, mut qd_est) = match settings.measurement.velocity {
-        VelocityMeasurement::Exact => (None, x.q, x.qd),
-        VelocityMeasurement::BackwardDifference { cutoff_hz } => (
-            Some(1.0 - (-2.0 * std::f64::consts::PI * cutoff_hz * ts).exp()),
-            x.q,
-            x.qd,
-        ),
+    let mut x = XL {
+        q: LVec::<T, N>::splat(&x0.q),
+        qd: LVec::splat(&x0.qd),
+        i: LVec::splat(&x0.i),
+        zz: T::splat(0.0),
+        ww: T::splat(0.0),
     };
 
-    let mut trace = opts.trace.then(|| Trace {
-        columns: trace_columns(N, if kind == ControllerKind::Ral { P } else { 0 }),
-        rows: Vec::with_capacity(periods / settings.trace_every + 2),
-    });
+    // Velocity estimator gain.
+    let filter_gain = match settings.measurement.velocity {
+        VelocityMeasurement::Exact => None,
+        VelocityMeasurement::BackwardDifference { cutoff_hz } => {
+            Some(1.0 - (-2.0 * std::f64::consts::PI * cutoff_hz * ts).exp())
+        }
+    };
 
-    let mut peak_v = Vector::<N>::zeros();
-    let mut ss_max = Vector::<N>::zeros();
-    let mut ss_sq = Vector::<N>::zeros();
-    let mut ss_n = 0usize;
-    let mut eps0_req = 0.0f64;
-    let mut gamma_eff = 0.0f64;
-    let mut worst_t = 0.0f64;
-    let mut outcome = Outcome::Completed;
-    let mut diverged_at = None;
-    let mut reason = None;
-    let mut diss = DissipationAcc::default();
-    // Reference and disturbance at the 2·substeps + 1 stage times of one period.
-    let mut pv_grid = vec![(Vector::<N>::zeros(), Vector::<N>::zeros()); 2 * n_sub + 1];
-    let mut w_grid = vec![Vector::<N>::zeros(); 2 * n_sub + 1];
-
-    // Continuous-time view of the law (exact measurement) for the dissipation check.
     // Continuous-time view of the law (exact measurement) for the dissipation check: the
     // law's output, the storage V2, the exact İ_d (including RAL's â update) and ‖Δf‖,
     // all at the plant's true acceleration.
-    let exact_eval = |t: f64, x: &X<N>, ls: &LawState<P>, w: &Vector<N>| {
+    let exact_eval = |l: usize, t: f64, x: &X<N>, ls: &LawState<P>, w: &Vector<N>| {
+        let plant = plants[l];
         let r = traj.reference(t);
         let meas = Measurement {
             q: x.q,
@@ -496,223 +604,333 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
         (rate.out, v2, rate.i_d_rate.norm(), df)
     };
     let (alpha, eps, beta) = (gains.alpha(), gains.eps(), gains.beta());
-    if check_dissipation {
-        diss.v2_initial = exact_eval(0.0, &x, &lstate, &dist.torque(0.0)).1;
-    }
+
+    let mut samples: Vec<Sample<N, P>> = (0..width)
+        .map(|l| {
+            let mut diss = DissipationAcc::default();
+            if check_dissipation {
+                diss.v2_initial = exact_eval(l, 0.0, &x0, &lstate0, &dists[l].torque(0.0)).1;
+            }
+            Sample {
+                lstate: lstate0,
+                out: None,
+                qd_est: x0.qd,
+                prev_q: x0.q,
+                peak_v: Vector::<N>::zeros(),
+                ss_max: Vector::<N>::zeros(),
+                ss_sq: Vector::<N>::zeros(),
+                ss_n: 0,
+                outcome: Outcome::Completed,
+                diverged_at: None,
+                reason: None,
+                trace: opts.trace.then(|| Trace {
+                    columns: trace_columns(N, if kind == ControllerKind::Ral { P } else { 0 }),
+                    rows: Vec::with_capacity(periods / settings.trace_every + 2),
+                }),
+                diss,
+                v2_prev: 0.0,
+                v2_start: 0.0,
+                period_int: 0.0,
+                zz0: 0.0,
+                ww0: 0.0,
+            }
+        })
+        .collect();
+
+    // The running maxima of the L2 figures, per lane, and the lanes still running.
+    let zero = T::splat(0.0);
+    let mut eps0_req = zero;
+    let mut gamma_eff = zero;
+    let mut worst_t = zero;
+    let mut alive = T::Mask::splat(true);
+    // Reference and disturbance at the 2·substeps + 1 stage times of one period.
+    let n_grid = 2 * n_sub + 1;
+    let mut pv_grid = vec![(Vector::<N>::zeros(), Vector::<N>::zeros()); n_grid];
+    let mut w_grids = vec![vec![Vector::<N>::zeros(); n_grid]; width];
+    let mut exo = vec![
+        Exo {
+            q: LVec::<T, N>::zeros(),
+            qd: LVec::zeros(),
+            w: LVec::zeros(),
+        };
+        n_grid
+    ];
 
     'periods: for k in 0..periods {
         let t_k = (k * n_sub) as f64 * h;
         traj.position_velocity_grid(t_k, 0.5 * h, &mut pv_grid);
-        dist.torque_grid(t_k, 0.5 * h, &mut w_grid);
-        let exo_at = |j: usize| Exo {
-            q: pv_grid[j].0,
-            qd: pv_grid[j].1,
-            w: w_grid[j],
-        };
-        let r = traj.reference(t_k);
-        let meas = Measurement {
-            q: x.q,
-            qd: qd_est,
-            current: x.i,
-        };
-        let out = law.step(t_k, &meas, &r, &lstate);
-        let mut v = out.v;
-        if let Some(lim) = &v_limit {
-            for j in 0..N {
-                v[j] = v[j].clamp(-lim[j], lim[j]);
+        for l in 0..width {
+            if alive.test(l) {
+                dists[l].torque_grid(t_k, 0.5 * h, &mut w_grids[l]);
             }
         }
-        if !v.iter().all(|c| c.is_finite()) {
-            outcome = Outcome::Diverged;
-            diverged_at = Some(t_k);
-            reason = Some("non-finite voltage".into());
+        for (j, e) in exo.iter_mut().enumerate() {
+            e.q = LVec::splat(&pv_grid[j].0);
+            e.qd = LVec::splat(&pv_grid[j].1);
+            for (l, wg) in w_grids.iter().enumerate() {
+                e.w.set_lane(l, &wg[j]);
+            }
+        }
+        let r = traj.reference(t_k);
+
+        // The controller, once per period and sample.
+        let mut v_lanes = LVec::<T, N>::zeros();
+        for l in 0..width {
+            if !alive.test(l) {
+                continue;
+            }
+            let s = &mut samples[l];
+            let xl = x.lane(l);
+            let meas = Measurement {
+                q: xl.q,
+                qd: s.qd_est,
+                current: xl.i,
+            };
+            let out = law.step(t_k, &meas, &r, &s.lstate);
+            let mut v = out.v;
+            if let Some(lim) = &v_limit {
+                for j in 0..N {
+                    v[j] = v[j].clamp(-lim[j], lim[j]);
+                }
+            }
+            if !v.iter().all(|c| c.is_finite()) {
+                s.diverge(t_k, "non-finite voltage".into());
+                alive.set(l, false);
+                continue;
+            }
+            for j in 0..N {
+                s.peak_v[j] = s.peak_v[j].max(v[j].abs());
+            }
+            let e_true = xl.q - r.q;
+            if t_k >= steady_from - 0.5 * h {
+                for j in 0..N {
+                    s.ss_max[j] = s.ss_max[j].max(e_true[j].abs());
+                    s.ss_sq[j] += e_true[j] * e_true[j];
+                }
+                s.ss_n += 1;
+            }
+            if let Some(tr) = s.trace.as_mut() {
+                if k % settings.trace_every == 0 {
+                    let mut row = Vec::with_capacity(tr.columns.len());
+                    row.push(t_k);
+                    row.extend(e_true.iter());
+                    row.extend((xl.qd - r.qd).iter());
+                    row.extend(xl.i.iter());
+                    row.extend(out.eta.iter());
+                    row.extend(v.iter());
+                    row.extend(w_grids[l][0].iter());
+                    if kind == ControllerKind::Ral {
+                        row.extend(s.lstate.a_hat.iter());
+                    }
+                    tr.rows.push(row);
+                }
+            }
+            // Dissipation bookkeeping at the start of the period.
+            (s.v2_prev, s.zz0, s.ww0) = if check_dissipation {
+                (
+                    exact_eval(l, t_k, &xl, &s.lstate, &w_grids[l][0]).1,
+                    xl.zz,
+                    xl.ww,
+                )
+            } else {
+                (0.0, 0.0, 0.0)
+            };
+            s.v2_start = s.v2_prev;
+            s.period_int = 0.0;
+            s.out = Some(out);
+            v_lanes.set_lane(l, &v);
+        }
+        if !alive.any() {
             break;
         }
-        for j in 0..N {
-            peak_v[j] = peak_v[j].max(v[j].abs());
-        }
-        let e_true = x.q - r.q;
-        if t_k >= steady_from - 0.5 * h {
-            for j in 0..N {
-                ss_max[j] = ss_max[j].max(e_true[j].abs());
-                ss_sq[j] += e_true[j] * e_true[j];
-            }
-            ss_n += 1;
-        }
-        if let Some(tr) = trace.as_mut() {
-            if k % settings.trace_every == 0 {
-                let mut row = Vec::with_capacity(tr.columns.len());
-                row.push(t_k);
-                row.extend(e_true.iter());
-                row.extend((x.qd - r.qd).iter());
-                row.extend(x.i.iter());
-                row.extend(out.eta.iter());
-                row.extend(v.iter());
-                row.extend(w_grid[0].iter());
-                if kind == ControllerKind::Ral {
-                    row.extend(lstate.a_hat.iter());
-                }
-                tr.rows.push(row);
-            }
-        }
-
-        // Dissipation bookkeeping at the start of the period.
-        let (mut v2_prev, zz0, ww0) = if check_dissipation {
-            (exact_eval(t_k, &x, &lstate, &w_grid[0]).1, x.zz, x.ww)
-        } else {
-            (0.0, 0.0, 0.0)
-        };
-        let v2_period_start = v2_prev;
-        let mut period_int = 0.0;
 
         for j in 0..n_sub {
             let idx = k * n_sub + j;
             let t0 = idx as f64 * h;
             let t1 = (idx + 1) as f64 * h;
-            let (e0, em, e1) = (exo_at(2 * j), exo_at(2 * j + 1), exo_at(2 * j + 2));
-            let next = lp.rk4(&x, &e0, &em, &e1, &v, h);
-            let Some(xn) = next else {
-                outcome = Outcome::Diverged;
-                diverged_at = Some(t0);
-                reason = Some("inertia matrix not positive-definite".into());
-                break 'periods;
-            };
-            let zn = xn.zz.max(0.0).sqrt();
-            let wn = xn.ww.max(0.0).sqrt();
-            if let Some(g) = gamma {
-                let d = zn - g * wn;
-                if d > eps0_req {
-                    eps0_req = d;
-                    worst_t = t1;
-                }
-            }
-            if wn > 0.0 {
-                let ge = (zn - eps0).max(0.0) / wn;
-                if ge > gamma_eff {
-                    gamma_eff = ge;
-                    if gamma.is_none() {
-                        worst_t = t1;
+            let (xn, ok) = lp.rk4(
+                &x,
+                &exo[2 * j],
+                &exo[2 * j + 1],
+                &exo[2 * j + 2],
+                &v_lanes,
+                h,
+            );
+            let failed = alive & !ok;
+            if failed.any() {
+                for (l, s) in samples.iter_mut().enumerate() {
+                    if failed.test(l) {
+                        s.diverge(t0, "inertia matrix not positive-definite".into());
                     }
                 }
+                alive = alive & ok;
+                if !alive.any() {
+                    break 'periods;
+                }
+            }
+            let zn = xn.zz.max(zero).sqrt();
+            let wn = xn.ww.max(zero).sqrt();
+            let t1l = T::splat(t1);
+            if let Some(g) = gamma {
+                let d = zn - wn * g;
+                let m = alive & d.gt(eps0_req);
+                eps0_req = T::select(m, d, eps0_req);
+                worst_t = T::select(m, t1l, worst_t);
+            }
+            let ge = (zn - eps0).max(zero) / wn;
+            let m = alive & wn.gt(zero) & ge.gt(gamma_eff);
+            gamma_eff = T::select(m, ge, gamma_eff);
+            if gamma.is_none() {
+                worst_t = T::select(m, t1l, worst_t);
             }
             if check_dissipation {
-                let (o, v2, id_rate, df) = exact_eval(t1, &xn, &lstate, &e1.w);
-                // ∫ −2αV2 by the trapezoid rule; ∫ 2ε e^{−βt} exactly.
-                period_int += -alpha * (v2_prev + v2) * h
-                    + 2.0 * eps / beta * ((-beta * t0).exp() - (-beta * t1).exp());
-                // Premise (3): ‖Δf‖ ≤ ρΔf.
-                let s = (o.e.norm_squared() + o.ed.norm_squared()).sqrt();
-                let df_ex = df - law.rho_df(s);
-                diss.grid += 1;
-                if df_ex > 0.0 {
-                    diss.df_viol += 1;
-                    diss.df_worst = diss.df_worst.max(df_ex);
+                for (l, s) in samples.iter_mut().enumerate() {
+                    if !alive.test(l) {
+                        continue;
+                    }
+                    let xl = xn.lane(l);
+                    let (o, v2, id_rate, df) =
+                        exact_eval(l, t1, &xl, &s.lstate, &w_grids[l][2 * j + 2]);
+                    // ∫ −2αV2 by the trapezoid rule; ∫ 2ε e^{−βt} exactly.
+                    s.period_int += -alpha * (s.v2_prev + v2) * h
+                        + 2.0 * eps / beta * ((-beta * t0).exp() - (-beta * t1).exp());
+                    // Premise (3): ‖Δf‖ ≤ ρΔf.
+                    let sn = (o.e.norm_squared() + o.ed.norm_squared()).sqrt();
+                    let df_ex = df - law.rho_df(sn);
+                    s.diss.grid += 1;
+                    if df_ex > 0.0 {
+                        s.diss.df_viol += 1;
+                        s.diss.df_worst = s.diss.df_worst.max(df_ex);
+                    }
+                    // Premise (21): ‖İ_d‖ ≤ ρId, with the exact İ_d.
+                    let id_ex = id_rate - o.rho_id;
+                    if id_ex > 0.0 {
+                        s.diss.id_viol += 1;
+                        s.diss.id_worst = s.diss.id_worst.max(id_ex);
+                    }
+                    s.v2_prev = v2;
                 }
-                // Premise (21): ‖İ_d‖ ≤ ρId, with the exact İ_d.
-                let id_ex = id_rate - o.rho_id;
-                if id_ex > 0.0 {
-                    diss.id_viol += 1;
-                    diss.id_worst = diss.id_worst.max(id_ex);
-                }
-                v2_prev = v2;
             }
-            x = xn;
+            x = XL::select(alive, &xn, &x);
         }
 
         // Divergence is checked once per period: a non-finite value propagates, and a
         // run that leaves the bounds is reported at the end of the period it left them in.
         let t_end = ((k + 1) * n_sub) as f64 * h;
-        if let Some(why) = divergence(&x, &exo_at(2 * n_sub), settings) {
-            outcome = Outcome::Diverged;
-            diverged_at = Some(t_end);
-            reason = Some(why);
-            break;
-        }
-        lstate = law.advance(&lstate, &out, ts);
-        let q_new = x.q;
-        qd_est = match filter_gain {
-            None => x.qd,
-            Some(a) => {
-                let raw = (q_new - prev_q) / ts;
-                qd_est + (raw - qd_est) * a
+        let (rq, rqd) = &pv_grid[2 * n_sub];
+        for (l, s) in samples.iter_mut().enumerate() {
+            if !alive.test(l) {
+                continue;
             }
-        };
-        prev_q = q_new;
+            let xl = x.lane(l);
+            if let Some(why) = divergence(&xl, rq, rqd, settings) {
+                s.diverge(t_end, why);
+                alive.set(l, false);
+                continue;
+            }
+            if let Some(out) = &s.out {
+                s.lstate = law.advance(&s.lstate, out, ts);
+            }
+            let q_new = xl.q;
+            s.qd_est = match filter_gain {
+                None => xl.qd,
+                Some(a) => {
+                    let raw = (q_new - s.prev_q) / ts;
+                    s.qd_est + (raw - s.qd_est) * a
+                }
+            };
+            s.prev_q = q_new;
 
-        if check_dissipation {
-            // V2 at the end of the period with the advanced estimate (RAL's ã jumps here).
-            let v2_end = exact_eval(t_end, &x, &lstate, &w_grid[2 * n_sub]).1;
-            let g2 = gamma.unwrap_or(0.0).powi(2);
-            period_int += g2 * (x.ww - ww0) - (x.zz - zz0);
-            let excess = (v2_end - v2_period_start) - period_int;
-            diss.periods += 1;
-            if excess > 0.0 {
-                diss.violating += 1;
+            if check_dissipation {
+                // V2 at the end of the period with the advanced estimate (RAL's ã jumps here).
+                let v2_end = exact_eval(l, t_end, &xl, &s.lstate, &w_grids[l][2 * n_sub]).1;
+                let g2 = gamma.unwrap_or(0.0).powi(2);
+                s.period_int += g2 * (xl.ww - s.ww0) - (xl.zz - s.zz0);
+                let excess = (v2_end - s.v2_start) - s.period_int;
+                let diss = &mut s.diss;
+                diss.periods += 1;
+                if excess > 0.0 {
+                    diss.violating += 1;
+                }
+                if diss.periods == 1 || excess > diss.worst_period.0 {
+                    diss.worst_period = (excess, t_k);
+                }
+                diss.integral += s.period_int;
+                let cum = (v2_end - diss.v2_initial) - diss.integral;
+                if diss.periods == 1 || cum > diss.worst_cum.0 {
+                    diss.worst_cum = (cum, t_end);
+                }
             }
-            if diss.periods == 1 || excess > diss.worst_period.0 {
-                diss.worst_period = (excess, t_k);
-            }
-            diss.integral += period_int;
-            let cum = (v2_end - diss.v2_initial) - diss.integral;
-            if diss.periods == 1 || cum > diss.worst_cum.0 {
-                diss.worst_cum = (cum, t_end);
-            }
+        }
+        if !alive.any() {
+            break;
         }
     }
 
-    let zn = x.zz.max(0.0).sqrt();
-    let wn = x.ww.max(0.0).sqrt();
-    let completed = outcome == Outcome::Completed;
-    let summary = RunSummary {
-        controller: kind,
-        gamma,
-        ts,
-        substeps: n_sub,
-        horizon: settings.horizon,
-        outcome,
-        diverged_at,
-        divergence_reason: reason,
-        l2: L2Figures {
-            z_norm: zn,
-            w_norm: wn,
-            ratio: (wn > 0.0).then(|| zn / wn),
-            eps0,
-            eps0_required: gamma.map(|_| eps0_req),
-            gamma_eff,
-            worst_t,
-        },
-        spec_holds: gamma.map(|_| completed && eps0_req <= eps0),
-        steady_state: SteadyState {
-            from: steady_from,
-            max_abs_e: ss_max.iter().copied().collect(),
-            rms_e: ss_sq
-                .iter()
-                .map(|s| {
-                    if ss_n > 0 {
-                        (s / ss_n as f64).sqrt()
-                    } else {
-                        0.0
-                    }
-                })
-                .collect(),
-        },
-        peak_voltage: peak_v.iter().copied().collect(),
-        final_params: (kind == ControllerKind::Ral).then(|| lstate.a_hat.iter().copied().collect()),
-        dissipation: check_dissipation.then(|| Dissipation {
-            v2_initial: diss.v2_initial,
-            periods: diss.periods,
-            violating_periods: diss.violating,
-            worst_period_excess: diss.worst_period.0,
-            worst_period_t: diss.worst_period.1,
-            worst_cumulative_excess: diss.worst_cum.0,
-            worst_cumulative_t: diss.worst_cum.1,
-            df_violated_fraction: ratio_of(diss.df_viol, diss.grid),
-            df_worst_excess: diss.df_worst,
-            id_violated_fraction: ratio_of(diss.id_viol, diss.grid),
-            id_worst_excess: diss.id_worst,
-        }),
-    };
-    (summary, trace)
+    samples
+        .into_iter()
+        .enumerate()
+        .map(|(l, s)| {
+            let xl = x.lane(l);
+            let zn = xl.zz.max(0.0).sqrt();
+            let wn = xl.ww.max(0.0).sqrt();
+            let completed = s.outcome == Outcome::Completed;
+            let eps0_req = eps0_req.lane(l);
+            let diss = s.diss;
+            let summary = RunSummary {
+                controller: kind,
+                gamma,
+                ts,
+                substeps: n_sub,
+                horizon: settings.horizon,
+                outcome: s.outcome,
+                diverged_at: s.diverged_at,
+                divergence_reason: s.reason,
+                l2: L2Figures {
+                    z_norm: zn,
+                    w_norm: wn,
+                    ratio: (wn > 0.0).then(|| zn / wn),
+                    eps0,
+                    eps0_required: gamma.map(|_| eps0_req),
+                    gamma_eff: gamma_eff.lane(l),
+                    worst_t: worst_t.lane(l),
+                },
+                spec_holds: gamma.map(|_| completed && eps0_req <= eps0),
+                steady_state: SteadyState {
+                    from: steady_from,
+                    max_abs_e: s.ss_max.iter().copied().collect(),
+                    rms_e: s
+                        .ss_sq
+                        .iter()
+                        .map(|q| {
+                            if s.ss_n > 0 {
+                                (q / s.ss_n as f64).sqrt()
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect(),
+                },
+                peak_voltage: s.peak_v.iter().copied().collect(),
+                final_params: (kind == ControllerKind::Ral)
+                    .then(|| s.lstate.a_hat.iter().copied().collect()),
+                dissipation: check_dissipation.then(|| Dissipation {
+                    v2_initial: diss.v2_initial,
+                    periods: diss.periods,
+                    violating_periods: diss.violating,
+                    worst_period_excess: diss.worst_period.0,
+                    worst_period_t: diss.worst_period.1,
+                    worst_cumulative_excess: diss.worst_cum.0,
+                    worst_cumulative_t: diss.worst_cum.1,
+                    df_violated_fraction: ratio_of(diss.df_viol, diss.grid),
+                    df_worst_excess: diss.df_worst,
+                    id_violated_fraction: ratio_of(diss.id_viol, diss.grid),
+                    id_worst_excess: diss.id_worst,
+                }),
+            };
+            (summary, s.trace)
+        })
+        .collect()
 }
 
 fn ratio_of(a: usize, b: usize) -> f64 {

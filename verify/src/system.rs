@@ -3,9 +3,10 @@
 //! loop ([`ArmSystem`]) and a linear plant with a closed-form L2 gain ([`FirstOrder`], for
 //! testing the tests) both implement it.
 
-use crate::disturbance::DisturbanceSpec;
+use crate::disturbance::{Disturbance, DisturbanceSpec};
+use crate::lanes::Exec;
 use crate::settings::SimSettings;
-use crate::sim::{Dissipation, Outcome, Plant, RunOptions, simulate};
+use crate::sim::{Dissipation, Outcome, Plant, RunOptions, RunSummary, simulate};
 use rled_synth::{Arm, ControllerKind, Params, Trajectory, Vector, VoltageLaw};
 use serde::{Deserialize, Serialize};
 
@@ -44,6 +45,24 @@ impl Eval {
     }
 }
 
+/// One run of a batch given to [`TestSystem::evaluate_batch`]: the arguments of
+/// [`TestSystem::evaluate`].
+#[derive(Debug, Clone, Copy)]
+pub struct EvalInput<'a> {
+    /// The disturbance.
+    pub w: &'a DisturbanceSpec,
+    /// The payload, kg.
+    pub payload: f64,
+    /// Sampling period, s.
+    pub ts: f64,
+    /// RK4 substeps per period.
+    pub substeps: usize,
+    /// Simulated time, s.
+    pub horizon: f64,
+    /// Evaluate the dissipation check.
+    pub dissipation: bool,
+}
+
 /// A design under test: one controller with one `γ` (or none) in closed loop.
 pub trait TestSystem: Sync + std::fmt::Debug {
     /// `rb`, `rbl`, `ral`, or a test plant's name.
@@ -67,6 +86,17 @@ pub trait TestSystem: Sync + std::fmt::Debug {
         horizon: f64,
         dissipation: bool,
     ) -> Eval;
+
+    /// [`TestSystem::evaluate`] of each input, in order. Systems that can run several
+    /// samples at once (the arm, in SIMD lanes, as `exec` says) override it; result `i`
+    /// is always bit for bit `evaluate` of input `i`.
+    fn evaluate_batch(&self, inputs: &[EvalInput<'_>], exec: &Exec) -> Vec<Eval> {
+        let _ = exec;
+        inputs
+            .iter()
+            .map(|i| self.evaluate(i.w, i.payload, i.ts, i.substeps, i.horizon, i.dissipation))
+            .collect()
+    }
 }
 
 /// The arm's sampled-data closed loop with one voltage law, the plant's parameters a
@@ -142,21 +172,85 @@ where
             &self.trajectory,
             dist.as_ref(),
             &s,
-            RunOptions {
-                trace: false,
-                dissipation: dissipation && self.law.kind() != ControllerKind::Rb,
-            },
+            self.run_options(dissipation),
         );
-        Eval {
-            outcome: r.outcome,
-            ratio: r.l2.ratio,
-            eps0_required: r.l2.eps0_required,
-            gamma_eff: r.l2.gamma_eff,
-            worst_t: r.l2.worst_t,
-            peak_voltage: r.peak_voltage,
-            w_norm: r.l2.w_norm,
-            dissipation: r.dissipation,
+        eval_of(r)
+    }
+
+    fn evaluate_batch(&self, inputs: &[EvalInput<'_>], exec: &Exec) -> Vec<Eval> {
+        let mut out = Vec::with_capacity(inputs.len());
+        // Consecutive inputs with the same sampling, horizon and options share a batch;
+        // an input whose disturbance does not build is a diverged run, as in `evaluate`.
+        let mut i = 0;
+        while i < inputs.len() {
+            let same = |a: &EvalInput<'_>, b: &EvalInput<'_>| {
+                (a.ts, a.substeps, a.horizon, a.dissipation)
+                    == (b.ts, b.substeps, b.horizon, b.dissipation)
+            };
+            let mut j = i + 1;
+            while j < inputs.len() && same(&inputs[i], &inputs[j]) {
+                j += 1;
+            }
+            let group = &inputs[i..j];
+            let built: Vec<_> = group.iter().map(|g| g.w.build::<N>().ok()).collect();
+            let ok: Vec<usize> = (0..group.len()).filter(|&k| built[k].is_some()).collect();
+            let plants: Vec<Plant<A, N, P>> = ok
+                .iter()
+                .map(|&k| Plant {
+                    arm: self.plant.arm.clone(),
+                    params: (self.params_at)(group[k].payload),
+                    motors: self.plant.motors,
+                })
+                .collect();
+            let dists: Vec<&dyn Disturbance<N>> =
+                built.iter().flatten().map(|d| d.as_ref()).collect();
+            let mut s = self.settings.clone();
+            let g0 = &group[0];
+            s.ts = g0.ts;
+            s.substeps = g0.substeps;
+            s.horizon = g0.horizon;
+            s.steady_from = None;
+            let runs = crate::lanes::simulate_batch(
+                exec,
+                &plants,
+                &self.law,
+                &self.trajectory,
+                &dists,
+                &s,
+                self.run_options(g0.dissipation),
+            );
+            let mut runs = runs.into_iter();
+            for b in &built {
+                out.push(match (b, runs.next()) {
+                    (Some(_), Some((r, _))) => eval_of(r),
+                    _ => diverged(),
+                });
+            }
+            i = j;
         }
+        out
+    }
+}
+
+impl<A: Arm<N, P>, T, const N: usize, const P: usize> ArmSystem<A, T, N, P> {
+    fn run_options(&self, dissipation: bool) -> RunOptions {
+        RunOptions {
+            trace: false,
+            dissipation: dissipation && self.law.kind() != ControllerKind::Rb,
+        }
+    }
+}
+
+fn eval_of(r: RunSummary) -> Eval {
+    Eval {
+        outcome: r.outcome,
+        ratio: r.l2.ratio,
+        eps0_required: r.l2.eps0_required,
+        gamma_eff: r.l2.gamma_eff,
+        worst_t: r.l2.worst_t,
+        peak_voltage: r.peak_voltage,
+        w_norm: r.l2.w_norm,
+        dissipation: r.dissipation,
     }
 }
 

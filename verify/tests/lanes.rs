@@ -1,0 +1,200 @@
+//! Batched runs in SIMD lanes give the one-sample run's bits: for every lane width, every
+//! lane position, every dispatch level this CPU has, and samples that end differently
+//! (completed, diverged at different times, non-finite voltage) in one register.
+
+use rled_synth::{ControllerKind, Gains, TwoLinkHorizontal, VoltageLaw, paper};
+use rled_verify::families::{Distribution, draw};
+use rled_verify::lanes::{Exec, Isa, WIDTHS, simulate_batch};
+use rled_verify::{
+    Disturbance, MeasurementSettings, Outcome, Plant, RunOptions, SimSettings, VelocityMeasurement,
+    simulate,
+};
+
+type Arm = TwoLinkHorizontal;
+
+fn law(kind: ControllerKind, gains: Gains) -> VoltageLaw<Arm, 2, 5> {
+    VoltageLaw::new(
+        kind,
+        TwoLinkHorizontal,
+        paper::motors(),
+        paper::params_at_payload(0.0),
+        gains,
+    )
+    .unwrap()
+}
+
+/// Every level this CPU can dispatch to.
+fn levels() -> Vec<Isa> {
+    [Isa::Baseline, Isa::Avx2, Isa::Avx512]
+        .into_iter()
+        .filter(|&l| l <= Isa::detected())
+        .collect()
+}
+
+/// `n` Monte-Carlo samples of the default distribution (payload and disturbance).
+fn samples(n: u64, seed: u64) -> (Vec<Plant<Arm, 2, 5>>, Vec<Box<dyn Disturbance<2>>>) {
+    let d = Distribution::default();
+    let mut plants = Vec::new();
+    let mut dists = Vec::new();
+    for i in 0..n {
+        let s = draw(&d, seed, i, 2);
+        plants.push(Plant {
+            arm: TwoLinkHorizontal,
+            params: paper::params_at_payload(s.payload),
+            motors: paper::motors(),
+        });
+        dists.push(s.disturbance.build::<2>().unwrap());
+    }
+    (plants, dists)
+}
+
+/// The run's every bit: `Debug` prints each `f64` exactly (shortest round trip, −0 and NaN
+/// included), and the trace as CSV.
+fn fingerprint(r: &(rled_verify::RunSummary, Option<rled_verify::Trace>)) -> String {
+    format!(
+        "{:?}\n{}",
+        r.0,
+        r.1.as_ref().map(|t| t.to_csv()).unwrap_or_default()
+    )
+}
+
+fn check(
+    law: &VoltageLaw<Arm, 2, 5>,
+    plants: &[Plant<Arm, 2, 5>],
+    dists: &[Box<dyn Disturbance<2>>],
+    s: &SimSettings,
+    opts: RunOptions,
+) -> Vec<Outcome> {
+    let traj = paper::trajectory();
+    let one: Vec<String> = plants
+        .iter()
+        .zip(dists)
+        .map(|(p, d)| fingerprint(&simulate(p, law, &traj, d.as_ref(), s, opts)))
+        .collect();
+    let refs: Vec<&dyn Disturbance<2>> = dists.iter().map(|d| d.as_ref()).collect();
+    for isa in levels() {
+        for lanes in WIDTHS {
+            let exec = Exec { lanes, isa };
+            let runs = simulate_batch(&exec, plants, law, &traj, &refs, s, opts);
+            assert_eq!(runs.len(), plants.len());
+            for (i, r) in runs.iter().enumerate() {
+                assert_eq!(
+                    fingerprint(r),
+                    one[i],
+                    "sample {i}, {lanes} lanes, {isa:?}: differs from the one-sample run"
+                );
+            }
+        }
+    }
+    let traj = paper::trajectory();
+    plants
+        .iter()
+        .zip(dists)
+        .map(|(p, d)| simulate(p, law, &traj, d.as_ref(), s, opts).0.outcome)
+        .collect()
+}
+
+/// 11 samples (not a multiple of any width: the last register is padded) of RBL and RAL
+/// (whose estimate is clamped to its box), 3 s each.
+#[test]
+fn every_width_and_level_gives_the_one_sample_bits() {
+    let (plants, dists) = samples(11, 5);
+    let s = SimSettings {
+        horizon: 3.0,
+        ..SimSettings::default()
+    };
+    for kind in [ControllerKind::Rbl, ControllerKind::Ral, ControllerKind::Rb] {
+        let gains = Gains {
+            gamma: 0.3,
+            ..paper::gains()
+        };
+        check(
+            &law(kind, gains),
+            &plants,
+            &dists,
+            &s,
+            RunOptions::default(),
+        );
+    }
+}
+
+/// Samples that stop at different times share registers with samples that go on: the
+/// divergence bound on the tracking error is the tightest of a few that makes some but not
+/// all of the 13 runs diverge; the measured velocity is filtered and the voltage limited.
+#[test]
+fn lanes_that_diverge_leave_the_others_alone() {
+    let (plants, dists) = samples(13, 9);
+    let mut s = SimSettings {
+        horizon: 3.0,
+        measurement: MeasurementSettings {
+            velocity: VelocityMeasurement::BackwardDifference { cutoff_hz: 50.0 },
+            voltage_limit: Some(vec![60.0, 60.0]),
+        },
+        ..SimSettings::default()
+    };
+    let law = law(ControllerKind::Rbl, paper::gains());
+    let traj = paper::trajectory();
+    for bound in [0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0] {
+        s.divergence.max_error = bound;
+        let diverged = plants
+            .iter()
+            .zip(&dists)
+            .filter(|(p, d)| {
+                simulate(p, &law, &traj, d.as_ref(), &s, RunOptions::default())
+                    .0
+                    .outcome
+                    == Outcome::Diverged
+            })
+            .count();
+        if diverged > 0 && diverged < plants.len() {
+            check(&law, &plants, &dists, &s, RunOptions::default());
+            return;
+        }
+    }
+    panic!("no bound splits the samples into diverged and completed runs");
+}
+
+/// A law whose voltage is non-finite from the first sample on (ζ0 = f64::MAX: ρΔf² = ∞,
+/// and y = 0 at t = 0 makes u1 = 0·∞ = NaN) ends every lane at t = 0, as the scalar run does.
+#[test]
+fn non_finite_voltage_in_every_lane() {
+    let (plants, dists) = samples(3, 2);
+    let gains = Gains {
+        zeta: [f64::MAX, 0.0, 0.0],
+        ..paper::gains()
+    };
+    let s = SimSettings {
+        horizon: 2.5,
+        ..SimSettings::default()
+    };
+    let outcomes = check(
+        &law(ControllerKind::Rbl, gains),
+        &plants,
+        &dists,
+        &s,
+        RunOptions::default(),
+    );
+    assert!(outcomes.iter().all(|&o| o == Outcome::Diverged));
+}
+
+/// The trace and the dissipation check, which run per sample inside a batch.
+#[test]
+fn trace_and_dissipation_match_too() {
+    let (plants, dists) = samples(5, 3);
+    let s = SimSettings {
+        horizon: 2.5,
+        trace_every: 7,
+        ..SimSettings::default()
+    };
+    let opts = RunOptions {
+        trace: true,
+        dissipation: true,
+    };
+    check(
+        &law(ControllerKind::Ral, paper::gains()),
+        &plants,
+        &dists,
+        &s,
+        opts,
+    );
+}
