@@ -49,6 +49,12 @@ fn bench_mc(c: &mut Criterion) {
             b.iter(|| rled_verify::run_samples(&designs, &vs, &idx, &Silent))
         });
     }
+    // The same batch one sample at a time (`--lanes 1`), for the lanes' speed-up.
+    vs.dissipation = false;
+    let scalar = rled_verify::Exec::scalar();
+    g.bench_function("100 samples, 10 s, 1 lane", |b| {
+        b.iter(|| rled_verify::run_samples_with(&designs, &vs, &idx, &Silent, &scalar))
+    });
     g.finish();
 }
 

@@ -1,9 +1,12 @@
-//! Simulator benchmarks (DESIGN.md targets, two-link arm): the plant derivative (≤ 40 ns)
-//! and a 10 s closed loop at ts = 1 ms with 10 RK4 substeps (≤ 12 ms).
+//! Simulator benchmarks (DESIGN.md targets, two-link arm): the plant derivative (≤ 40 ns),
+//! a 10 s closed loop at ts = 1 ms with 10 RK4 substeps (≤ 12 ms), and the same loop for
+//! 8 samples batched in SIMD lanes at each width and dispatch level (issue 16 targets:
+//! ≤ 3.0 ms per trajectory with AVX2, ≤ 2.5 ms with AVX-512).
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rled_synth::{ControllerKind, TwoLinkHorizontal, Vector, VoltageLaw, paper};
 use rled_verify::disturbance::Sinusoid;
+use rled_verify::lanes::{Exec, Isa, simulate_batch};
 use rled_verify::{Plant, PlantState, RunOptions, SimSettings, simulate};
 use std::hint::black_box;
 
@@ -62,6 +65,65 @@ fn bench_closed_loop(c: &mut Criterion) {
                 )
             })
         });
+    }
+    g.finish();
+}
+
+/// 8 trajectories of the 10 s RBL loop (payloads 0–250 g, the paper's w) per iteration:
+/// criterion's throughput is trajectories per second on one core.
+fn bench_closed_loop_lanes(c: &mut Criterion) {
+    let traj = paper::trajectory();
+    let dist = Sinusoid::<2>::new(
+        &paper::DISTURBANCE_AMPLITUDE,
+        &[paper::DISTURBANCE_FREQUENCY_HZ; 2],
+        &[0.0; 2],
+    )
+    .expect("paper disturbance is valid");
+    let plants: Vec<_> = (0..8)
+        .map(|i| Plant {
+            params: paper::params_at_payload(paper::PAYLOAD_MAX * i as f64 / 7.0),
+            ..plant()
+        })
+        .collect();
+    let dists: Vec<&dyn rled_verify::Disturbance<2>> = (0..8).map(|_| &dist as _).collect();
+    let law = VoltageLaw::new(
+        ControllerKind::Rbl,
+        TwoLinkHorizontal,
+        paper::motors(),
+        paper::params_at_payload(0.0),
+        paper::gains(),
+    )
+    .expect("paper gains are valid");
+    let settings = SimSettings::default();
+    let mut g = c.benchmark_group("closed loop 10 s, 8 trajectories");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(8));
+    let mut levels = vec![Isa::Baseline];
+    levels.extend(
+        [Isa::Avx2, Isa::Avx512]
+            .into_iter()
+            .filter(|&l| l <= Isa::detected()),
+    );
+    for isa in levels {
+        for lanes in [1, 2, 4, 8] {
+            if lanes == 1 && isa != Isa::Baseline {
+                continue; // one lane is the scalar simulator, never dispatched
+            }
+            let exec = Exec { lanes, isa };
+            g.bench_function(format!("{lanes} lanes, {isa:?}"), |b| {
+                b.iter(|| {
+                    simulate_batch(
+                        &exec,
+                        &plants,
+                        &law,
+                        &traj,
+                        &dists,
+                        black_box(&settings),
+                        RunOptions::default(),
+                    )
+                })
+            });
+        }
     }
     g.finish();
 }
@@ -134,6 +196,7 @@ criterion_group!(
     benches,
     bench_derivative,
     bench_closed_loop,
+    bench_closed_loop_lanes,
     bench_closed_loop_6
 );
 criterion_main!(benches);

@@ -1,0 +1,103 @@
+//! `rled verify` gives the same report bytes whatever the SIMD lane width (`--lanes`) and
+//! the instruction set dispatched (`RLED_SIMD=baseline` caps it at the build's baseline).
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn rled(args: &[&str], simd: Option<&str>) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_rled"));
+    c.args(args);
+    if let Some(s) = simd {
+        c.env("RLED_SIMD", s);
+    }
+    c.output().expect("the rled binary runs")
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rled-lanes-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Small budgets: 3 s runs, 13 samples (not a multiple of a width), every row kept.
+const SMALL: &str = r#"
+[simulation]
+horizon = 3.0
+
+[verify]
+controllers = ["rb", "rbl", "ral"]
+gammas = [0.3]
+samples = 13
+rows = "all"
+dissipation = false
+
+[verify.distribution]
+horizon = 2.5
+tail = 0.5
+
+[verify.search]
+energy_levels = [1.0]
+segments = [4]
+evaluations_per_stage = 6
+population = 3
+starts = 1
+
+[verify.sensitivity]
+ts = [0.001]
+ts_min = 0.0005
+ts_max = 0.002
+bisection_steps = 1
+probes = 1
+samples = 4
+"#;
+
+#[test]
+fn reports_do_not_depend_on_lanes_or_dispatch() {
+    let d = tmpdir("widths");
+    let cfg = d.join("small.toml");
+    std::fs::write(&cfg, SMALL).unwrap();
+    let run = |name: &str, lanes: Option<&str>, simd: Option<&str>| {
+        let out = d.join(format!("{name}.json"));
+        let mut args = vec![
+            "verify",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if let Some(l) = lanes {
+            args.extend(["--lanes", l]);
+        }
+        let o = rled(&args, simd);
+        assert!(
+            o.status.code().is_some_and(|c| c <= 1),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        std::fs::read(&out).unwrap()
+    };
+    let one = run("lanes1", Some("1"), None);
+    for (name, lanes, simd) in [
+        ("lanes4", Some("4"), None),
+        ("lanes8", Some("8"), None),
+        ("default", None, None),
+        ("baseline", None, Some("baseline")),
+        ("baseline8", Some("8"), Some("baseline")),
+    ] {
+        assert!(
+            one == run(name, lanes, simd),
+            "{name} differs from --lanes 1"
+        );
+    }
+}
+
+#[test]
+fn lanes_must_be_a_width() {
+    for bad in ["3", "0", "16", "x"] {
+        let o = rled(&["verify", "--lanes", bad], None);
+        assert_eq!(o.status.code(), Some(2));
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains("--lanes") && e.contains("1, 2, 4 or 8"), "{e}");
+    }
+}
