@@ -82,7 +82,7 @@ fn reports_do_not_depend_on_lanes_or_dispatch() {
         ("lanes4", Some("4"), None),
         ("lanes8", Some("8"), None),
         ("default", None, None),
-        ("baseline", None, Some("baseline")),
+        ("baseline2", Some("2"), Some("baseline")),
         ("baseline8", Some("8"), Some("baseline")),
     ] {
         assert!(

@@ -78,8 +78,8 @@ pub struct VerifyArgs {
     /// depend on it.
     #[arg(long, value_name = "N", value_parser = super::parse_threads, allow_hyphen_values = true)]
     pub threads: Option<usize>,
-    /// Monte-Carlo samples simulated together in SIMD lanes: 1, 2, 4 or 8 (default: the
-    /// widest the CPU supports); the report does not depend on it.
+    /// Monte-Carlo samples simulated together in SIMD lanes: 1, 2, 4 or 8 (default 1); the
+    /// report does not depend on it.
     #[arg(long, value_name = "N", value_parser = parse_lanes, allow_hyphen_values = true)]
     pub lanes: Option<usize>,
 }

@@ -455,25 +455,42 @@ impl<T, const N: usize> std::ops::IndexMut<usize> for LVec<T, N> {
     }
 }
 
-// fdlibm's (musl's) constants: π/2 split into 33-bit pieces and tails (`__rem_pio2`), and
-// the minimax polynomials of `__sin` and `__cos` on [−π/4, π/4] (|error| < 2⁻⁵⁸).
+// fdlibm's (musl's) constants, written as in its source: π/2 split into 33-bit pieces and
+// tails (`__rem_pio2`), and the minimax polynomials of `__sin` and `__cos` on [−π/4, π/4]
+// (|error| < 2⁻⁵⁸). Each literal rounds to the double fdlibm uses.
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const INV_PIO2: f64 = 6.366_197_723_675_813_824_33e-01;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const PIO2_2T: f64 = 2.022_266_248_795_950_631_54e-21;
 /// `1.5·2⁵²`: adding and subtracting it rounds to the nearest integer (ties to even).
 const TOINT: f64 = 1.5 / f64::EPSILON;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const S1: f64 = -1.666_666_666_666_663_243_48e-01;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const S2: f64 = 8.333_333_333_322_489_461_24e-03;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const S3: f64 = -1.984_126_982_985_794_931_34e-04;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const S4: f64 = 2.755_731_370_707_006_767_89e-06;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const S5: f64 = -2.505_076_025_340_686_341_95e-08;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const C1: f64 = 4.166_666_666_666_660_190_37e-02;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const C2: f64 = -1.388_888_888_887_410_957_49e-03;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const C3: f64 = 2.480_158_728_947_672_941_78e-05;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const C4: f64 = -2.755_731_435_139_066_330_35e-07;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const C5: f64 = 2.087_572_321_298_174_827_90e-09;
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 const C6: f64 = -1.135_964_755_778_819_482_65e-11;
 
 /// Largest `|x|` reduced here; beyond it (and for non-finite `x`) a lane takes musl's

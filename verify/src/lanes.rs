@@ -1,8 +1,9 @@
 //! Batched runs: how many samples share one pass of the simulator's inner loop (the lane
 //! width) and which instruction set that pass is compiled for (chosen at run time).
 //!
-//! [`Exec::detect`] picks the widest the CPU supports: 8 lanes with AVX-512, 4 with AVX2,
-//! 2 otherwise. The results never depend on either choice: lane arithmetic is per-lane
+//! [`Exec::widest`] is the widest the CPU supports: 8 lanes with AVX-512, 4 with AVX2,
+//! 2 otherwise ([`Exec::detect`], the default, still runs one lane: see there). The
+//! results never depend on either choice: lane arithmetic is per-lane
 //! IEEE arithmetic without fused multiply-adds and the one transcendental function is
 //! written out ([`rled_synth::lanes`]), so every width and every dispatch level gives the
 //! bits of the one-sample run (tests check it). `unsafe` stays out of this workspace:
@@ -77,8 +78,18 @@ pub struct Exec {
 pub const WIDTHS: [usize; 4] = [1, 2, 4, 8];
 
 impl Exec {
-    /// The widest width at the best level the CPU supports, capped by `RLED_SIMD`.
+    /// The best level the CPU supports, capped by `RLED_SIMD`, with one lane: batching is
+    /// opt-in (`--lanes`) for now, because as written the batch is not yet faster than the
+    /// scalar loop (LLVM keeps much of the lane arithmetic scalar; README, Performance).
     pub fn detect() -> Exec {
+        Exec {
+            lanes: 1,
+            ..Exec::widest()
+        }
+    }
+
+    /// The widest width at the best level the CPU supports, capped by `RLED_SIMD`.
+    pub fn widest() -> Exec {
         let best = Isa::detected();
         let isa = Isa::from_env().map_or(best, |cap| cap.min(best));
         Exec {

@@ -289,7 +289,7 @@ pub(crate) fn row_of(s: &crate::families::Sample, e: &Eval, eps0: f64, gamma: Op
 }
 
 /// The Monte-Carlo rows of `indices` for every design: `rows[d]` in index order.
-/// Batched as the CPU allows ([`Exec::detect`]); the rows do not depend on it.
+/// Batched as [`Exec::detect`] says; the rows do not depend on it.
 pub fn run_samples(
     designs: &[&dyn TestSystem],
     vs: &VerifySettings,
