@@ -13,6 +13,9 @@ use clarabel::solver::{
 };
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
+// Clarabel's PSD cones call BLAS/LAPACK symbols (`dsyevr_`, `dgemm_`, …) that rled-blas
+// defines; naming the crate links it into every binary that links this one.
+use rled_blas as _;
 
 /// What a solve returned.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
