@@ -48,8 +48,16 @@ pub(crate) unsafe fn potrf<T: Scalar>(uplo: u8, n: i32, a: *mut T, lda: i32, inf
     let a = unsafe { mat_mut(a, n, n, lda as usize) };
     // faer factors the lower triangle; the upper one of A is the lower one of Aᵀ, and
     // A = UᵀU is Aᵀ = LLᵀ with L = Uᵀ stored in place.
-    let a = if up == Some(true) { a.transpose_mut() } else { a };
-    let mut buf = MemBuffer::new(cholesky_in_place_scratch::<T>(n, Par::Seq, Default::default()));
+    let a = if up == Some(true) {
+        a.transpose_mut()
+    } else {
+        a
+    };
+    let mut buf = MemBuffer::new(cholesky_in_place_scratch::<T>(
+        n,
+        Par::Seq,
+        Default::default(),
+    ));
     *info = match cholesky_in_place(
         a,
         Default::default(),
@@ -98,7 +106,12 @@ pub(crate) unsafe fn potrs<T: Scalar>(
     }
     let (n, nrhs) = (n as usize, nrhs as usize);
     // SAFETY: shapes and leading dimensions checked above.
-    let (a, mut b) = unsafe { (mat(a, n, n, lda as usize), mat_mut(b, n, nrhs, ldb as usize)) };
+    let (a, mut b) = unsafe {
+        (
+            mat(a, n, n, lda as usize),
+            mat_mut(b, n, nrhs, ldb as usize),
+        )
+    };
     // L with A = LLᵀ (for 'U', L = Uᵀ).
     let l = if up == Some(true) { a.transpose() } else { a };
     solve_lower_triangular_in_place(l, b.as_mut(), Par::Seq);
@@ -144,7 +157,12 @@ pub(crate) unsafe fn gesv<T: Scalar>(
     let (mut a, ipiv) = unsafe { (mat_mut(a, n, n, lda as usize), slice_mut(ipiv, n)) };
     let mut fwd = vec![0usize; n];
     let mut inv = vec![0usize; n];
-    let mut buf = MemBuffer::new(lu_in_place_scratch::<usize, T>(n, n, Par::Seq, Default::default()));
+    let mut buf = MemBuffer::new(lu_in_place_scratch::<usize, T>(
+        n,
+        n,
+        Par::Seq,
+        Default::default(),
+    ));
     lu_in_place(
         a.as_mut(),
         &mut fwd,
@@ -299,7 +317,12 @@ pub(crate) unsafe fn syevr<T: Scalar>(
     } else {
         ComputeEigenvectors::No
     };
-    let mut buf = MemBuffer::new(self_adjoint_evd_scratch::<T>(n, compute, Par::Seq, Default::default()));
+    let mut buf = MemBuffer::new(self_adjoint_evd_scratch::<T>(
+        n,
+        compute,
+        Par::Seq,
+        Default::default(),
+    ));
     let res = self_adjoint_evd(
         low,
         s.as_mut().col_mut(0).as_diagonal_mut(),
@@ -315,7 +338,9 @@ pub(crate) unsafe fn syevr<T: Scalar>(
     let chosen: Vec<usize> = match sel {
         Range::All => (0..n).collect(),
         Range::Indices(il, iu) => (il - 1..iu).collect(),
-        Range::Values(vl, vu) => (0..n).filter(|&i| vl < s[(i, 0)] && s[(i, 0)] <= vu).collect(),
+        Range::Values(vl, vu) => (0..n)
+            .filter(|&i| vl < s[(i, 0)] && s[(i, 0)] <= vu)
+            .collect(),
     };
     let count = chosen.len();
     *m = count as i32;
@@ -328,7 +353,12 @@ pub(crate) unsafe fn syevr<T: Scalar>(
         return;
     }
     // SAFETY: z is n × count with ldz ≥ n (checked above), isuppz has 2·count entries.
-    let (mut z, isuppz) = unsafe { (mat_mut(z, n, count, ldz as usize), slice_mut(isuppz, 2 * count)) };
+    let (mut z, isuppz) = unsafe {
+        (
+            mat_mut(z, n, count, ldz as usize),
+            slice_mut(isuppz, 2 * count),
+        )
+    };
     for (c, &i) in chosen.iter().enumerate() {
         let col = u.col(i);
         let nonzero = |r: &usize| col[*r] != T::zero();
@@ -369,7 +399,12 @@ impl<'a, T> Factor<'a, T> {
 
 /// `A = U diag(s) Vᵀ` into the caller's views; `v` is written as `V` (pass `VTᵀ`).
 /// Returns LAPACK's `info`.
-fn singular<T: Scalar>(a: MatRef<'_, T>, s: MatMut<'_, T>, u: Factor<'_, T>, v: Factor<'_, T>) -> i32 {
+fn singular<T: Scalar>(
+    a: MatRef<'_, T>,
+    s: MatMut<'_, T>,
+    u: Factor<'_, T>,
+    v: Factor<'_, T>,
+) -> i32 {
     let (m, n) = a.shape();
     let req = svd_scratch::<T>(m, n, u.kind(), v.kind(), Par::Seq, Default::default());
     let mut buf = MemBuffer::new(req);
@@ -533,7 +568,8 @@ pub(crate) unsafe fn gesvd<T: Scalar>(
         -6
     } else if ldu < 1 || (wantu && ldu < m) {
         -9
-    } else if ldvt < 1 || (jv == Some(Job::All) && ldvt < n) || (jv == Some(Job::Some) && ldvt < mn) {
+    } else if ldvt < 1 || (jv == Some(Job::All) && ldvt < n) || (jv == Some(Job::Some) && ldvt < mn)
+    {
         -11
     } else {
         0
@@ -557,7 +593,17 @@ pub(crate) unsafe fn gesvd<T: Scalar>(
     // SAFETY: sizes checked above.
     *info = unsafe {
         svd_jobs(
-            ju, jv, m as usize, n as usize, a, lda as usize, s, u, ldu as usize, vt, ldvt as usize,
+            ju,
+            jv,
+            m as usize,
+            n as usize,
+            a,
+            lda as usize,
+            s,
+            u,
+            ldu as usize,
+            vt,
+            ldvt as usize,
         )
     };
 }
@@ -587,7 +633,11 @@ pub(crate) unsafe fn gesdd<T: Scalar>(
     let info = unsafe { out(info) };
     let jz = job(jobz);
     let mn = m.min(n);
-    let (qa, qs, qo) = (jz == Some(Job::All), jz == Some(Job::Some), jz == Some(Job::Overwrite));
+    let (qa, qs, qo) = (
+        jz == Some(Job::All),
+        jz == Some(Job::Some),
+        jz == Some(Job::Overwrite),
+    );
     *info = if jz.is_none() {
         -1
     } else if m < 0 {
@@ -627,7 +677,17 @@ pub(crate) unsafe fn gesdd<T: Scalar>(
     // SAFETY: sizes checked above.
     *info = unsafe {
         svd_jobs(
-            ju, jv, m as usize, n as usize, a, lda as usize, s, u, ldu as usize, vt, ldvt as usize,
+            ju,
+            jv,
+            m as usize,
+            n as usize,
+            a,
+            lda as usize,
+            s,
+            u,
+            ldu as usize,
+            vt,
+            ldvt as usize,
         )
     };
 }

@@ -97,15 +97,36 @@ macro_rules! exports {
         /// leading dimensions say, `C` not overlapping `A` or `B`.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $gemm(
-            transa: *const c_char, transb: *const c_char, m: *const c_int, n: *const c_int,
-            k: *const c_int, alpha: *const $T, a: *const $T, lda: *const c_int, b: *const $T,
-            ldb: *const c_int, beta: *const $T, c: *mut $T, ldc: *const c_int,
+            transa: *const c_char,
+            transb: *const c_char,
+            m: *const c_int,
+            n: *const c_int,
+            k: *const c_int,
+            alpha: *const $T,
+            a: *const $T,
+            lda: *const c_int,
+            b: *const $T,
+            ldb: *const c_int,
+            beta: *const $T,
+            c: *mut $T,
+            ldc: *const c_int,
         ) {
             // SAFETY: the BLAS contract (scalars by reference, arrays sized as declared).
             unsafe {
                 blas::gemm::<$T>(
-                    read(transa) as u8, read(transb) as u8, read(m), read(n), read(k),
-                    read(alpha), a, read(lda), b, read(ldb), read(beta), c, read(ldc),
+                    read(transa) as u8,
+                    read(transb) as u8,
+                    read(m),
+                    read(n),
+                    read(k),
+                    read(alpha),
+                    a,
+                    read(lda),
+                    b,
+                    read(ldb),
+                    read(beta),
+                    c,
+                    read(ldc),
                 )
             }
         }
@@ -116,15 +137,32 @@ macro_rules! exports {
         /// The reference BLAS contract.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $gemv(
-            trans: *const c_char, m: *const c_int, n: *const c_int, alpha: *const $T,
-            a: *const $T, lda: *const c_int, x: *const $T, incx: *const c_int,
-            beta: *const $T, y: *mut $T, incy: *const c_int,
+            trans: *const c_char,
+            m: *const c_int,
+            n: *const c_int,
+            alpha: *const $T,
+            a: *const $T,
+            lda: *const c_int,
+            x: *const $T,
+            incx: *const c_int,
+            beta: *const $T,
+            y: *mut $T,
+            incy: *const c_int,
         ) {
             // SAFETY: the BLAS contract.
             unsafe {
                 blas::gemv::<$T>(
-                    read(trans) as u8, read(m), read(n), read(alpha), a, read(lda), x,
-                    read(incx), read(beta), y, read(incy),
+                    read(trans) as u8,
+                    read(m),
+                    read(n),
+                    read(alpha),
+                    a,
+                    read(lda),
+                    x,
+                    read(incx),
+                    read(beta),
+                    y,
+                    read(incy),
                 )
             }
         }
@@ -135,15 +173,30 @@ macro_rules! exports {
         /// The reference BLAS contract.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $symv(
-            uplo: *const c_char, n: *const c_int, alpha: *const $T, a: *const $T,
-            lda: *const c_int, x: *const $T, incx: *const c_int, beta: *const $T,
-            y: *mut $T, incy: *const c_int,
+            uplo: *const c_char,
+            n: *const c_int,
+            alpha: *const $T,
+            a: *const $T,
+            lda: *const c_int,
+            x: *const $T,
+            incx: *const c_int,
+            beta: *const $T,
+            y: *mut $T,
+            incy: *const c_int,
         ) {
             // SAFETY: the BLAS contract.
             unsafe {
                 blas::symv::<$T>(
-                    read(uplo) as u8, read(n), read(alpha), a, read(lda), x, read(incx),
-                    read(beta), y, read(incy),
+                    read(uplo) as u8,
+                    read(n),
+                    read(alpha),
+                    a,
+                    read(lda),
+                    x,
+                    read(incx),
+                    read(beta),
+                    y,
+                    read(incy),
                 )
             }
         }
@@ -154,15 +207,30 @@ macro_rules! exports {
         /// The reference BLAS contract.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $syrk(
-            uplo: *const c_char, trans: *const c_char, n: *const c_int, k: *const c_int,
-            alpha: *const $T, a: *const $T, lda: *const c_int, beta: *const $T,
-            c: *mut $T, ldc: *const c_int,
+            uplo: *const c_char,
+            trans: *const c_char,
+            n: *const c_int,
+            k: *const c_int,
+            alpha: *const $T,
+            a: *const $T,
+            lda: *const c_int,
+            beta: *const $T,
+            c: *mut $T,
+            ldc: *const c_int,
         ) {
             // SAFETY: the BLAS contract.
             unsafe {
                 blas::syrk::<$T>(
-                    read(uplo) as u8, read(trans) as u8, read(n), read(k), read(alpha), a,
-                    read(lda), read(beta), c, read(ldc),
+                    read(uplo) as u8,
+                    read(trans) as u8,
+                    read(n),
+                    read(k),
+                    read(alpha),
+                    a,
+                    read(lda),
+                    read(beta),
+                    c,
+                    read(ldc),
                 )
             }
         }
@@ -174,15 +242,34 @@ macro_rules! exports {
         /// The reference BLAS contract.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $syr2k(
-            uplo: *const c_char, trans: *const c_char, n: *const c_int, k: *const c_int,
-            alpha: *const $T, a: *const $T, lda: *const c_int, b: *const $T,
-            ldb: *const c_int, beta: *const $T, c: *mut $T, ldc: *const c_int,
+            uplo: *const c_char,
+            trans: *const c_char,
+            n: *const c_int,
+            k: *const c_int,
+            alpha: *const $T,
+            a: *const $T,
+            lda: *const c_int,
+            b: *const $T,
+            ldb: *const c_int,
+            beta: *const $T,
+            c: *mut $T,
+            ldc: *const c_int,
         ) {
             // SAFETY: the BLAS contract.
             unsafe {
                 blas::syr2k::<$T>(
-                    read(uplo) as u8, read(trans) as u8, read(n), read(k), read(alpha), a,
-                    read(lda), b, read(ldb), read(beta), c, read(ldc),
+                    read(uplo) as u8,
+                    read(trans) as u8,
+                    read(n),
+                    read(k),
+                    read(alpha),
+                    a,
+                    read(lda),
+                    b,
+                    read(ldb),
+                    read(beta),
+                    c,
+                    read(ldc),
                 )
             }
         }
@@ -193,7 +280,10 @@ macro_rules! exports {
         /// The reference LAPACK contract.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $potrf(
-            uplo: *const c_char, n: *const c_int, a: *mut $T, lda: *const c_int,
+            uplo: *const c_char,
+            n: *const c_int,
+            a: *mut $T,
+            lda: *const c_int,
             info: *mut c_int,
         ) {
             // SAFETY: the LAPACK contract.
@@ -206,13 +296,26 @@ macro_rules! exports {
         /// The reference LAPACK contract.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $potrs(
-            uplo: *const c_char, n: *const c_int, nrhs: *const c_int, a: *const $T,
-            lda: *const c_int, b: *mut $T, ldb: *const c_int, info: *mut c_int,
+            uplo: *const c_char,
+            n: *const c_int,
+            nrhs: *const c_int,
+            a: *const $T,
+            lda: *const c_int,
+            b: *mut $T,
+            ldb: *const c_int,
+            info: *mut c_int,
         ) {
             // SAFETY: the LAPACK contract.
             unsafe {
                 lapack::potrs::<$T>(
-                    read(uplo) as u8, read(n), read(nrhs), a, read(lda), b, read(ldb), info,
+                    read(uplo) as u8,
+                    read(n),
+                    read(nrhs),
+                    a,
+                    read(lda),
+                    b,
+                    read(ldb),
+                    info,
                 )
             }
         }
@@ -223,8 +326,14 @@ macro_rules! exports {
         /// The reference LAPACK contract.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $gesv(
-            n: *const c_int, nrhs: *const c_int, a: *mut $T, lda: *const c_int,
-            ipiv: *mut c_int, b: *mut $T, ldb: *const c_int, info: *mut c_int,
+            n: *const c_int,
+            nrhs: *const c_int,
+            a: *mut $T,
+            lda: *const c_int,
+            ipiv: *mut c_int,
+            b: *mut $T,
+            ldb: *const c_int,
+            info: *mut c_int,
         ) {
             // SAFETY: the LAPACK contract.
             unsafe {
@@ -238,19 +347,52 @@ macro_rules! exports {
         /// The reference LAPACK contract.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $syevr(
-            jobz: *const c_char, range: *const c_char, uplo: *const c_char, n: *const c_int,
-            a: *mut $T, lda: *const c_int, vl: *const $T, vu: *const $T, il: *const c_int,
-            iu: *const c_int, abstol: *const $T, m: *mut c_int, w: *mut $T, z: *mut $T,
-            ldz: *const c_int, isuppz: *mut c_int, work: *mut $T, lwork: *const c_int,
-            iwork: *mut c_int, liwork: *const c_int, info: *mut c_int,
+            jobz: *const c_char,
+            range: *const c_char,
+            uplo: *const c_char,
+            n: *const c_int,
+            a: *mut $T,
+            lda: *const c_int,
+            vl: *const $T,
+            vu: *const $T,
+            il: *const c_int,
+            iu: *const c_int,
+            abstol: *const $T,
+            m: *mut c_int,
+            w: *mut $T,
+            z: *mut $T,
+            ldz: *const c_int,
+            isuppz: *mut c_int,
+            work: *mut $T,
+            lwork: *const c_int,
+            iwork: *mut c_int,
+            liwork: *const c_int,
+            info: *mut c_int,
         ) {
             let _ = abstol; // faer iterates to full accuracy
             // SAFETY: the LAPACK contract.
             unsafe {
                 lapack::syevr::<$T>(
-                    read(jobz) as u8, read(range) as u8, read(uplo) as u8, read(n), a,
-                    read(lda), read(vl), read(vu), read(il), read(iu), m, w, z, read(ldz),
-                    isuppz, work, read(lwork), iwork, read(liwork), info,
+                    read(jobz) as u8,
+                    read(range) as u8,
+                    read(uplo) as u8,
+                    read(n),
+                    a,
+                    read(lda),
+                    read(vl),
+                    read(vu),
+                    read(il),
+                    read(iu),
+                    m,
+                    w,
+                    z,
+                    read(ldz),
+                    isuppz,
+                    work,
+                    read(lwork),
+                    iwork,
+                    read(liwork),
+                    info,
                 )
             }
         }
@@ -261,16 +403,38 @@ macro_rules! exports {
         /// The reference LAPACK contract.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $gesvd(
-            jobu: *const c_char, jobvt: *const c_char, m: *const c_int, n: *const c_int,
-            a: *mut $T, lda: *const c_int, s: *mut $T, u: *mut $T, ldu: *const c_int,
-            vt: *mut $T, ldvt: *const c_int, work: *mut $T, lwork: *const c_int,
+            jobu: *const c_char,
+            jobvt: *const c_char,
+            m: *const c_int,
+            n: *const c_int,
+            a: *mut $T,
+            lda: *const c_int,
+            s: *mut $T,
+            u: *mut $T,
+            ldu: *const c_int,
+            vt: *mut $T,
+            ldvt: *const c_int,
+            work: *mut $T,
+            lwork: *const c_int,
             info: *mut c_int,
         ) {
             // SAFETY: the LAPACK contract.
             unsafe {
                 lapack::gesvd::<$T>(
-                    read(jobu) as u8, read(jobvt) as u8, read(m), read(n), a, read(lda), s,
-                    u, read(ldu), vt, read(ldvt), work, read(lwork), info,
+                    read(jobu) as u8,
+                    read(jobvt) as u8,
+                    read(m),
+                    read(n),
+                    a,
+                    read(lda),
+                    s,
+                    u,
+                    read(ldu),
+                    vt,
+                    read(ldvt),
+                    work,
+                    read(lwork),
+                    info,
                 )
             }
         }
@@ -281,17 +445,38 @@ macro_rules! exports {
         /// The reference LAPACK contract.
         #[unsafe(no_mangle)]
         pub unsafe extern "C" fn $gesdd(
-            jobz: *const c_char, m: *const c_int, n: *const c_int, a: *mut $T,
-            lda: *const c_int, s: *mut $T, u: *mut $T, ldu: *const c_int, vt: *mut $T,
-            ldvt: *const c_int, work: *mut $T, lwork: *const c_int, iwork: *mut c_int,
+            jobz: *const c_char,
+            m: *const c_int,
+            n: *const c_int,
+            a: *mut $T,
+            lda: *const c_int,
+            s: *mut $T,
+            u: *mut $T,
+            ldu: *const c_int,
+            vt: *mut $T,
+            ldvt: *const c_int,
+            work: *mut $T,
+            lwork: *const c_int,
+            iwork: *mut c_int,
             info: *mut c_int,
         ) {
             let _ = iwork; // not needed
             // SAFETY: the LAPACK contract.
             unsafe {
                 lapack::gesdd::<$T>(
-                    read(jobz) as u8, read(m), read(n), a, read(lda), s, u, read(ldu), vt,
-                    read(ldvt), work, read(lwork), info,
+                    read(jobz) as u8,
+                    read(m),
+                    read(n),
+                    a,
+                    read(lda),
+                    s,
+                    u,
+                    read(ldu),
+                    vt,
+                    read(ldvt),
+                    work,
+                    read(lwork),
+                    info,
                 )
             }
         }

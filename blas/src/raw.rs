@@ -51,7 +51,12 @@ pub(crate) unsafe fn mat<'a, T>(p: *const T, rows: usize, cols: usize, ld: usize
 ///
 /// # Safety
 /// The module's contract, for `'a`, with no other access to those elements.
-pub(crate) unsafe fn mat_mut<'a, T>(p: *mut T, rows: usize, cols: usize, ld: usize) -> MatMut<'a, T> {
+pub(crate) unsafe fn mat_mut<'a, T>(
+    p: *mut T,
+    rows: usize,
+    cols: usize,
+    ld: usize,
+) -> MatMut<'a, T> {
     let p = nonnull(p, rows * cols) as *mut T;
     // SAFETY: the caller's contract; an empty view is never dereferenced.
     unsafe { MatMut::from_raw_parts_mut(p, rows, cols, 1, ld as isize) }

@@ -20,22 +20,51 @@ fn gemm_matches_the_dense_product_for_every_trans_pair() {
     for case in 0..160 {
         let ta = [b'N', b'T', b'C', b'n'][case % 4];
         let tb = [b'N', b'T', b't', b'N'][(case / 4) % 4];
-        let (m, n, k) = (rng.random_range(1..=12), rng.random_range(1..=12), rng.random_range(1..=12));
-        let a = if ta.eq_ignore_ascii_case(&b'N') { Stored::random(&mut rng, m, k) } else { Stored::random(&mut rng, k, m) };
-        let b = if tb.eq_ignore_ascii_case(&b'N') { Stored::random(&mut rng, k, n) } else { Stored::random(&mut rng, n, k) };
+        let (m, n, k) = (
+            rng.random_range(1..=12),
+            rng.random_range(1..=12),
+            rng.random_range(1..=12),
+        );
+        let a = if ta.eq_ignore_ascii_case(&b'N') {
+            Stored::random(&mut rng, m, k)
+        } else {
+            Stored::random(&mut rng, k, m)
+        };
+        let b = if tb.eq_ignore_ascii_case(&b'N') {
+            Stored::random(&mut rng, k, n)
+        } else {
+            Stored::random(&mut rng, n, k)
+        };
         let mut c = Stored::random(&mut rng, m, n);
         let alpha = rng.random_range(-2.0..2.0);
-        let beta = if case % 5 == 0 { 0.0 } else { rng.random_range(-2.0..2.0) };
+        let beta = if case % 5 == 0 {
+            0.0
+        } else {
+            rng.random_range(-2.0..2.0)
+        };
         let c0 = c.matrix();
         if beta == 0.0 {
             c.poison_all();
         }
         dgemm(ta, tb, m, n, k, alpha, &a, &b, beta, &mut c);
-        let (oa, ob) = (op(&a.matrix(), ta.to_ascii_uppercase()), op(&b.matrix(), tb.to_ascii_uppercase()));
-        let c0 = if beta == 0.0 { DMatrix::zeros(m, n) } else { c0 };
+        let (oa, ob) = (
+            op(&a.matrix(), ta.to_ascii_uppercase()),
+            op(&b.matrix(), tb.to_ascii_uppercase()),
+        );
+        let c0 = if beta == 0.0 {
+            DMatrix::zeros(m, n)
+        } else {
+            c0
+        };
         let want = &oa * &ob * alpha + &c0 * beta;
         let scale = (oa.abs() * ob.abs()).max() * alpha.abs() + max_abs(&c0) * beta.abs();
-        assert_close(&c.matrix(), &want, 1e-12, scale, &format!("gemm {} {} {m}x{n}x{k}", ta as char, tb as char));
+        assert_close(
+            &c.matrix(),
+            &want,
+            1e-12,
+            scale,
+            &format!("gemm {} {} {m}x{n}x{k}", ta as char, tb as char),
+        );
         assert!(c.padding_untouched(), "gemm wrote outside C");
     }
 }
@@ -63,8 +92,16 @@ fn gemv_matches_the_dense_product_with_strides() {
         let x = Strided::random(&mut rng, lx, incs[case % 4]);
         let mut y = Strided::random(&mut rng, ly, incs[(case / 4) % 4]);
         let alpha = rng.random_range(-2.0..2.0);
-        let beta = if case % 7 == 0 { 0.0 } else { rng.random_range(-2.0..2.0) };
-        let y0 = if beta == 0.0 { nalgebra::DVector::zeros(ly) } else { y.vector() };
+        let beta = if case % 7 == 0 {
+            0.0
+        } else {
+            rng.random_range(-2.0..2.0)
+        };
+        let y0 = if beta == 0.0 {
+            nalgebra::DVector::zeros(ly)
+        } else {
+            y.vector()
+        };
         if beta == 0.0 {
             for i in 0..ly {
                 y.set(i, f64::NAN);
@@ -76,7 +113,13 @@ fn gemv_matches_the_dense_product_with_strides() {
         let scale = (oa.abs() * x.vector().abs()).max() * alpha.abs() + y0.amax() * beta.abs();
         let got = DMatrix::from_column_slice(ly, 1, y.vector().as_slice());
         let want = DMatrix::from_column_slice(ly, 1, want.as_slice());
-        assert_close(&got, &want, 1e-12, scale, &format!("gemv {} {m}x{n} incx {} incy {}", t as char, x.inc, y.inc));
+        assert_close(
+            &got,
+            &want,
+            1e-12,
+            scale,
+            &format!("gemv {} {m}x{n} incx {} incy {}", t as char, x.inc, y.inc),
+        );
         assert!(y.gaps_untouched(), "gemv wrote between the elements of y");
     }
 }
@@ -95,14 +138,28 @@ fn symv_reads_only_its_triangle() {
         let x = Strided::random(&mut rng, n, incs[(case / 2) % 4]);
         let mut y = Strided::random(&mut rng, n, incs[(case / 8) % 4]);
         let alpha = rng.random_range(-2.0..2.0);
-        let beta = if case % 5 == 0 { 0.0 } else { rng.random_range(-2.0..2.0) };
-        let y0 = if beta == 0.0 { nalgebra::DVector::zeros(n) } else { y.vector() };
+        let beta = if case % 5 == 0 {
+            0.0
+        } else {
+            rng.random_range(-2.0..2.0)
+        };
+        let y0 = if beta == 0.0 {
+            nalgebra::DVector::zeros(n)
+        } else {
+            y.vector()
+        };
         dsymv(uplo, &a, alpha, &x, beta, &mut y);
         let want = &full * x.vector() * alpha + &y0 * beta;
         let scale = (full.abs() * x.vector().abs()).max() * alpha.abs() + y0.amax() * beta.abs();
         let got = DMatrix::from_column_slice(n, 1, y.vector().as_slice());
         let want = DMatrix::from_column_slice(n, 1, want.as_slice());
-        assert_close(&got, &want, 1e-12, scale, &format!("symv {} n={n}", uplo as char));
+        assert_close(
+            &got,
+            &want,
+            1e-12,
+            scale,
+            &format!("symv {} n={n}", uplo as char),
+        );
         assert!(y.gaps_untouched());
     }
 }
@@ -118,7 +175,10 @@ fn check_triangle(c: &Stored, want: &DMatrix<f64>, upper: bool, scale: f64, what
                 let err = (c.get(i, j) - want[(i, j)]).abs();
                 assert!(err <= 1e-12 * scale, "{what}: ({i},{j}) error {err:e}");
             } else {
-                assert!(c.get(i, j).is_nan(), "{what}: wrote ({i},{j}) outside the triangle");
+                assert!(
+                    c.get(i, j).is_nan(),
+                    "{what}: wrote ({i},{j}) outside the triangle"
+                );
             }
         }
     }
@@ -132,22 +192,41 @@ fn syrk_updates_only_its_triangle() {
         let uplo = [b'U', b'L'][case % 2];
         let t = [b'N', b'T', b'C'][(case / 2) % 3];
         let (n, k) = (rng.random_range(1..=12), rng.random_range(1..=12));
-        let a = if t == b'N' { Stored::random(&mut rng, n, k) } else { Stored::random(&mut rng, k, n) };
+        let a = if t == b'N' {
+            Stored::random(&mut rng, n, k)
+        } else {
+            Stored::random(&mut rng, k, n)
+        };
         let sym = symmetric(&mut rng, n);
         let mut c = Stored::from_matrix(&mut rng, &sym);
         let c0 = c.matrix();
         c.poison_strict(uplo == b'L');
         let alpha = rng.random_range(-2.0..2.0);
-        let beta = if case % 5 == 0 { 0.0 } else { rng.random_range(-2.0..2.0) };
+        let beta = if case % 5 == 0 {
+            0.0
+        } else {
+            rng.random_range(-2.0..2.0)
+        };
         if beta == 0.0 {
             c.poison_all();
         }
         dsyrk(uplo, t, n, k, alpha, &a, beta, &mut c);
         let oa = op(&a.matrix(), if t == b'N' { b'N' } else { b'T' });
-        let c0 = if beta == 0.0 { DMatrix::zeros(n, n) } else { c0 };
+        let c0 = if beta == 0.0 {
+            DMatrix::zeros(n, n)
+        } else {
+            c0
+        };
         let want = &oa * oa.transpose() * alpha + &c0 * beta;
-        let scale = (oa.abs() * oa.abs().transpose()).max() * alpha.abs() + max_abs(&c0) * beta.abs();
-        check_triangle(&c, &want, uplo == b'U', scale, &format!("syrk {} {} n={n} k={k}", uplo as char, t as char));
+        let scale =
+            (oa.abs() * oa.abs().transpose()).max() * alpha.abs() + max_abs(&c0) * beta.abs();
+        check_triangle(
+            &c,
+            &want,
+            uplo == b'U',
+            scale,
+            &format!("syrk {} {} n={n} k={k}", uplo as char, t as char),
+        );
     }
 }
 
@@ -159,27 +238,51 @@ fn syr2k_updates_only_its_triangle() {
         let t = [b'N', b'T', b'C'][(case / 2) % 3];
         let (n, k) = (rng.random_range(1..=12), rng.random_range(1..=12));
         let (a, b) = if t == b'N' {
-            (Stored::random(&mut rng, n, k), Stored::random(&mut rng, n, k))
+            (
+                Stored::random(&mut rng, n, k),
+                Stored::random(&mut rng, n, k),
+            )
         } else {
-            (Stored::random(&mut rng, k, n), Stored::random(&mut rng, k, n))
+            (
+                Stored::random(&mut rng, k, n),
+                Stored::random(&mut rng, k, n),
+            )
         };
         let sym = symmetric(&mut rng, n);
         let mut c = Stored::from_matrix(&mut rng, &sym);
         let c0 = c.matrix();
         c.poison_strict(uplo == b'L');
         let alpha = rng.random_range(-2.0..2.0);
-        let beta = if case % 5 == 0 { 0.0 } else { rng.random_range(-2.0..2.0) };
+        let beta = if case % 5 == 0 {
+            0.0
+        } else {
+            rng.random_range(-2.0..2.0)
+        };
         if beta == 0.0 {
             c.poison_all();
         }
         dsyr2k(uplo, t, n, k, alpha, &a, &b, beta, &mut c);
         let tt = if t == b'N' { b'N' } else { b'T' };
         let (oa, ob) = (op(&a.matrix(), tt), op(&b.matrix(), tt));
-        let c0 = if beta == 0.0 { DMatrix::zeros(n, n) } else { c0 };
+        let c0 = if beta == 0.0 {
+            DMatrix::zeros(n, n)
+        } else {
+            c0
+        };
         let want = (&oa * ob.transpose() + &ob * oa.transpose()) * alpha + &c0 * beta;
-        let scale = 2.0 * (oa.abs() * ob.abs().transpose()).max().max((ob.abs() * oa.abs().transpose()).max()) * alpha.abs()
+        let scale = 2.0
+            * (oa.abs() * ob.abs().transpose())
+                .max()
+                .max((ob.abs() * oa.abs().transpose()).max())
+            * alpha.abs()
             + max_abs(&c0) * beta.abs();
-        check_triangle(&c, &want, uplo == b'U', scale, &format!("syr2k {} {} n={n} k={k}", uplo as char, t as char));
+        check_triangle(
+            &c,
+            &want,
+            uplo == b'U',
+            scale,
+            &format!("syr2k {} {} n={n} k={k}", uplo as char, t as char),
+        );
     }
 }
 
@@ -199,20 +302,34 @@ fn single_precision_blas_agrees_with_double() {
     // SAFETY: the arrays have the shapes and leading dimensions passed.
     unsafe {
         rled_blas::sgemm_(
-            &(b'N' as _), &(b'N' as _), &mi, &ni, &ki, &1.5f32, a32.as_ptr(), &a.ld(), b32.as_ptr(), &b.ld(), &0.5f32,
-            cc.as_mut_ptr(), &c.ld(),
+            &(b'N' as _),
+            &(b'N' as _),
+            &mi,
+            &ni,
+            &ki,
+            &1.5f32,
+            a32.as_ptr(),
+            &a.ld(),
+            b32.as_ptr(),
+            &b.ld(),
+            &0.5f32,
+            cc.as_mut_ptr(),
+            &c.ld(),
         );
     }
     dgemm(b'N', b'N', m, n, k, 1.5, &a, &b, 0.5, &mut c);
     for j in 0..n {
         for i in 0..m {
             let (x, y) = (cc[i + j * c.ld] as f64, c.get(i, j));
-            assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()), "sgemm ({i},{j}): {x} vs {y}");
+            assert!(
+                (x - y).abs() <= 1e-5 * (1.0 + y.abs()),
+                "sgemm ({i},{j}): {x} vs {y}"
+            );
         }
     }
     // ssyrk, ssymv, sgemv, ssyr2k through the same comparison.
     let sym = symmetric(&mut rng, 6);
-        let s = Stored::from_matrix(&mut rng, &sym);
+    let s = Stored::from_matrix(&mut rng, &sym);
     let s32 = c32(&s);
     let x = Strided::random(&mut rng, 6, 1);
     let x32: Vec<f32> = x.data.iter().map(|&v| v as f32).collect();
@@ -223,26 +340,76 @@ fn single_precision_blas_agrees_with_double() {
     let six = 6;
     // SAFETY: as above.
     unsafe {
-        rled_blas::ssymv_(&(b'U' as _), &six, &2.0f32, s32.as_ptr(), &s.ld(), x32.as_ptr(), &1, &0.25f32, y32.as_mut_ptr(), &1);
-        rled_blas::sgemv_(&(b'T' as _), &six, &six, &2.0f32, s32.as_ptr(), &s.ld(), x32.as_ptr(), &1, &0.25f32, y2_32.as_mut_ptr(), &1);
+        rled_blas::ssymv_(
+            &(b'U' as _),
+            &six,
+            &2.0f32,
+            s32.as_ptr(),
+            &s.ld(),
+            x32.as_ptr(),
+            &1,
+            &0.25f32,
+            y32.as_mut_ptr(),
+            &1,
+        );
+        rled_blas::sgemv_(
+            &(b'T' as _),
+            &six,
+            &six,
+            &2.0f32,
+            s32.as_ptr(),
+            &s.ld(),
+            x32.as_ptr(),
+            &1,
+            &0.25f32,
+            y2_32.as_mut_ptr(),
+            &1,
+        );
     }
     dsymv(b'U', &s, 2.0, &x, 0.25, &mut y);
     dgemv(b'T', &s, 2.0, &x, 0.25, &mut y2);
     for i in 0..6 {
-        assert!((y32[i] as f64 - y.get(i)).abs() <= 1e-5 * (1.0 + y.get(i).abs()), "ssymv");
-        assert!((y2_32[i] as f64 - y2.get(i)).abs() <= 1e-5 * (1.0 + y2.get(i).abs()), "sgemv");
+        assert!(
+            (y32[i] as f64 - y.get(i)).abs() <= 1e-5 * (1.0 + y.get(i).abs()),
+            "ssymv"
+        );
+        assert!(
+            (y2_32[i] as f64 - y2.get(i)).abs() <= 1e-5 * (1.0 + y2.get(i).abs()),
+            "sgemv"
+        );
     }
     let sym = symmetric(&mut rng, 6);
-        let mut c = Stored::from_matrix(&mut rng, &sym);
+    let mut c = Stored::from_matrix(&mut rng, &sym);
     let mut cc = c32(&c);
     let mut c2 = c.clone();
     let mut cc2 = cc.clone();
     // SAFETY: as above.
     unsafe {
-        rled_blas::ssyrk_(&(b'L' as _), &(b'N' as _), &six, &six, &1.0f32, s32.as_ptr(), &s.ld(), &1.0f32, cc.as_mut_ptr(), &c.ld());
+        rled_blas::ssyrk_(
+            &(b'L' as _),
+            &(b'N' as _),
+            &six,
+            &six,
+            &1.0f32,
+            s32.as_ptr(),
+            &s.ld(),
+            &1.0f32,
+            cc.as_mut_ptr(),
+            &c.ld(),
+        );
         rled_blas::ssyr2k_(
-            &(b'U' as _), &(b'T' as _), &six, &six, &1.0f32, s32.as_ptr(), &s.ld(), s32.as_ptr(), &s.ld(), &1.0f32,
-            cc2.as_mut_ptr(), &c2.ld(),
+            &(b'U' as _),
+            &(b'T' as _),
+            &six,
+            &six,
+            &1.0f32,
+            s32.as_ptr(),
+            &s.ld(),
+            s32.as_ptr(),
+            &s.ld(),
+            &1.0f32,
+            cc2.as_mut_ptr(),
+            &c2.ld(),
         );
     }
     dsyrk(b'L', b'N', 6, 6, 1.0, &s, 1.0, &mut c);
@@ -250,9 +417,15 @@ fn single_precision_blas_agrees_with_double() {
     for j in 0..6 {
         for i in 0..6 {
             let (x, y) = (cc[i + j * c.ld] as f64, c.get(i, j));
-            assert!(x.is_nan() == y.is_nan() && (x.is_nan() || (x - y).abs() <= 1e-5 * (1.0 + y.abs())), "ssyrk");
+            assert!(
+                x.is_nan() == y.is_nan() && (x.is_nan() || (x - y).abs() <= 1e-5 * (1.0 + y.abs())),
+                "ssyrk"
+            );
             let (x, y) = (cc2[i + j * c2.ld] as f64, c2.get(i, j));
-            assert!(x.is_nan() == y.is_nan() && (x.is_nan() || (x - y).abs() <= 1e-5 * (1.0 + y.abs())), "ssyr2k");
+            assert!(
+                x.is_nan() == y.is_nan() && (x.is_nan() || (x - y).abs() <= 1e-5 * (1.0 + y.abs())),
+                "ssyr2k"
+            );
         }
     }
 }

@@ -186,13 +186,35 @@ fn ch(c: u8) -> c_char {
 }
 
 #[allow(clippy::too_many_arguments)]
-pub fn dgemm(ta: u8, tb: u8, m: usize, n: usize, k: usize, alpha: f64, a: &Stored, b: &Stored, beta: f64, c: &mut Stored) {
+pub fn dgemm(
+    ta: u8,
+    tb: u8,
+    m: usize,
+    n: usize,
+    k: usize,
+    alpha: f64,
+    a: &Stored,
+    b: &Stored,
+    beta: f64,
+    c: &mut Stored,
+) {
     let (m, n, k) = (m as c_int, n as c_int, k as c_int);
     // SAFETY: the arrays have the shapes and leading dimensions passed.
     unsafe {
         rled_blas::dgemm_(
-            &ch(ta), &ch(tb), &m, &n, &k, &alpha, a.data.as_ptr(), &a.ld(), b.data.as_ptr(), &b.ld(), &beta,
-            c.data.as_mut_ptr(), &c.ld(),
+            &ch(ta),
+            &ch(tb),
+            &m,
+            &n,
+            &k,
+            &alpha,
+            a.data.as_ptr(),
+            &a.ld(),
+            b.data.as_ptr(),
+            &b.ld(),
+            &beta,
+            c.data.as_mut_ptr(),
+            &c.ld(),
         )
     }
 }
@@ -203,8 +225,17 @@ pub fn dgemv(t: u8, a: &Stored, alpha: f64, x: &Strided, beta: f64, y: &mut Stri
     // SAFETY: as above.
     unsafe {
         rled_blas::dgemv_(
-            &ch(t), &m, &n, &alpha, a.data.as_ptr(), &a.ld(), x.data.as_ptr(), &x.inc, &beta,
-            y.data.as_mut_ptr(), &y.inc,
+            &ch(t),
+            &m,
+            &n,
+            &alpha,
+            a.data.as_ptr(),
+            &a.ld(),
+            x.data.as_ptr(),
+            &x.inc,
+            &beta,
+            y.data.as_mut_ptr(),
+            &y.inc,
         )
     }
 }
@@ -214,30 +245,76 @@ pub fn dsymv(uplo: u8, a: &Stored, alpha: f64, x: &Strided, beta: f64, y: &mut S
     // SAFETY: as above.
     unsafe {
         rled_blas::dsymv_(
-            &ch(uplo), &n, &alpha, a.data.as_ptr(), &a.ld(), x.data.as_ptr(), &x.inc, &beta,
-            y.data.as_mut_ptr(), &y.inc,
+            &ch(uplo),
+            &n,
+            &alpha,
+            a.data.as_ptr(),
+            &a.ld(),
+            x.data.as_ptr(),
+            &x.inc,
+            &beta,
+            y.data.as_mut_ptr(),
+            &y.inc,
         )
     }
 }
 
-pub fn dsyrk(uplo: u8, t: u8, n: usize, k: usize, alpha: f64, a: &Stored, beta: f64, c: &mut Stored) {
+pub fn dsyrk(
+    uplo: u8,
+    t: u8,
+    n: usize,
+    k: usize,
+    alpha: f64,
+    a: &Stored,
+    beta: f64,
+    c: &mut Stored,
+) {
     let (n, k) = (n as c_int, k as c_int);
     // SAFETY: as above.
     unsafe {
         rled_blas::dsyrk_(
-            &ch(uplo), &ch(t), &n, &k, &alpha, a.data.as_ptr(), &a.ld(), &beta, c.data.as_mut_ptr(), &c.ld(),
+            &ch(uplo),
+            &ch(t),
+            &n,
+            &k,
+            &alpha,
+            a.data.as_ptr(),
+            &a.ld(),
+            &beta,
+            c.data.as_mut_ptr(),
+            &c.ld(),
         )
     }
 }
 
 #[allow(clippy::too_many_arguments)]
-pub fn dsyr2k(uplo: u8, t: u8, n: usize, k: usize, alpha: f64, a: &Stored, b: &Stored, beta: f64, c: &mut Stored) {
+pub fn dsyr2k(
+    uplo: u8,
+    t: u8,
+    n: usize,
+    k: usize,
+    alpha: f64,
+    a: &Stored,
+    b: &Stored,
+    beta: f64,
+    c: &mut Stored,
+) {
     let (n, k) = (n as c_int, k as c_int);
     // SAFETY: as above.
     unsafe {
         rled_blas::dsyr2k_(
-            &ch(uplo), &ch(t), &n, &k, &alpha, a.data.as_ptr(), &a.ld(), b.data.as_ptr(), &b.ld(), &beta,
-            c.data.as_mut_ptr(), &c.ld(),
+            &ch(uplo),
+            &ch(t),
+            &n,
+            &k,
+            &alpha,
+            a.data.as_ptr(),
+            &a.ld(),
+            b.data.as_ptr(),
+            &b.ld(),
+            &beta,
+            c.data.as_mut_ptr(),
+            &c.ld(),
         )
     }
 }
@@ -255,7 +332,16 @@ pub fn dpotrs(uplo: u8, a: &Stored, b: &mut Stored) -> i32 {
     let mut info = 0;
     // SAFETY: as above.
     unsafe {
-        rled_blas::dpotrs_(&ch(uplo), &n, &nrhs, a.data.as_ptr(), &a.ld(), b.data.as_mut_ptr(), &b.ld(), &mut info)
+        rled_blas::dpotrs_(
+            &ch(uplo),
+            &n,
+            &nrhs,
+            a.data.as_ptr(),
+            &a.ld(),
+            b.data.as_mut_ptr(),
+            &b.ld(),
+            &mut info,
+        )
     };
     info
 }
@@ -266,7 +352,14 @@ pub fn dgesv(a: &mut Stored, ipiv: &mut [i32], b: &mut Stored) -> i32 {
     // SAFETY: as above; ipiv has n entries.
     unsafe {
         rled_blas::dgesv_(
-            &n, &nrhs, a.data.as_mut_ptr(), &a.ld(), ipiv.as_mut_ptr(), b.data.as_mut_ptr(), &b.ld(), &mut info,
+            &n,
+            &nrhs,
+            a.data.as_mut_ptr(),
+            &a.ld(),
+            ipiv.as_mut_ptr(),
+            b.data.as_mut_ptr(),
+            &b.ld(),
+            &mut info,
         )
     };
     info
@@ -307,14 +400,37 @@ pub fn dsyevr(
     };
     let mut work = vec![0.0f64; 1];
     let mut iwork = vec![0i32; 1];
-    let call = |out: &mut Eig, a: &mut Stored, work: &mut [f64], iwork: &mut [i32], lwork: i32, liwork: i32| {
+    let call = |out: &mut Eig,
+                a: &mut Stored,
+                work: &mut [f64],
+                iwork: &mut [i32],
+                lwork: i32,
+                liwork: i32| {
         let nn = n as c_int;
         // SAFETY: as above; work and iwork have lwork and liwork entries (≥ 1).
         unsafe {
             rled_blas::dsyevr_(
-                &ch(jobz), &ch(range), &ch(uplo), &nn, a.data.as_mut_ptr(), &a.ld(), &vl, &vu, &il, &iu, &-1.0,
-                &mut out.m, out.w.as_mut_ptr(), out.z.data.as_mut_ptr(), &out.z.ld(), out.isuppz.as_mut_ptr(),
-                work.as_mut_ptr(), &lwork, iwork.as_mut_ptr(), &liwork, &mut out.info,
+                &ch(jobz),
+                &ch(range),
+                &ch(uplo),
+                &nn,
+                a.data.as_mut_ptr(),
+                &a.ld(),
+                &vl,
+                &vu,
+                &il,
+                &iu,
+                &-1.0,
+                &mut out.m,
+                out.w.as_mut_ptr(),
+                out.z.data.as_mut_ptr(),
+                &out.z.ld(),
+                out.isuppz.as_mut_ptr(),
+                work.as_mut_ptr(),
+                &lwork,
+                iwork.as_mut_ptr(),
+                &liwork,
+                &mut out.info,
             )
         }
     };
@@ -362,15 +478,37 @@ pub fn dsvd(rng: &mut ChaCha8Rng, dd: bool, ju: u8, jv: u8, a: &mut Stored) -> S
         unsafe {
             if dd {
                 rled_blas::dgesdd_(
-                    &ch(ju), &mm, &nn, a.data.as_mut_ptr(), &a.ld(), out.s.as_mut_ptr(), out.u.data.as_mut_ptr(),
-                    &out.u.ld(), out.vt.data.as_mut_ptr(), &out.vt.ld(), work.as_mut_ptr(), &lwork,
-                    iwork.as_mut_ptr(), &mut out.info,
+                    &ch(ju),
+                    &mm,
+                    &nn,
+                    a.data.as_mut_ptr(),
+                    &a.ld(),
+                    out.s.as_mut_ptr(),
+                    out.u.data.as_mut_ptr(),
+                    &out.u.ld(),
+                    out.vt.data.as_mut_ptr(),
+                    &out.vt.ld(),
+                    work.as_mut_ptr(),
+                    &lwork,
+                    iwork.as_mut_ptr(),
+                    &mut out.info,
                 )
             } else {
                 rled_blas::dgesvd_(
-                    &ch(ju), &ch(jv), &mm, &nn, a.data.as_mut_ptr(), &a.ld(), out.s.as_mut_ptr(),
-                    out.u.data.as_mut_ptr(), &out.u.ld(), out.vt.data.as_mut_ptr(), &out.vt.ld(),
-                    work.as_mut_ptr(), &lwork, &mut out.info,
+                    &ch(ju),
+                    &ch(jv),
+                    &mm,
+                    &nn,
+                    a.data.as_mut_ptr(),
+                    &a.ld(),
+                    out.s.as_mut_ptr(),
+                    out.u.data.as_mut_ptr(),
+                    &out.u.ld(),
+                    out.vt.data.as_mut_ptr(),
+                    &out.vt.ld(),
+                    work.as_mut_ptr(),
+                    &lwork,
+                    &mut out.info,
                 )
             }
         }
