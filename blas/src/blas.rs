@@ -2,12 +2,46 @@
 //! BLAS argument checks (an illegal argument is reported on stderr by [`xerbla`] and the
 //! call returns without touching its outputs, as OpenBLAS does) and quick returns
 //! (`beta = 0` never reads the output, `alpha = 0` never reads the inputs).
+//!
+//! Products of fewer than [`SMALL`] multiply-adds (Clarabel's PSD cones here are 2 × 2 to
+//! 6 × 6) are plain loops over the faer views: faer's matmul dispatch costs more than the
+//! arithmetic at that size, and made the λ certificate 2.7 times slower than OpenBLAS.
 
 use crate::raw::{mat, mat_mut, vector, vector_mut};
 use crate::{Scalar, transpose_flag, upper_flag, xerbla};
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{BlockStructure, matmul as tri_matmul};
-use faer::{Accum, MatMut, Par};
+use faer::{Accum, MatMut, MatRef, Par};
+
+/// Below this many multiply-adds a product is a plain loop (see the module note).
+const SMALL: usize = 512;
+
+/// `C ← α Σ lhs·rhs + β C` over the lower triangle of `C` (all of it when `full`), one dot
+/// product per entry; `beta = 0` never reads `C`.
+fn small_product<T: Scalar>(
+    mut c: MatMut<'_, T>,
+    terms: &[(MatRef<'_, T>, MatRef<'_, T>)],
+    alpha: T,
+    beta: T,
+    full: bool,
+) {
+    for j in 0..c.ncols() {
+        let start = if full { 0 } else { j };
+        for i in start..c.nrows() {
+            let mut s = T::zero();
+            for (a, b) in terms {
+                for l in 0..a.ncols() {
+                    s += a[(i, l)] * b[(l, j)];
+                }
+            }
+            c[(i, j)] = if beta == T::zero() {
+                alpha * s
+            } else {
+                alpha * s + beta * c[(i, j)]
+            };
+        }
+    }
+}
 
 /// Scales the lower triangle of `c` (all of it when `full`) by `beta` and returns how the
 /// product is then accumulated: `beta = 0` overwrites without reading.
@@ -107,6 +141,9 @@ pub(crate) unsafe fn gemm<T: Scalar>(
     let (a, b) = unsafe { (mat(a, ra, ca, lda as usize), mat(b, rb, cb, ldb as usize)) };
     let a = if ta { a.transpose() } else { a };
     let b = if tb { b.transpose() } else { b };
+    if m * n * k < SMALL {
+        return small_product(c, &[(a, b)], alpha, beta, true);
+    }
     let mut c = c;
     let acc = scale(c.as_mut(), beta, true);
     matmul(c, acc, a, b, alpha, Par::Seq);
@@ -168,6 +205,9 @@ pub(crate) unsafe fn gemv<T: Scalar>(
     // SAFETY: shapes, leading dimension and increment checked above.
     let (a, x) = unsafe { (mat(a, m, n, lda as usize), vector(x, lenx, incx as isize)) };
     let a = if t { a.transpose() } else { a };
+    if m * n < SMALL {
+        return small_product(y, &[(a, x)], alpha, beta, true);
+    }
     let acc = scale(y.as_mut(), beta, true);
     matmul(y, acc, a, x, alpha, Par::Seq);
 }
@@ -224,6 +264,21 @@ pub(crate) unsafe fn symv<T: Scalar>(
     let (a, x) = unsafe { (mat(a, n, n, lda as usize), vector(x, n, incx as isize)) };
     // The referenced triangle as the lower one: A x = tril(A) x + strict_tril(A)ᵀ x.
     let low = if up == Some(true) { a.transpose() } else { a };
+    if n * n < SMALL {
+        for i in 0..n {
+            let mut s = T::zero();
+            for j in 0..n {
+                let aij = if i >= j { low[(i, j)] } else { low[(j, i)] };
+                s += aij * x[(j, 0)];
+            }
+            y[(i, 0)] = if beta == T::zero() {
+                alpha * s
+            } else {
+                alpha * s + beta * y[(i, 0)]
+            };
+        }
+        return;
+    }
     let acc = scale(y.as_mut(), beta, true);
     use BlockStructure::{Rectangular, StrictTriangularUpper, TriangularLower};
     tri_matmul(
@@ -324,6 +379,9 @@ pub(crate) unsafe fn syrk<T: Scalar>(
     // SAFETY: shape and leading dimension checked above.
     let a = unsafe { mat(a, ra, ca, lda as usize) };
     let a = if t { a.transpose() } else { a };
+    if n * n * k < SMALL {
+        return small_product(c, &[(a, a.transpose())], alpha, beta, false);
+    }
     let acc = scale(c.as_mut(), beta, false);
     use BlockStructure::{Rectangular, TriangularLower};
     tri_matmul(
@@ -386,6 +444,15 @@ pub(crate) unsafe fn syr2k<T: Scalar>(
     } else {
         (a, b)
     };
+    if 2 * n * n * k < SMALL {
+        return small_product(
+            c,
+            &[(a, b.transpose()), (b, a.transpose())],
+            alpha,
+            beta,
+            false,
+        );
+    }
     let acc = scale(c.as_mut(), beta, false);
     use BlockStructure::{Rectangular, TriangularLower};
     tri_matmul(

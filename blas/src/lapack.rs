@@ -408,11 +408,18 @@ fn singular<T: Scalar>(
     let (m, n) = a.shape();
     let req = svd_scratch::<T>(m, n, u.kind(), v.kind(), Par::Seq, Default::default());
     let mut buf = MemBuffer::new(req);
+    // faer 0.24 leaves part of a full factor of a strongly rectangular matrix unwritten
+    // (the block beside the leading square one, on its QR path), assuming zeros there;
+    // LAPACK callers pass uninitialised arrays.
+    let (mut u, mut v) = (u.view(), v.view());
+    for f in [u.as_mut(), v.as_mut()].into_iter().flatten() {
+        f.fill(T::zero());
+    }
     match svd(
         a,
         s.col_mut(0).as_diagonal_mut(),
-        u.view(),
-        v.view(),
+        u,
+        v,
         Par::Seq,
         MemStack::new(&mut buf),
         Default::default(),

@@ -85,7 +85,10 @@ fn gemv_matches_the_dense_product_with_strides() {
     let mut rng = rng(3);
     for case in 0..160 {
         let t = [b'N', b'T', b'C'][case % 3];
-        let (m, n) = (rng.random_range(1..=12), rng.random_range(1..=12));
+        // Sizes 1–12, and 20–40 for every other case so that the faer path (above the
+        // plain loop's cut-off) is exercised too.
+        let hi = if case % 2 == 0 { 1..=12 } else { 20..=40 };
+        let (m, n) = (rng.random_range(hi.clone()), rng.random_range(hi));
         let a = Stored::random(&mut rng, m, n);
         let (lx, ly) = if t == b'N' { (n, m) } else { (m, n) };
         let incs = [1, 2, -1, -3];
@@ -129,7 +132,12 @@ fn symv_reads_only_its_triangle() {
     let mut rng = rng(4);
     for case in 0..96 {
         let uplo = [b'U', b'L'][case % 2];
-        let n = rng.random_range(1..=12);
+        // 1–12, and 24–40 for every third case (the faer path).
+        let n = if case % 3 == 0 {
+            rng.random_range(24..=40)
+        } else {
+            rng.random_range(1..=12)
+        };
         let sym = symmetric(&mut rng, n);
         let mut a = Stored::from_matrix(&mut rng, &sym);
         let full = a.matrix();

@@ -164,9 +164,16 @@ impl Strided {
     }
 }
 
-/// Largest absolute entry.
+/// Largest absolute entry, NaN if any entry is NaN (`f64::max` would drop it, and a NaN
+/// read from the poisoned padding or triangle must fail the comparison).
 pub fn max_abs(m: &DMatrix<f64>) -> f64 {
-    m.iter().fold(0.0f64, |a, &x| a.max(x.abs()))
+    m.iter().fold(0.0f64, |a, &x| {
+        if a.is_nan() || x.is_nan() {
+            f64::NAN
+        } else {
+            a.max(x.abs())
+        }
+    })
 }
 
 /// `‖a − b‖_max ≤ tol · scale`, with a message naming the case.
