@@ -1,7 +1,7 @@
 //! Shared helpers: column-major arrays with padded leading dimensions, safe wrappers over
 //! the exported symbols, and nalgebra conversions for the references.
 
-#![allow(dead_code)]
+#![allow(dead_code, clippy::too_many_arguments)]
 
 use nalgebra::DMatrix;
 use rand::{RngExt, SeedableRng};
