@@ -106,4 +106,30 @@ pub struct SimulateArgs {
     /// Print the summary as JSON on standard output.
     #[arg(long)]
     pub json: bool,
+    /// Run even if the resource estimate exceeds the documented limits (README, "Limits").
+    #[arg(long)]
+    pub force_large: bool,
+}
+
+/// One entry of `--controllers LIST`: `rb`, `rbl` or `ral`; an empty entry (`rbl,,ral`)
+/// is named as such.
+pub fn parse_controller(text: &str) -> Result<ControllerArg, String> {
+    let t = text.trim();
+    if t.is_empty() {
+        return Err(
+            "empty entry in the comma-separated list (possible values: rb, rbl, ral)".into(),
+        );
+    }
+    ControllerArg::from_str(t, true)
+        .map_err(|_| format!("unknown controller {t:?} (possible values: rb, rbl, ral)"))
+}
+
+/// One entry of a comma-separated list of numbers (`--gammas`); an empty entry is named.
+pub fn parse_list_number(text: &str) -> Result<f64, String> {
+    let t = text.trim();
+    if t.is_empty() {
+        return Err("empty entry in the comma-separated list".into());
+    }
+    t.parse::<f64>()
+        .map_err(|_| format!("{t:?} is not a number"))
 }

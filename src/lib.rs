@@ -2,6 +2,7 @@
 //! `main.rs` only parses arguments, prints and exits.
 
 pub mod app;
+pub mod budget;
 pub mod cli;
 pub mod commands;
 pub mod init;

@@ -1,53 +1,204 @@
-//! Writing results: every file is written to a temporary name beside its target and
-//! renamed into place, so an interrupted or failed run never leaves a half-written file.
+//! Writing results. Every output path is checked before any work ([`check_file`],
+//! [`check_dir`]); at the end, all files of one command are written to temporary names
+//! beside their targets and renamed into place only when all have been written
+//! ([`write_set`]), so a failed or interrupted run leaves no file, and never half of a
+//! command's outputs.
 
-use anyhow::Context;
 use std::path::{Path, PathBuf};
+
+fn parent_of(path: &Path) -> &Path {
+    path.parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+}
+
+/// Whether a file can be created in the existing directory `dir` (by creating and removing
+/// an empty probe file: permission bits do not tell for root, ACLs or read-only mounts).
+fn writable(dir: &Path) -> bool {
+    let probe = dir.join(format!(".rled-probe-{}", std::process::id()));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            true
+        }
+        Err(e) => e.kind() == std::io::ErrorKind::AlreadyExists,
+    }
+}
+
+/// Check, before the work, that `flag` (e.g. `--out`) can be written as a file at `path`:
+/// not a directory, in an existing directory that accepts new files.
+pub fn check_file(flag: &str, path: &Path) -> anyhow::Result<()> {
+    let shown = path.display();
+    if path.file_name().is_none() {
+        anyhow::bail!("{flag} {shown}: not a file path");
+    }
+    if path.is_dir() {
+        anyhow::bail!("{flag} {shown}: is a directory; a file name is wanted here");
+    }
+    let dir = parent_of(path);
+    if !dir.exists() {
+        anyhow::bail!("{flag} {shown}: directory {} does not exist", dir.display());
+    }
+    if !dir.is_dir() {
+        anyhow::bail!("{flag} {shown}: {} is not a directory", dir.display());
+    }
+    if !writable(dir) {
+        anyhow::bail!(
+            "{flag} {shown}: cannot create files in {} (permission denied or read-only)",
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
+/// Check, before the work, that `flag` (e.g. `--witness-dir`) can be used as a directory:
+/// an existing writable directory, or a path whose nearest existing ancestor is one (it is
+/// created when the outputs are written).
+pub fn check_dir(flag: &str, dir: &Path) -> anyhow::Result<()> {
+    let shown = dir.display();
+    if dir.exists() {
+        if !dir.is_dir() {
+            anyhow::bail!("{flag} {shown}: exists and is not a directory");
+        }
+        if !writable(dir) {
+            anyhow::bail!(
+                "{flag} {shown}: cannot create files in it (permission denied or read-only)"
+            );
+        }
+        return Ok(());
+    }
+    let mut up = parent_of(dir);
+    loop {
+        if up.exists() {
+            if !up.is_dir() {
+                anyhow::bail!("{flag} {shown}: {} is not a directory", up.display());
+            }
+            if !writable(up) {
+                anyhow::bail!(
+                    "{flag} {shown}: cannot create it in {} (permission denied or read-only)",
+                    up.display()
+                );
+            }
+            return Ok(());
+        }
+        match up.parent().filter(|p| !p.as_os_str().is_empty()) {
+            Some(p) => up = p,
+            None => return Ok(()),
+        }
+    }
+}
+
+/// Refuse two output flags naming the same path.
+pub fn check_distinct(paths: &[(&str, Option<&Path>)]) -> anyhow::Result<()> {
+    for (i, (fa, a)) in paths.iter().enumerate() {
+        for (fb, b) in &paths[..i] {
+            if let (Some(a), Some(b)) = (a, b) {
+                if a == b {
+                    anyhow::bail!("{fa} {}: the same path as {fb}", a.display());
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Check the output flags of `verify` and `merge` before the work.
+pub fn check_outputs(
+    out: Option<&Path>,
+    junit: Option<&Path>,
+    witness_dir: Option<&Path>,
+) -> anyhow::Result<()> {
+    check_distinct(&[
+        ("--out", out),
+        ("--junit", junit),
+        ("--witness-dir", witness_dir),
+    ])?;
+    if let Some(p) = out {
+        check_file("--out", p)?;
+    }
+    if let Some(p) = junit {
+        check_file("--junit", p)?;
+    }
+    if let Some(p) = witness_dir {
+        check_dir("--witness-dir", p)?;
+    }
+    Ok(())
+}
+
+/// Write every `(path, contents)` atomically and together: missing directories are
+/// created, every file is written under a temporary name beside its target, and only when
+/// all have been written are they renamed into place. On failure, the temporary files and
+/// the directories created here are removed, and the error names the target, never the
+/// temporary name.
+pub fn write_set(files: &[(PathBuf, Vec<u8>)]) -> anyhow::Result<()> {
+    let pid = std::process::id();
+    let mut created: Vec<PathBuf> = Vec::new();
+    let mut staged: Vec<(PathBuf, &Path)> = Vec::with_capacity(files.len());
+    let undo = |staged: &[(PathBuf, &Path)], created: &[PathBuf]| {
+        for (t, _) in staged {
+            let _ = std::fs::remove_file(t);
+        }
+        for d in created.iter().rev() {
+            let _ = std::fs::remove_dir(d);
+        }
+    };
+    for (path, contents) in files {
+        let dir = parent_of(path);
+        if !dir.exists() {
+            let mut missing = vec![dir.to_path_buf()];
+            let mut up = dir;
+            while let Some(p) = up.parent().filter(|p| !p.as_os_str().is_empty()) {
+                if p.exists() {
+                    break;
+                }
+                missing.push(p.to_path_buf());
+                up = p;
+            }
+            if let Err(e) = std::fs::create_dir_all(dir) {
+                undo(&staged, &created);
+                anyhow::bail!("cannot create directory {}: {e}", dir.display());
+            }
+            created.extend(missing.into_iter().rev());
+        }
+        let Some(name) = path.file_name() else {
+            undo(&staged, &created);
+            anyhow::bail!("{} is not a file path", path.display());
+        };
+        let tmp = dir.join(format!(".{}.tmp-{pid}", name.to_string_lossy()));
+        if let Err(e) = std::fs::write(&tmp, contents) {
+            let _ = std::fs::remove_file(&tmp);
+            undo(&staged, &created);
+            anyhow::bail!("cannot write {}: {e}", path.display());
+        }
+        staged.push((tmp, path));
+    }
+    for (i, (tmp, target)) in staged.iter().enumerate() {
+        if let Err(e) = std::fs::rename(tmp, target) {
+            // Files already renamed stay (a rename of a fully written file cannot be
+            // undone safely); the rest are removed.
+            undo(&staged[i..], &[]);
+            anyhow::bail!("cannot move {} into place: {e}", target.display());
+        }
+    }
+    Ok(())
+}
 
 /// Write `contents` to `path` atomically (temporary file + rename).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .with_context(|| format!("{} is not a file path", path.display()))?;
-    let tmp: PathBuf = dir.join(format!(
-        ".{}.tmp-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    std::fs::write(&tmp, contents).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("cannot move {} into place", path.display())
-    })
+    write_set(&[(path.to_path_buf(), contents.to_vec())])
 }
 
-/// Write several files into `dir` (created if missing); every file is first written under
-/// a temporary name, and only when all have been written are they renamed into place.
+/// Write several files into `dir` (created if missing), together (see [`write_set`]).
 pub fn write_all_atomic(dir: &Path, files: &[(&str, Vec<u8>)]) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("cannot create directory {}", dir.display()))?;
-    let pid = std::process::id();
-    let mut staged = Vec::with_capacity(files.len());
-    for (name, contents) in files {
-        let tmp = dir.join(format!(".{name}.tmp-{pid}"));
-        if let Err(e) = std::fs::write(&tmp, contents) {
-            for (t, _) in &staged {
-                let _ = std::fs::remove_file(t);
-            }
-            let _ = std::fs::remove_file(&tmp);
-            return Err(e).with_context(|| format!("cannot write {}", tmp.display()));
-        }
-        staged.push((tmp, dir.join(name)));
-    }
-    for (tmp, target) in staged {
-        std::fs::rename(&tmp, &target)
-            .with_context(|| format!("cannot move {} into place", target.display()))?;
-    }
-    Ok(())
+    let set: Vec<(PathBuf, Vec<u8>)> = files
+        .iter()
+        .map(|(n, b)| (dir.join(n), b.clone()))
+        .collect();
+    write_set(&set)
 }
 
 /// Pretty JSON with a trailing newline.

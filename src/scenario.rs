@@ -602,10 +602,10 @@ impl Scenario {
                 if arm.mass_matrix(&p, &q).cholesky().is_none() {
                     return Err(SynthError::new(
                         field,
-                        format!("{params:?}"),
+                        plain_list(params),
                         format!(
-                            "gives an inertia matrix that is not positive-definite at θ = {:?}",
-                            q.as_slice()
+                            "gives an inertia matrix that is not positive-definite at θ = {}",
+                            plain_list(q.as_slice())
                         ),
                     ));
                 }
@@ -613,8 +613,10 @@ impl Scenario {
         }
         self.motors_for::<N>()?;
         let period = self.trajectory_for::<N>()?.period;
+        self.trajectory_bounded()?;
         self.gains.validate(P)?;
         self.disturbance.build::<N>()?;
+        disturbance_bounded(&self.disturbance)?;
         self.simulation.validate(N, period)?;
         Ok(())
     }
@@ -662,6 +664,116 @@ impl Scenario {
             }
         }
     }
+}
+
+/// Largest magnitude of the reference and of its first three derivatives (rad, rad/s,
+/// rad/s², rad/s³) and of a disturbance torque (N·m): far beyond any arm, yet small enough
+/// that the squares the laws and the L2 quadratures form stay finite.
+pub const PHYSICAL_BOUND: f64 = 1e9;
+
+impl Scenario {
+    /// The reference must be physically bounded: `|offset|`, `|A|`, `|A|ω`, `|A|ω²` and
+    /// `|A|ω³` at most [`PHYSICAL_BOUND`] (so that no square overflows).
+    fn trajectory_bounded(&self) -> Result<(), SynthError> {
+        let TrajectorySpec::Sinusoid {
+            amplitude,
+            offset,
+            frequency_hz,
+        } = &self.trajectory;
+        let w = 2.0 * std::f64::consts::PI * frequency_hz;
+        for (i, &a) in amplitude.iter().enumerate() {
+            for (k, what) in ["amplitude", "velocity", "acceleration", "jerk"]
+                .iter()
+                .enumerate()
+            {
+                let x = a.abs() * w.powi(k as i32);
+                if x.is_nan() || x > PHYSICAL_BOUND {
+                    return Err(SynthError::new(
+                        format!("trajectory.amplitude[{i}]"),
+                        rled_synth::error::num(a),
+                        format!(
+                            "with frequency_hz = {frequency_hz} the reference's peak {what} is {x:.3e}, more than {PHYSICAL_BOUND:e} (not a physical reference; its square would overflow)"
+                        ),
+                    ));
+                }
+            }
+        }
+        for (i, &o) in offset.iter().enumerate() {
+            if o.is_nan() || o.abs() > PHYSICAL_BOUND {
+                return Err(SynthError::new(
+                    format!("trajectory.offset[{i}]"),
+                    rled_synth::error::num(o),
+                    format!("must be at most {PHYSICAL_BOUND:e} rad in magnitude"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Every disturbance value at most [`PHYSICAL_BOUND`] N·m in magnitude (its square enters
+/// `‖w‖_T`).
+pub fn disturbance_bounded(d: &rled_verify::DisturbanceSpec) -> Result<(), SynthError> {
+    use rled_verify::{DisturbanceSpec as D, Signal};
+    let check = |field: String, x: f64| {
+        if x.abs() <= PHYSICAL_BOUND {
+            Ok(())
+        } else {
+            Err(SynthError::new(
+                field,
+                rled_synth::error::num(x),
+                format!(
+                    "a torque of more than {PHYSICAL_BOUND:e} N·m is not physical (its square would overflow ‖w‖_T)"
+                ),
+            ))
+        }
+    };
+    match d {
+        D::Zero => Ok(()),
+        D::Sinusoid { amplitude, .. } => {
+            for (i, &a) in amplitude.iter().enumerate() {
+                check(format!("disturbance.amplitude[{i}]"), a)?;
+            }
+            Ok(())
+        }
+        D::PerJoint { joints, .. } => {
+            for (j, s) in joints.iter().enumerate() {
+                let f = |name: &str, k: usize| format!("disturbance.joints[{j}].{name}[{k}]");
+                match s {
+                    Signal::Zero => {}
+                    Signal::Sines { amplitude, .. } => {
+                        for (k, &a) in amplitude.iter().enumerate() {
+                            check(f("amplitude", k), a)?;
+                        }
+                        check(
+                            format!("disturbance.joints[{j}].amplitude"),
+                            amplitude.iter().map(|a| a.abs()).sum(),
+                        )?;
+                    }
+                    Signal::Steps { levels, .. } => {
+                        for (k, &a) in levels.iter().enumerate() {
+                            check(f("levels", k), a)?;
+                        }
+                    }
+                    Signal::Chirp { amplitude, .. } => {
+                        check(format!("disturbance.joints[{j}].amplitude"), *amplitude)?;
+                    }
+                    Signal::PiecewiseConstant { values, .. } => {
+                        for (k, &a) in values.iter().enumerate() {
+                            check(f("values", k), a)?;
+                        }
+                    }
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+/// `[1, 2.5, -3]`: numbers as the scenario file writes them (never Rust debug text).
+pub fn plain_list(xs: &[f64]) -> String {
+    let v: Vec<String> = xs.iter().map(|x| format!("{x}")).collect();
+    format!("[{}]", v.join(", "))
 }
 
 /// A built trajectory and its period.

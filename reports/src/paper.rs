@@ -50,6 +50,7 @@ impl Run {
             .steady_state
             .max_abs_e
             .iter()
+            .flatten()
             .copied()
             .fold(0.0, f64::max)
     }

@@ -34,7 +34,11 @@ fn col(t: &Trace, name: &str) -> Vec<f64> {
 /// The empirical distribution function of the positive values (`γ_eff = 0` means the
 /// run stayed within ε0 and has no place on a log axis).
 fn ecdf(label: &str, v: &[f64]) -> Series {
-    let mut x: Vec<f64> = v.iter().copied().filter(|g| *g > 0.0 && g.is_finite()).collect();
+    let mut x: Vec<f64> = v
+        .iter()
+        .copied()
+        .filter(|g| *g > 0.0 && g.is_finite())
+        .collect();
     x.sort_by(f64::total_cmp);
     let n = v.len().max(1) as f64;
     let zeros = v.len() - x.len();
@@ -160,7 +164,10 @@ pub fn frontier_figure(rows: &[FrontierPoint]) -> Option<NamedFigure> {
     let mut series = Vec::new();
     for c in controllers {
         for (label, pick) in [
-            ("given gains", (|r: &FrontierPoint| r.start_gamma) as fn(&FrontierPoint) -> Option<f64>),
+            (
+                "given gains",
+                (|r: &FrontierPoint| r.start_gamma) as fn(&FrontierPoint) -> Option<f64>,
+            ),
             ("tuned gains", |r: &FrontierPoint| r.tuned_gamma),
         ] {
             let (x, y): (Vec<f64>, Vec<f64>) = rows

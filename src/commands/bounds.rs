@@ -36,6 +36,9 @@ pub struct BoundsArgs {
     /// depend on it.
     #[arg(long, value_name = "N", value_parser = super::parse_threads, allow_hyphen_values = true)]
     pub threads: Option<usize>,
+    /// Run even if the resource estimate exceeds the documented limits (README, "Limits").
+    #[arg(long)]
+    pub force_large: bool,
 }
 
 /// Compute the bounds of a scenario (validating it first).
@@ -75,10 +78,12 @@ fn compute_arm<A: Arm<N, P>, const N: usize, const P: usize>(
 
 /// `rled bounds`.
 pub fn run(args: &BoundsArgs) -> anyhow::Result<ExitCode> {
-    super::with_threads(args.threads, || run_on_pool(args))
+    let mut budget = crate::budget::Budget::new("bounds", args.force_large);
+    budget.threads(args.threads)?;
+    super::with_threads(args.threads, || run_on_pool(args, budget))
 }
 
-fn run_on_pool(args: &BoundsArgs) -> anyhow::Result<ExitCode> {
+fn run_on_pool(args: &BoundsArgs, mut budget: crate::budget::Budget) -> anyhow::Result<ExitCode> {
     let mut s = super::load_scenario(args.config.as_deref())?;
     if let Some(n) = args.samples {
         s.bounds.samples = n;
@@ -87,6 +92,12 @@ fn run_on_pool(args: &BoundsArgs) -> anyhow::Result<ExitCode> {
     if let Some(seed) = args.seed {
         s.bounds.seed = seed;
     }
+    s.validate()?;
+    if let Some(path) = &args.out {
+        crate::output::check_file("--out", path)?;
+    }
+    crate::budget::bounds(&mut budget, &s)?;
+    budget.finish("bounds")?;
     let report = compute(&s)?;
     if let Some(path) = &args.out {
         write_atomic(path, &json_bytes(&report)?)?;

@@ -34,14 +34,24 @@ pub struct MergeArgs {
     /// depend on it.
     #[arg(long, value_name = "N", value_parser = super::parse_threads, allow_hyphen_values = true)]
     pub threads: Option<usize>,
+    /// Run even if the resource estimate exceeds the documented limits (README, "Limits").
+    #[arg(long)]
+    pub force_large: bool,
 }
 
 /// `rled merge`.
 pub fn run(args: &MergeArgs) -> anyhow::Result<ExitCode> {
-    super::with_threads(args.threads, || run_on_pool(args))
+    let mut budget = crate::budget::Budget::new("merge", args.force_large);
+    budget.threads(args.threads)?;
+    super::with_threads(args.threads, || run_on_pool(args, budget))
 }
 
-fn run_on_pool(args: &MergeArgs) -> anyhow::Result<ExitCode> {
+fn run_on_pool(args: &MergeArgs, mut budget: crate::budget::Budget) -> anyhow::Result<ExitCode> {
+    crate::output::check_outputs(
+        Some(&args.out),
+        args.junit.as_deref(),
+        args.witness_dir.as_deref(),
+    )?;
     let mut shards: Vec<(PathBuf, Report, u64, u64)> = Vec::new();
     for f in &args.files {
         let text = std::fs::read(f).with_context(|| format!("cannot read {}", f.display()))?;
@@ -66,9 +76,13 @@ fn run_on_pool(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     }
     let (first_path, first, _, n) = &shards[0];
     for (p, r, k, m) in &shards {
-        if r.scenario != first.scenario || r.tool != first.tool || r.samples != first.samples {
+        let differs =
+            first_difference("tool", &first.tool.as_str().into(), &r.tool.as_str().into())
+                .or_else(|| first_difference("samples", &first.samples.into(), &r.samples.into()))
+                .or_else(|| first_difference("scenario", &first.scenario, &r.scenario));
+        if let Some((key, a, b)) = differs {
             bail!(
-                "{}: scenario: differs from that of {} (shards of different scenarios, settings or rled versions cannot be merged)",
+                "{}: {key} = {b}, but {} has {key} = {a} (shards of different scenarios, settings or rled versions cannot be merged)",
                 p.display(),
                 first_path.display()
             );
@@ -92,6 +106,8 @@ fn run_on_pool(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     let s = Scenario::from_json(first.scenario.clone())
         .map_err(|e| anyhow::anyhow!("{}: scenario: {e:#}", first_path.display()))?;
     validate(&s)?;
+    crate::budget::verification(&mut budget, &s, None, true)?;
+    budget.finish("merge")?;
     let designs = first.designs.len();
     let mut rows: Vec<Vec<Row>> = vec![Vec::new(); designs];
     for (p, r, _, _) in &shards {
@@ -129,4 +145,48 @@ fn run_on_pool(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         args.witness_dir.as_deref(),
         args.json,
     )
+}
+
+/// The first key (in document order, dotted, `[i]` for list entries) at which two JSON
+/// values differ, with both values as compact JSON.
+pub fn first_difference(
+    path: &str,
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+) -> Option<(String, String, String)> {
+    use serde_json::Value;
+    let show = |v: Option<&Value>| v.map_or("<absent>".to_string(), |v| v.to_string());
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            for (k, va) in x {
+                let p = format!("{path}.{k}");
+                match y.get(k) {
+                    Some(vb) => {
+                        if let Some(d) = first_difference(&p, va, vb) {
+                            return Some(d);
+                        }
+                    }
+                    None => return Some((p, show(Some(va)), show(None))),
+                }
+            }
+            y.iter()
+                .find(|(k, _)| !x.contains_key(*k))
+                .map(|(k, vb)| (format!("{path}.{k}"), show(None), show(Some(vb))))
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            for (i, (va, vb)) in x.iter().zip(y).enumerate() {
+                if let Some(d) = first_difference(&format!("{path}[{i}]"), va, vb) {
+                    return Some(d);
+                }
+            }
+            (x.len() != y.len()).then(|| {
+                (
+                    path.to_string(),
+                    format!("<{} entries>", x.len()),
+                    format!("<{} entries>", y.len()),
+                )
+            })
+        }
+        _ => (a != b).then(|| (path.to_string(), show(Some(a)), show(Some(b)))),
+    }
 }

@@ -3,7 +3,7 @@
 //! with the response it causes (replayed here, since a report stores the signal, not the
 //! trace), the gain against the sampling period, and the verdicts with their statistics.
 
-use crate::output::{json_bytes, write_all_atomic};
+use crate::output::json_bytes;
 use crate::scenario::Scenario;
 use anyhow::Context;
 use clap::Args;
@@ -60,12 +60,58 @@ pub fn load_report(path: &Path) -> anyhow::Result<Report> {
     }
     if report.shard.is_some() {
         anyhow::bail!(
-            "{}: shard = {:?}: a shard report has no statistics; combine the shards with `rled merge` first",
+            "{}: shard = {}: a shard report has no statistics; combine the shards with `rled merge` first",
             path.display(),
-            report.shard
+            report.shard.as_deref().unwrap_or("")
         );
     }
+    check_designs(path, &report)?;
     Ok(report)
+}
+
+/// The per-design values a report replays with, checked and named as the report names
+/// them (`designs[0].gamma`), not as the scenario they are copied into.
+fn check_designs(path: &Path, r: &Report) -> anyhow::Result<()> {
+    use rled_synth::error::{non_negative, positive};
+    let bad = |e: rled_synth::SynthError| anyhow::anyhow!("{}: {e}", path.display());
+    for (i, d) in r.designs.iter().enumerate() {
+        let f = |name: &str| format!("designs[{i}].{name}");
+        if !matches!(d.controller.as_str(), "rb" | "rbl" | "ral") {
+            anyhow::bail!(
+                "{}: designs[{i}].controller = {}: not rb, rbl or ral",
+                path.display(),
+                d.controller
+            );
+        }
+        if let Some(g) = d.gamma {
+            positive(&f("gamma"), g).map_err(bad)?;
+        }
+        non_negative(&f("eps0"), d.eps0).map_err(bad)?;
+        positive(&f("ts"), d.ts).map_err(bad)?;
+        if d.substeps == 0 {
+            anyhow::bail!(
+                "{}: designs[{i}].substeps = 0: must be >= 1",
+                path.display()
+            );
+        }
+        let w = d.verdict.as_ref().and_then(|v| v.witness.as_ref());
+        for (k, c) in d.candidates.iter().chain(w).enumerate() {
+            let f = |name: &str| {
+                if k < d.candidates.len() {
+                    format!("designs[{i}].candidates[{k}].{name}")
+                } else {
+                    format!("designs[{i}].verdict.witness.{name}")
+                }
+            };
+            positive(&f("ts"), c.ts).map_err(bad)?;
+            positive(&f("horizon"), c.horizon).map_err(bad)?;
+            non_negative(&f("payload"), c.payload).map_err(bad)?;
+            if c.substeps == 0 {
+                anyhow::bail!("{}: {} = 0: must be >= 1", path.display(), f("substeps"));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The scenario stored in a report.
@@ -139,10 +185,10 @@ pub fn figure_files(r: &[Rendered]) -> Vec<(String, Vec<u8>)> {
     out
 }
 
-/// Write `(name, bytes)` files into `dir` atomically.
+/// Write `(name, bytes)` files into `dir` together (see `output::write_set`).
 pub fn write_files(dir: &Path, files: &[(String, Vec<u8>)]) -> anyhow::Result<()> {
     let refs: Vec<(&str, Vec<u8>)> = files.iter().map(|(n, b)| (n.as_str(), b.clone())).collect();
-    write_all_atomic(dir, &refs)
+    crate::output::write_all_atomic(dir, &refs)
 }
 
 /// Fail early (exit 2, nothing written) if DIR exists and is not a directory.
@@ -225,16 +271,33 @@ pub fn links(files: &[String]) -> Block {
 
 /// `rled report`.
 pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
+    crate::budget::Budget::new("report", false).threads(args.threads)?;
     super::with_threads(args.threads, || run_on_pool(args))
 }
 
 fn run_on_pool(args: &ReportArgs) -> anyhow::Result<ExitCode> {
     check_out_dir(&args.out)?;
+    crate::output::check_dir("--out", &args.out)?;
     if let Some(v) = tune_result(&args.report)? {
         return tune_page(args, &v);
     }
     let report = load_report(&args.report)?;
     let s = report_scenario(&args.report, &report)?;
+    let mut budget = crate::budget::Budget::new("report", false);
+    let runs: Vec<(f64, f64, usize)> = witness_choices(&report)
+        .iter()
+        .map(|c| {
+            (
+                c.horizon
+                    .unwrap_or_else(|| s.verify.distribution.run_horizon()),
+                c.ts,
+                c.substeps,
+            )
+        })
+        .collect();
+    crate::budget::replays(&mut budget, &s, &runs)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.report.display()))?;
+    budget.finish("report")?;
     let sec = verify_section(&s, &report)?;
     let mut listed: Vec<String> = vec!["report.json".into()];
     listed.extend(sec.traces.iter().map(|(n, _)| format!("traces/{n}")));
@@ -252,15 +315,19 @@ fn run_on_pool(args: &ReportArgs) -> anyhow::Result<ExitCode> {
         &format!("rled verify report ({})", args.report.display()),
         &blocks,
     );
-    write_files(&args.out.join("figures"), &figure_files(&sec.figures))?;
-    write_files(&args.out.join("traces"), &sec.traces)?;
-    write_files(
-        &args.out,
-        &[
-            ("report.json".into(), json_bytes(&report)?),
-            ("index.html".into(), html.into_bytes()),
-        ],
-    )?;
+    // All files are written together, or none.
+    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+    let figures = args.out.join("figures");
+    files.extend(
+        figure_files(&sec.figures)
+            .into_iter()
+            .map(|(n, b)| (figures.join(n), b)),
+    );
+    let traces = args.out.join("traces");
+    files.extend(sec.traces.iter().map(|(n, b)| (traces.join(n), b.clone())));
+    files.push((args.out.join("report.json"), json_bytes(&report)?));
+    files.push((args.out.join("index.html"), html.into_bytes()));
+    crate::output::write_set(&files)?;
     println!(
         "wrote {}/index.html, {} figures (PNG and SVG) in {}/figures, {} witness traces",
         args.out.display(),
@@ -280,7 +347,11 @@ fn tune_result(path: &Path) -> anyhow::Result<Option<serde_json::Value>> {
     Ok((value.get("kind").and_then(|k| k.as_str()) == Some("tune")).then_some(value))
 }
 
-fn field<'a>(v: &'a serde_json::Value, path: &str, what: &str) -> anyhow::Result<&'a serde_json::Value> {
+fn field<'a>(
+    v: &'a serde_json::Value,
+    path: &str,
+    what: &str,
+) -> anyhow::Result<&'a serde_json::Value> {
     v.pointer(path)
         .with_context(|| format!("tune.json: {what}: missing {path}"))
 }
@@ -312,7 +383,11 @@ fn verdict_cell(v: &serde_json::Value) -> (String, String) {
             .and_then(|x| x.as_f64())
             .map_or("?".into(), |x| format!("{x:.3}")),
     );
-    let class = if status == "not-falsified" { "pass" } else { "fail" };
+    let class = if status == "not-falsified" {
+        "pass"
+    } else {
+        "fail"
+    };
     (text, class.into())
 }
 
@@ -415,7 +490,10 @@ fn tune_page(args: &ReportArgs, v: &serde_json::Value) -> anyhow::Result<ExitCod
         rows.push(vec![
             (name, String::new()),
             (
-                field(d, "/ending", &what)?.as_str().unwrap_or("?").to_string(),
+                field(d, "/ending", &what)?
+                    .as_str()
+                    .unwrap_or("?")
+                    .to_string(),
                 String::new(),
             ),
             (sv, sc),

@@ -5,7 +5,7 @@
 //! table on standard output. Exit 0 whenever it ran, whatever the claims' outcome.
 
 use super::report::{
-    VerifySection, check_out_dir, figure_files, links, render_all, verify_section, write_files,
+    VerifySection, check_out_dir, figure_files, links, render_all, verify_section,
 };
 use crate::output::json_bytes;
 use crate::scenario::Scenario;
@@ -51,13 +51,20 @@ const SWEEP_QUICK: [f64; 1] = [0.5];
 /// One progress bar per stage on stderr, drawn only on a terminal.
 struct Stage {
     bar: indicatif::ProgressBar,
+    plain: Option<crate::progress::Plain>,
     start: Instant,
     name: String,
 }
 
 impl Stage {
     fn new(name: &str, len: u64) -> Self {
-        let bar = if std::io::stderr().is_terminal() {
+        let tty = std::io::stderr().is_terminal();
+        let plain = (!tty).then(|| {
+            let p = crate::progress::Plain::new("reproduce");
+            p.phase(name, len);
+            p
+        });
+        let bar = if tty {
             indicatif::ProgressBar::new(len)
         } else {
             indicatif::ProgressBar::hidden()
@@ -72,6 +79,7 @@ impl Stage {
         bar.set_prefix(name.to_string());
         Stage {
             bar,
+            plain,
             start: Instant::now(),
             name: name.to_string(),
         }
@@ -88,9 +96,15 @@ impl Progress for Stage {
         self.bar.set_message(name.to_string());
         self.bar.set_length(total);
         self.bar.set_position(0);
+        if let Some(p) = &self.plain {
+            p.phase(name, total);
+        }
     }
     fn inc(&self, n: u64) {
         self.bar.inc(n);
+        if let Some(p) = &self.plain {
+            p.inc(n);
+        }
     }
 }
 
@@ -299,12 +313,15 @@ struct Summary<'a> {
 
 /// `rled reproduce`.
 pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
+    // The built-in scenario's budget is fixed; only the threads are the user's.
+    crate::budget::Budget::new("reproduce", false).threads(args.threads)?;
     super::with_threads(args.threads, || run_on_pool(args))
 }
 
 fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
     check_out_dir(&args.out)?;
+    crate::output::check_dir("--out", &args.out)?;
     let mut s = Scenario::default();
     verify_budget(&mut s, args.quick);
     s.validate()?;
@@ -480,18 +497,26 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
         args.quick,
     )?;
 
-    write_files(&args.out.join("figures"), &figure_files(&all_figs))?;
-    write_files(&args.out.join("traces"), &traces)?;
-    write_files(
-        &args.out,
-        &[
-            ("bounds.json".into(), json_bytes(&bounds)?),
-            ("verify.json".into(), json_bytes(&verify_report)?),
-            ("report.json".into(), json_bytes(&summary)?),
-            ("claims.md".into(), md.into_bytes()),
-            ("index.html".into(), html.into_bytes()),
-        ],
-    )?;
+    // All files of the reproduction are written together, or none.
+    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+    let figures = args.out.join("figures");
+    files.extend(
+        figure_files(&all_figs)
+            .into_iter()
+            .map(|(n, b)| (figures.join(n), b)),
+    );
+    let trace_dir = args.out.join("traces");
+    files.extend(traces.into_iter().map(|(n, b)| (trace_dir.join(n), b)));
+    for (n, b) in [
+        ("bounds.json", json_bytes(&bounds)?),
+        ("verify.json", json_bytes(&verify_report)?),
+        ("report.json", json_bytes(&summary)?),
+        ("claims.md", md.into_bytes()),
+        ("index.html", html.into_bytes()),
+    ] {
+        files.push((args.out.join(n), b));
+    }
+    crate::output::write_set(&files)?;
     stages.push(st.done());
 
     println!(

@@ -49,6 +49,13 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     let mut s = super::load_scenario(args.config.as_deref())?;
     apply_overrides(&mut s, args);
     apply_bounds(&mut s)?;
+    s.validate()?;
+    if let Some(dir) = &args.out {
+        crate::output::check_dir("--out", dir)?;
+    }
+    let mut budget = crate::budget::Budget::new("simulate", args.force_large);
+    crate::budget::simulation(&mut budget, &s, args.out.is_some())?;
+    budget.finish("simulation")?;
     let opts = RunOptions {
         trace: args.out.is_some(),
         dissipation: args.dissipation,
@@ -116,17 +123,30 @@ pub fn human(r: &RunSummary) -> String {
             l.eps0,
             req,
             l.gamma_eff,
-            if holds { "holds" } else { "FAILS" }
+            if holds {
+                "holds"
+            } else if r.diverged_at.is_some() {
+                "FAILS (the run diverged)"
+            } else {
+                "FAILS"
+            }
         )),
         _ => o.push_str(&format!("  ε0 = {:.4e}   γ_eff = {:.4e}   (RB has no γ to test)\n", l.eps0, l.gamma_eff)),
     }
     let ss = &r.steady_state;
-    o.push_str(&format!(
-        "  steady state (t ≥ {} s): max|e| = {} rad, rms e = {} rad\n",
-        ss.from,
-        list(&ss.max_abs_e, 3),
-        list(&ss.rms_e, 3)
-    ));
+    match (&ss.max_abs_e, &ss.rms_e) {
+        (Some(max), Some(rms)) => o.push_str(&format!(
+            "  steady state (t ≥ {} s): max|e| = {} rad, rms e = {} rad\n",
+            ss.from,
+            list(max, 3),
+            list(rms, 3)
+        )),
+        _ => o.push_str(&format!(
+            "  steady state (t ≥ {} s): none ({})\n",
+            ss.from,
+            ss.missing.as_deref().unwrap_or("not computed")
+        )),
+    }
     o.push_str(&format!(
         "  peak voltage = {} V\n",
         list(&r.peak_voltage, 3)

@@ -410,6 +410,11 @@ fn words(r: &rled_verify::report::Report) -> String {
     }
 }
 
+/// A list, or `none (diverged)` for a run without steady-state figures.
+fn opt_list(xs: &Option<Vec<f64>>) -> String {
+    xs.as_deref().map_or("none (diverged)".into(), list)
+}
+
 fn list(xs: &[f64]) -> String {
     let v: Vec<String> = xs.iter().map(|x| format!("{x:.3}")).collect();
     format!("[{}]", v.join(", "))
@@ -443,8 +448,8 @@ fn human(r: &TuneReport) -> String {
             "  scenario's w: peak |v| {} V -> {} V; steady-state max|e| {} -> {} rad\n",
             list(&t.nominal_run.start.peak_voltage),
             list(&t.nominal_run.tuned.peak_voltage),
-            list(&t.nominal_run.start.steady_state.max_abs_e),
-            list(&t.nominal_run.tuned.steady_state.max_abs_e)
+            opt_list(&t.nominal_run.start.steady_state.max_abs_e),
+            opt_list(&t.nominal_run.tuned.steady_state.max_abs_e)
         ));
         o.push_str(&format!(
             "  {} rounds, {} simulations; replay: rled verify --config {}\n",

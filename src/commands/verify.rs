@@ -2,7 +2,7 @@
 //! controller and `γ`, a JSON report, JUnit XML, exit 1 if any design is falsified.
 
 use crate::app::{complete, header, replay_scenario, validate, with_systems};
-use crate::output::{json_bytes, write_atomic};
+use crate::output::{json_bytes, write_set};
 use crate::progress::Bar;
 use crate::scenario::Scenario;
 use anyhow::Context;
@@ -20,7 +20,7 @@ pub struct VerifyArgs {
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Monte-Carlo samples N per design (overrides verify.samples).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", conflicts_with = "violation_rate")]
     pub samples: Option<u64>,
     /// Choose N so that k = 0 violations bound the violation rate below ε at 1 − β.
     #[arg(long, value_name = "EPS", allow_hyphen_values = true)]
@@ -35,14 +35,15 @@ pub struct VerifyArgs {
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
     /// Controllers, comma-separated (overrides verify.controllers).
-    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = crate::cli::parse_controller)]
     pub controllers: Option<Vec<crate::cli::ControllerArg>>,
     /// γ values, comma-separated (overrides verify.gammas).
     #[arg(
         long,
         value_name = "LIST",
         value_delimiter = ',',
-        allow_hyphen_values = true
+        allow_hyphen_values = true,
+        value_parser = crate::cli::parse_list_number
     )]
     pub gammas: Option<Vec<f64>>,
     /// Sampling period, s (overrides simulation.ts).
@@ -78,6 +79,9 @@ pub struct VerifyArgs {
     /// depend on it.
     #[arg(long, value_name = "N", value_parser = super::parse_threads, allow_hyphen_values = true)]
     pub threads: Option<usize>,
+    /// Run even if the resource estimate exceeds the documented limits (README, "Limits").
+    #[arg(long)]
+    pub force_large: bool,
 }
 
 fn apply_overrides(s: &mut Scenario, a: &VerifyArgs) {
@@ -140,15 +144,29 @@ pub fn parse_shard(text: &str) -> Result<(u64, u64), SynthError> {
 
 /// `rled verify`.
 pub fn run(args: &VerifyArgs) -> anyhow::Result<ExitCode> {
-    super::with_threads(args.threads, || run_on_pool(args))
+    let mut budget = crate::budget::Budget::new("verify", args.force_large);
+    budget.threads(args.threads)?;
+    super::with_threads(args.threads, || run_on_pool(args, budget))
 }
 
-fn run_on_pool(args: &VerifyArgs) -> anyhow::Result<ExitCode> {
+fn run_on_pool(args: &VerifyArgs, mut budget: crate::budget::Budget) -> anyhow::Result<ExitCode> {
     let mut s = super::load_scenario(args.config.as_deref())?;
     apply_overrides(&mut s, args);
     validate(&s)?;
     let shard = args.shard.as_deref().map(parse_shard).transpose()?;
     let n = s.verify.sample_count();
+    let in_shard = match shard {
+        Some((k, m)) => n / m + u64::from(n % m >= k),
+        None => n,
+    };
+    crate::output::check_outputs(
+        args.out.as_deref(),
+        args.junit.as_deref(),
+        args.witness_dir.as_deref(),
+    )?;
+    // A shard runs only the Monte-Carlo phase; the rest is `rled merge`'s.
+    crate::budget::verification(&mut budget, &s, Some(in_shard), shard.is_none())?;
+    budget.finish("verify")?;
     let indices: Vec<u64> = match shard {
         Some((k, m)) => (0..n).filter(|i| i % m == k - 1).collect(),
         None => (0..n).collect(),
@@ -210,23 +228,29 @@ pub fn emit(
     witness_dir: Option<&Path>,
     json: bool,
 ) -> anyhow::Result<ExitCode> {
+    // Everything is rendered first, then written together (or not at all).
+    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
     if let Some(p) = out {
-        write_atomic(p, &json_bytes(report)?)?;
+        files.push((p.to_path_buf(), json_bytes(report)?));
     }
     if let Some(p) = junit {
-        write_atomic(p, junit_xml(report).as_bytes())?;
+        files.push((p.to_path_buf(), junit_xml(report).into_bytes()));
     }
     let mut written = Vec::new();
     if let Some(dir) = witness_dir {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create directory {}", dir.display()))?;
         for d in &report.designs {
             if let Some(w) = d.verdict.as_ref().and_then(|v| v.witness.as_ref()) {
                 let path = dir.join(witness_name(d));
-                write_atomic(&path, witness_toml(s, w)?.as_bytes())?;
+                files.push((path.clone(), witness_toml(s, w)?.into_bytes()));
                 written.push(path);
             }
         }
+    }
+    write_set(&files)?;
+    if let Some(d) = witness_dir {
+        // An empty witness directory still says "no witness".
+        std::fs::create_dir_all(d)
+            .with_context(|| format!("cannot create directory {}", d.display()))?;
     }
     if json {
         print!("{}", String::from_utf8(json_bytes(report)?)?);

@@ -121,28 +121,58 @@ fn check_finite(i: usize, name: &str, xs: &[f64]) -> Result<(), SynthError> {
     } else {
         Err(SynthError::new(
             field(i, name),
-            format!("{xs:?}"),
+            plain(xs),
             "must be finite numbers",
         ))
     }
 }
 
-/// The inertia about the centre of mass as a matrix, checked positive-definite.
-fn inertia_matrix(i: usize, t: &[f64; 6]) -> Result<Matrix3<f64>, SynthError> {
-    check_finite(i, "inertia", t)?;
+/// `[1, 2.5]`: numbers as a scenario or URDF file writes them.
+pub(crate) fn plain(xs: &[f64]) -> String {
+    let v: Vec<String> = xs.iter().map(|x| format!("{x}")).collect();
+    format!("[{}]", v.join(", "))
+}
+
+/// The physical checks of a rigid body's inertia about its centre of mass,
+/// `[ixx, ixy, ixz, iyy, iyz, izz]`, shared by DH tables and URDF links: finite,
+/// positive-definite, and principal moments obeying the triangle inequality
+/// (`I1 + I2 ≥ I3` for every ordering: no body has one moment larger than the other two
+/// together). Returns the matrix.
+pub fn check_inertia(field: &str, t: &[f64; 6]) -> Result<Matrix3<f64>, SynthError> {
+    if !t.iter().all(|x| x.is_finite()) {
+        return Err(SynthError::new(field, plain(t), "must be finite numbers"));
+    }
     let m = Matrix3::new(t[0], t[1], t[2], t[1], t[3], t[4], t[2], t[4], t[5]);
     if m.cholesky().is_none() {
         return Err(SynthError::new(
-            field(i, "inertia"),
-            format!("{t:?}"),
+            field,
+            plain(t),
             "must be positive-definite ([ixx, ixy, ixz, iyy, iyz, izz] about the centre of mass)",
+        ));
+    }
+    let mut e: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
+    e.sort_by(f64::total_cmp);
+    // Relative tolerance for rounding in tables given to a few digits.
+    if e[0] + e[1] < e[2] * (1.0 - 1e-9) {
+        return Err(SynthError::new(
+            field,
+            plain(t),
+            format!(
+                "principal moments {:.4e}, {:.4e}, {:.4e} break the triangle inequality (the two smaller must add up to at least the largest): no rigid body has this inertia",
+                e[0], e[1], e[2]
+            ),
         ));
     }
     Ok(m)
 }
 
-/// Check one row: finite geometry, `mass >= 0`, finite `com`, positive-definite inertia,
-/// finite limits with `lower < upper`.
+/// The inertia about the centre of mass as a matrix, checked positive-definite.
+fn inertia_matrix(i: usize, t: &[f64; 6]) -> Result<Matrix3<f64>, SynthError> {
+    check_inertia(&field(i, "inertia"), t)
+}
+
+/// Check one row: finite geometry, `mass >= 0`, finite `com`, a physical inertia
+/// ([`check_inertia`]), finite limits with `lower < upper`.
 pub fn validate_link(i: usize, l: &DhLink) -> Result<(), SynthError> {
     for (name, x) in [
         ("a", l.a),

@@ -23,12 +23,22 @@ impl SynthError {
     }
 }
 
+/// A number as a person writes it: shortest round-trip digits, in exponent form when it
+/// is very large or very small (`1e-300`, not three hundred zeros).
+pub fn num(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-4..1e9).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
 /// Check that `x` is finite and strictly positive.
 pub fn positive(field: &str, x: f64) -> Result<(), SynthError> {
     if !x.is_finite() {
-        Err(SynthError::new(field, x, "must be a finite number"))
+        Err(SynthError::new(field, num(x), "must be a finite number"))
     } else if x <= 0.0 {
-        Err(SynthError::new(field, x, "must be > 0"))
+        Err(SynthError::new(field, num(x), "must be > 0"))
     } else {
         Ok(())
     }
@@ -37,9 +47,9 @@ pub fn positive(field: &str, x: f64) -> Result<(), SynthError> {
 /// Check that `x` is finite and non-negative.
 pub fn non_negative(field: &str, x: f64) -> Result<(), SynthError> {
     if !x.is_finite() {
-        Err(SynthError::new(field, x, "must be a finite number"))
+        Err(SynthError::new(field, num(x), "must be a finite number"))
     } else if x < 0.0 {
-        Err(SynthError::new(field, x, "must be >= 0"))
+        Err(SynthError::new(field, num(x), "must be >= 0"))
     } else {
         Ok(())
     }
@@ -50,7 +60,7 @@ pub fn finite(field: &str, x: f64) -> Result<(), SynthError> {
     if x.is_finite() {
         Ok(())
     } else {
-        Err(SynthError::new(field, x, "must be a finite number"))
+        Err(SynthError::new(field, num(x), "must be a finite number"))
     }
 }
 
@@ -65,4 +75,15 @@ pub fn length(field: &str, got: usize, n: usize) -> Result<(), SynthError> {
             format!("must have exactly {n} entries"),
         ))
     }
+}
+
+/// Serde helper: a list of exactly `K` numbers (serde's fixed-size arrays would silently
+/// ignore extra entries). Use as `#[serde(deserialize_with = "exact_array")]`.
+pub fn exact_array<'de, D: serde::Deserializer<'de>, const K: usize>(
+    d: D,
+) -> Result<[f64; K], D::Error> {
+    let v = <Vec<f64> as serde::Deserialize>::deserialize(d)?;
+    <[f64; K]>::try_from(v.as_slice()).map_err(|_| {
+        serde::de::Error::custom(format!("must have exactly {K} entries, got {}", v.len()))
+    })
 }

@@ -95,8 +95,10 @@ pub struct Gains {
     /// Attenuation level `γ > 0` of RBL and RAL (RB ignores it).
     pub gamma: f64,
     /// `[ζ0, ζ1, ζ2]` of `ρΔf = ζ2 s² + ζ1 s + ζ0`, all `≥ 0`.
+    #[serde(deserialize_with = "crate::error::exact_array")]
     pub zeta: [f64; 3],
     /// `[ξ0, ξ1, ξ2, ξ3, ξ4]` of `ρId = ξ4 s³ + ξ3 s² + ξ2 s + ξ1 ‖η‖ + ξ0`, all `≥ 0`.
+    #[serde(deserialize_with = "crate::error::exact_array")]
     pub xi: [f64; 5],
     /// `λmax` of `M(θ)` (Assumption 3), kg·m², used by RAL.
     pub lambda_max: f64,

@@ -14,7 +14,7 @@ use crate::arm::Params;
 use crate::chain::{RevoluteJoint, SerialChain, chain_params};
 use crate::error::SynthError;
 use crate::spatial::{Inertial, Pose, inertial_from_com, inertial_in_parent, rpy};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use std::collections::{HashMap, HashSet};
 
 /// A serial arm read from URDF: the chain and its parameters.
@@ -45,7 +45,11 @@ fn finite_pose(what: &str, p: &urdf_rs::Pose) -> Result<(), SynthError> {
     } else {
         Err(err(
             what,
-            format!("xyz {:?} rpy {:?}", p.xyz.0, p.rpy.0),
+            format!(
+                "xyz {} rpy {}",
+                crate::dh::plain(&p.xyz.0),
+                crate::dh::plain(&p.rpy.0)
+            ),
             "must be finite numbers",
         ))
     }
@@ -59,7 +63,7 @@ fn link_inertial(link: &urdf_rs::Link) -> Result<Option<Inertial>, SynthError> {
     if !vals.iter().all(|x| x.is_finite()) {
         return Err(err(
             format!("link {} <inertial>", link.name),
-            format!("{vals:?}"),
+            crate::dh::plain(&vals),
             "must be finite numbers",
         ));
     }
@@ -74,9 +78,11 @@ fn link_inertial(link: &urdf_rs::Link) -> Result<Option<Inertial>, SynthError> {
     if i.mass.value == 0.0 && vals[1..].iter().all(|x| *x == 0.0) {
         return Ok(None);
     }
-    let ic = Matrix3::new(
-        t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
-    );
+    // The same physical checks as a DH table's.
+    let ic = crate::dh::check_inertia(
+        &format!("link {} <inertia>", link.name),
+        &[t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz],
+    )?;
     let o = pose(&i.origin);
     // Inertia about the centre of mass, given in the inertial frame; rotate to the link frame.
     let ic_link = o.r * ic * o.r.transpose();
@@ -114,6 +120,13 @@ fn walk(text: &str) -> Result<Walked, SynthError> {
                 ));
             }
         }
+        if j.parent.link == j.child.link {
+            return Err(err(
+                format!("joint {}", j.name),
+                format!("parent {} child {}", j.parent.link, j.child.link),
+                "a joint cannot connect a link to itself",
+            ));
+        }
         for l in [&j.parent.link, &j.child.link] {
             if !links.contains_key(l.as_str()) {
                 return Err(err(
@@ -150,7 +163,7 @@ fn walk(text: &str) -> Result<Walked, SynthError> {
         many => {
             return Err(err(
                 "URDF",
-                format!("roots {many:?}"),
+                format!("roots {}", many.join(", ")),
                 "the links form more than one tree",
             ));
         }
@@ -191,8 +204,12 @@ fn walk(text: &str) -> Result<Walked, SynthError> {
             return Err(err(
                 format!("link {link}"),
                 format!(
-                    "moving joints {:?}",
-                    moving.iter().map(|j| &j.name).collect::<Vec<_>>()
+                    "moving joints {}",
+                    moving
+                        .iter()
+                        .map(|j| j.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
                 "branches: rled handles serial chains",
             ));
@@ -215,12 +232,26 @@ fn walk(text: &str) -> Result<Walked, SynthError> {
             if !(axis.iter().all(|x| x.is_finite()) && axis.norm() > 0.0) {
                 return Err(err(
                     format!("joint {} <axis>", j.name),
-                    format!("{:?}", j.axis.xyz.0),
+                    crate::dh::plain(&j.axis.xyz.0),
                     "must be a non-zero finite vector",
                 ));
             }
             let limits = if j.joint_type == urdf_rs::JointType::Revolute {
                 let (lo, hi) = (j.limit.lower, j.limit.upper);
+                if !(lo.is_finite() && hi.is_finite()) {
+                    return Err(err(
+                        format!("joint {} <limit>", j.name),
+                        format!("lower {lo} upper {hi}"),
+                        "must be finite numbers",
+                    ));
+                }
+                if lo > hi {
+                    return Err(err(
+                        format!("joint {} <limit>", j.name),
+                        format!("lower {lo} upper {hi}"),
+                        "must have lower <= upper",
+                    ));
+                }
                 if lo.is_finite() && hi.is_finite() && lo < hi {
                     Some((lo, hi))
                 } else {
@@ -260,6 +291,17 @@ fn walk(text: &str) -> Result<Walked, SynthError> {
                 false,
             ));
         }
+    }
+    if let Some(l) = robot
+        .links
+        .iter()
+        .find(|l| !visited.contains(l.name.as_str()))
+    {
+        return Err(err(
+            format!("link {}", l.name),
+            "not reached from the root",
+            "it lies on a loop of joints: the model must be a tree",
+        ));
     }
     if out.joints.is_empty() {
         return Err(err(

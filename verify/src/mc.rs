@@ -35,6 +35,10 @@ pub enum RowsKept {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SearchSettings {
+    /// Run the search at all (`search = false` in `[verify]`, or `enabled = false` here,
+    /// turns it off explicitly; its lists must then be left as they are or empty).
+    #[serde(skip_serializing_if = "is_true")]
+    pub enabled: bool,
     /// Energy levels as fractions of `distribution.energy_max`.
     pub energy_levels: Vec<f64>,
     /// Segments per joint of the piecewise-constant basis, coarse to fine.
@@ -50,9 +54,37 @@ pub struct SearchSettings {
     pub payload: bool,
 }
 
+fn is_true(b: &bool) -> bool {
+    *b
+}
+
+/// `[verify.search]` as a table, or `search = true/false` in `[verify]`.
+fn search_table_or_flag<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<SearchSettings, D::Error> {
+    struct V;
+    impl<'de> serde::de::Visitor<'de> for V {
+        type Value = SearchSettings;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a [verify.search] table, or true / false")
+        }
+        fn visit_bool<E: serde::de::Error>(self, on: bool) -> Result<SearchSettings, E> {
+            Ok(SearchSettings {
+                enabled: on,
+                ..SearchSettings::default()
+            })
+        }
+        fn visit_map<M: serde::de::MapAccess<'de>>(self, m: M) -> Result<SearchSettings, M::Error> {
+            SearchSettings::deserialize(serde::de::value::MapAccessDeserializer::new(m))
+        }
+    }
+    d.deserialize_any(V)
+}
+
 impl Default for SearchSettings {
     fn default() -> Self {
         Self {
+            enabled: true,
             energy_levels: vec![1.0, 0.1, 0.01],
             segments: vec![4, 8, 16, 32, 64],
             evaluations_per_stage: 40,
@@ -125,7 +157,8 @@ pub struct VerifySettings {
     pub dissipation: bool,
     /// The scenario distribution.
     pub distribution: Distribution,
-    /// The worst-case search.
+    /// The worst-case search (`search = false`: none).
+    #[serde(deserialize_with = "search_table_or_flag")]
     pub search: SearchSettings,
     /// The sampling-rate sensitivity.
     pub sensitivity: SensitivitySettings,
@@ -170,6 +203,24 @@ impl VerifySettings {
         }
         for (i, g) in self.gammas.iter().enumerate() {
             positive(&format!("verify.gammas[{i}]"), *g)?;
+            if let Some(j) = self.gammas[..i].iter().position(|h| h == g) {
+                return Err(SynthError::new(
+                    format!("verify.gammas[{i}]"),
+                    g,
+                    format!("is listed twice (also verify.gammas[{j}]): each design runs once"),
+                ));
+            }
+        }
+        for (i, c) in self.controllers.iter().enumerate() {
+            if let Some(j) = self.controllers[..i].iter().position(|d| d == c) {
+                return Err(SynthError::new(
+                    format!("verify.controllers[{i}]"),
+                    c,
+                    format!(
+                        "is listed twice (also verify.controllers[{j}]): each design runs once"
+                    ),
+                ));
+            }
         }
         if !(self.beta > 0.0 && self.beta < 1.0) {
             return Err(SynthError::new(
@@ -191,6 +242,20 @@ impl VerifySettings {
         }
         self.distribution.validate(arm_payload_max)?;
         let s = &self.search;
+        if s.enabled {
+            for (field, empty) in [
+                ("verify.search.energy_levels", s.energy_levels.is_empty()),
+                ("verify.search.segments", s.segments.is_empty()),
+            ] {
+                if empty {
+                    return Err(SynthError::new(
+                        field,
+                        "[]",
+                        "an empty list would skip the worst-case search silently: list at least one entry, or set `search = false` in [verify]",
+                    ));
+                }
+            }
+        }
         for (i, l) in s.energy_levels.iter().enumerate() {
             positive(&format!("verify.search.energy_levels[{i}]"), *l)?;
             if *l > 1.0 {
@@ -198,6 +263,16 @@ impl VerifySettings {
                     format!("verify.search.energy_levels[{i}]"),
                     l,
                     "is a fraction of distribution.energy_max: must be <= 1",
+                ));
+            }
+        }
+        // Positive first: the refinement check divides by the previous entry.
+        for (i, &n) in s.segments.iter().enumerate() {
+            if n == 0 {
+                return Err(SynthError::new(
+                    format!("verify.search.segments[{i}]"),
+                    0,
+                    "must be >= 1",
                 ));
             }
         }
@@ -209,13 +284,6 @@ impl VerifySettings {
                     "each refinement must be a multiple of the previous one",
                 ));
             }
-        }
-        if s.segments.first() == Some(&0) {
-            return Err(SynthError::new(
-                "verify.search.segments[0]",
-                0,
-                "must be >= 1",
-            ));
         }
         if s.population < 2 {
             return Err(SynthError::new(
@@ -550,7 +618,11 @@ pub fn finish(
         * vs.search.population;
     let per_design =
         (vs.search.energy_levels.len() * vs.search.segments.len() * stage_evals) as u64;
-    let searching = designs.iter().filter(|d| d.gamma().is_some()).count() as u64;
+    let searching = if vs.search.enabled {
+        designs.iter().filter(|d| d.gamma().is_some()).count() as u64
+    } else {
+        0
+    };
     progress.phase("worst-case search", searching * per_design);
     designs
         .par_iter()
@@ -582,7 +654,7 @@ fn finish_design(
         .collect();
 
     // The worst-case search (γ designs only).
-    let search = gamma.map(|_| {
+    let search = gamma.filter(|_| vs.search.enabled).map(|_| {
         let starts: Vec<Probe> = std::iter::once(nominal.clone())
             .chain(worst_probes.iter().take(vs.search.starts).cloned())
             .collect();

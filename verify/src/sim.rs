@@ -108,10 +108,13 @@ pub struct L2Figures {
 pub struct SteadyState {
     /// Start of the window, s.
     pub from: f64,
-    /// `max |e_i|` per joint, rad.
-    pub max_abs_e: Vec<f64>,
-    /// RMS of `e_i` per joint, rad.
-    pub rms_e: Vec<f64>,
+    /// `max |e_i|` per joint, rad; `None` when the run diverged.
+    pub max_abs_e: Option<Vec<f64>>,
+    /// RMS of `e_i` per joint, rad; `None` when the run diverged.
+    pub rms_e: Option<Vec<f64>>,
+    /// Why there are no figures (a diverged run has no steady state).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub missing: Option<String>,
 }
 
 /// The proof's own evidence along a run: the dissipation inequality (30) in integrated
@@ -456,7 +459,9 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
 
     let mut trace = opts.trace.then(|| Trace {
         columns: trace_columns(N, if kind == ControllerKind::Ral { P } else { 0 }),
-        rows: Vec::with_capacity(periods / settings.trace_every + 2),
+        // Grown as needed beyond 65 536 rows: the capacity is a hint, never an allocation
+        // of the whole (possibly forced, huge) horizon up front.
+        rows: Vec::with_capacity((periods / settings.trace_every + 2).min(1 << 16)),
     });
 
     let mut peak_v = Vector::<N>::zeros();
@@ -574,7 +579,7 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
             let Some(xn) = next else {
                 outcome = Outcome::Diverged;
                 diverged_at = Some(t0);
-                reason = Some("inertia matrix not positive-definite".into());
+                reason = Some(stage_failure(plant, &x));
                 break 'periods;
             };
             let zn = xn.zz.max(0.0).sqrt();
@@ -684,17 +689,20 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
         spec_holds: gamma.map(|_| completed && eps0_req <= eps0),
         steady_state: SteadyState {
             from: steady_from,
-            max_abs_e: ss_max.iter().copied().collect(),
-            rms_e: ss_sq
-                .iter()
-                .map(|s| {
-                    if ss_n > 0 {
-                        (s / ss_n as f64).sqrt()
-                    } else {
-                        0.0
-                    }
-                })
-                .collect(),
+            max_abs_e: completed.then(|| ss_max.iter().copied().collect()),
+            rms_e: completed.then(|| {
+                ss_sq
+                    .iter()
+                    .map(|s| {
+                        if ss_n > 0 {
+                            (s / ss_n as f64).sqrt()
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            }),
+            missing: diverged_at.map(|t| format!("the run diverged at t = {t} s")),
         },
         peak_voltage: peak_v.iter().copied().collect(),
         final_params: (kind == ControllerKind::Ral).then(|| lstate.a_hat.iter().copied().collect()),
@@ -713,6 +721,28 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
         }),
     };
     (summary, trace)
+}
+
+/// Why an RK4 step from `x` failed (a stage's forward dynamics had no solution): the
+/// inertia matrix at the step's start, or a stage that left the finite range.
+fn stage_failure<A: Arm<N, P>, const N: usize, const P: usize>(
+    plant: &Plant<A, N, P>,
+    x: &X<N>,
+) -> String {
+    let list = |v: &Vector<N>| {
+        let s: Vec<String> = v.iter().map(|x| format!("{x:.4}")).collect();
+        format!("[{}]", s.join(", "))
+    };
+    if plant
+        .arm
+        .mass_matrix(&plant.params, &x.q)
+        .cholesky()
+        .is_none()
+    {
+        format!("inertia matrix not positive-definite at θ = {}", list(&x.q))
+    } else {
+        "the state overflowed within one RK4 step (a stage was not finite)".into()
+    }
 }
 
 fn ratio_of(a: usize, b: usize) -> f64 {

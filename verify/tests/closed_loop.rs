@@ -185,7 +185,13 @@ fn error_decays_without_disturbance() {
             .filter(|(t, _)| (0.9..1.1).contains(*t))
             .map(|(_, (a, b))| a.abs().max(b.abs()))
             .fold(0.0, f64::max);
-        let late = r.steady_state.max_abs_e.iter().copied().fold(0.0, f64::max);
+        let late = r
+            .steady_state
+            .max_abs_e
+            .iter()
+            .flatten()
+            .copied()
+            .fold(0.0, f64::max);
         assert!(
             late < early / 100.0,
             "{kind}: max |e| near t = 1 s {early:e}, after 4 s {late:e}"
@@ -214,7 +220,13 @@ fn paper_xi0_zero_leaves_a_residual_error() {
             dissipation: true,
         },
     );
-    let late = r.steady_state.max_abs_e.iter().copied().fold(0.0, f64::max);
+    let late = r
+        .steady_state
+        .max_abs_e
+        .iter()
+        .flatten()
+        .copied()
+        .fold(0.0, f64::max);
     let d = r.dissipation.unwrap();
     assert!(late > 1e-4, "residual error {late:e}");
     assert!(
