@@ -11,6 +11,7 @@ pub fn run(args: &InitArgs) -> anyhow::Result<ExitCode> {
     match &args.out {
         None => print!("{text}"),
         Some(path) => {
+            crate::output::check_file("--out", path)?;
             if path.exists() && !args.force {
                 anyhow::bail!(
                     "--out {}: file exists; pass --force to overwrite it",
