@@ -454,7 +454,9 @@ fn class5_output_paths_are_checked_before_the_work() {
 /// --force is documented.
 #[test]
 fn class6_readme_matches_the_cli() {
-    let readme = std::fs::read_to_string(repo("README.md")).unwrap();
+    let readme = std::fs::read_to_string(repo("README.md"))
+        .unwrap()
+        .replace('\n', " ");
     assert!(
         readme.contains("init --force"),
         "README documents init --force"
