@@ -10,10 +10,27 @@ use rled_verify::{
     ArmSystem, Plant, Probe, Progress, RunOptions, RunSummary, TestSystem, Trace, simulate,
 };
 
+/// Largest `verify.distribution.energy_max`, N²m²s.
+pub const MAX_ENERGY: f64 = 1e12;
+
 /// Check a scenario for `rled verify`.
 pub fn validate(s: &Scenario) -> anyhow::Result<()> {
     s.validate()?;
     s.verify.validate(s.arm.payload_max)?;
+    for (i, &g) in s.verify.gammas.iter().enumerate() {
+        crate::scenario::gamma_bounded(&format!("verify.gammas[{i}]"), g)?;
+    }
+    // The samples' and the search's disturbances scale with √energy; beyond this their
+    // squares approach overflow and their witnesses could not be replayed.
+    let e = s.verify.distribution.energy_max;
+    if e > MAX_ENERGY {
+        return Err(rled_synth::SynthError::new(
+            "verify.distribution.energy_max",
+            rled_synth::error::num(e),
+            format!("must be at most {MAX_ENERGY:e} N²m²s (disturbances beyond any arm)"),
+        )
+        .into());
+    }
     Ok(())
 }
 

@@ -30,18 +30,22 @@ pub const MAX_BYTES: f64 = 4.0 * 1024.0 * 1024.0 * 1024.0;
 pub const MAX_THREADS_PER_CORE: usize = 4;
 /// Sampling periods of one run that can be counted exactly (never lifted).
 pub const MAX_PERIODS: f64 = 9.007_199_254_740_992e15; // 2^53
+/// Largest input file read (scenario, URDF, bounds.json, verify reports): 1 GiB. Reading
+/// stops there, so `--config /dev/zero` is refused instead of filling the memory.
+pub const MAX_INPUT_BYTES: u64 = 1 << 30;
 /// Jobs estimated to take longer than this print their estimate on stderr, s.
 pub const ANNOUNCE_SECONDS: f64 = 10.0;
 
 /// Rough single-core cost of one RK4 stage, s, for an arm with `joints` joints (the
-/// paper's closed-form arm for 2; a serial chain otherwise). Measured on the development
-/// machine (`rled simulate` wall times); an estimate, not a promise.
+/// paper's closed-form arm, or a serial chain). From the user CPU time of `rled simulate`
+/// on the development machine (shared, 2 cores): the paper's arm 4·10⁶ stages in 0.11 s,
+/// the 6-joint `examples/arm6.toml` 4·10⁷ stages in 4.3 s. An estimate, not a promise.
 pub fn seconds_per_stage(joints: usize, chain: bool) -> f64 {
     if chain {
-        // Forward dynamics of a chain: CRBA + Newton–Euler, roughly quadratic in N.
-        2.0e-7 + 6.0e-8 * (joints * joints) as f64
+        // Forward dynamics of a chain (CRBA, Newton–Euler, Cholesky), about quadratic in N.
+        2.0e-8 + 2.5e-9 * (joints * joints) as f64
     } else {
-        6.0e-8
+        3.0e-8
     }
 }
 
@@ -112,6 +116,22 @@ fn sci(x: f64) -> String {
     } else {
         format!("{x:.2e}")
     }
+}
+
+/// Read a whole input file as text, at most [`MAX_INPUT_BYTES`]; the errors name the file.
+pub fn read_input(path: &std::path::Path) -> std::io::Result<String> {
+    use std::io::Read;
+    let mut text = String::new();
+    std::fs::File::open(path)?
+        .take(MAX_INPUT_BYTES + 1)
+        .read_to_string(&mut text)?;
+    if text.len() as u64 > MAX_INPUT_BYTES {
+        return Err(std::io::Error::other(format!(
+            "larger than {} GiB (the limit for an input file)",
+            MAX_INPUT_BYTES >> 30
+        )));
+    }
+    Ok(text)
 }
 
 /// Cores available to this process.
@@ -454,7 +474,7 @@ pub fn verification(
     let sim = &s.simulation;
     let d = &v.distribution;
     let run = RunShape {
-        horizon: (d.run_horizon(), "verify.distribution.horizon"),
+        horizon: (d.run_horizon(), "verify.distribution.horizon + tail"),
         ts: (sim.ts, "simulation.ts"),
         substeps: (sim.substeps, "simulation.substeps"),
     };

@@ -39,6 +39,15 @@ pub fn check_file(flag: &str, path: &Path) -> anyhow::Result<()> {
     if path.is_dir() {
         anyhow::bail!("{flag} {shown}: is a directory; a file name is wanted here");
     }
+    // The file is replaced by a rename: refuse to replace a device, FIFO or socket
+    // (`--out /dev/null` would otherwise become a regular file).
+    if let Ok(m) = std::fs::symlink_metadata(path) {
+        if !m.is_file() && !m.file_type().is_symlink() {
+            anyhow::bail!(
+                "{flag} {shown}: exists and is not a regular file (outputs replace the file)"
+            );
+        }
+    }
     let dir = parent_of(path);
     if !dir.exists() {
         anyhow::bail!("{flag} {shown}: directory {} does not exist", dir.display());

@@ -301,7 +301,7 @@ impl Scenario {
     /// `arm.urdf`) relative to the file, reading the URDF, and deriving the gains left
     /// as empty lists. Errors name the file, the line and the key.
     pub fn from_file(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::budget::read_input(path)
             .with_context(|| format!("cannot read scenario file {}", path.display()))?;
         let mut s =
             Self::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
@@ -416,7 +416,7 @@ impl Scenario {
             SynthError::new("arm.urdf", "<missing>", "is required with model = \"urdf\"")
         })?;
         a.reject_params("model = \"urdf\": the parameters come from the URDF")?;
-        let text = std::fs::read_to_string(path)
+        let text = crate::budget::read_input(path)
             .with_context(|| format!("arm.urdf: cannot read {}", path.display()))?;
         let urdf_err = |e: SynthError| anyhow::anyhow!("arm.urdf {}: {e}", path.display());
         for (field, given) in [
@@ -615,6 +615,7 @@ impl Scenario {
         let period = self.trajectory_for::<N>()?.period;
         self.trajectory_bounded()?;
         self.gains.validate(P)?;
+        gamma_bounded("gains.gamma", self.gains.gamma)?;
         self.disturbance.build::<N>()?;
         disturbance_bounded(&self.disturbance)?;
         self.simulation.validate(N, period)?;
@@ -768,6 +769,21 @@ pub fn disturbance_bounded(d: &rled_verify::DisturbanceSpec) -> Result<(), Synth
             Ok(())
         }
     }
+}
+
+/// Smallest `γ`: the laws' gains grow as `1/γ²`, which must stay far from overflow.
+pub const MIN_GAMMA: f64 = 1e-9;
+
+/// `γ ≥ MIN_GAMMA` (after the positivity check).
+pub fn gamma_bounded(field: &str, g: f64) -> Result<(), SynthError> {
+    if g < MIN_GAMMA {
+        return Err(SynthError::new(
+            field,
+            rled_synth::error::num(g),
+            format!("must be at least {MIN_GAMMA:e} (the laws' gains grow as 1/γ²)"),
+        ));
+    }
+    Ok(())
 }
 
 /// `[1, 2.5, -3]`: numbers as the scenario file writes them (never Rust debug text).

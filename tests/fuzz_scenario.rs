@@ -299,7 +299,7 @@ proptest! {
             }
             Ok(s) => s,
         };
-        if let Err(e) = rled::commands::verify::validate(&s) {
+        if let Err(e) = rled::app::validate(&s) {
             one_line(&format!("{e:#}"));
             return Ok(());
         }

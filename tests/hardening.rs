@@ -501,3 +501,69 @@ fn search_off_and_plain_progress() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("rled verify: monte carlo 4/4 (100%)"), "{err}");
 }
+
+/// Inputs found while hardening, beyond the list.
+#[test]
+fn further_inputs_found_while_hardening() {
+    refused(
+        "sens-ts",
+        &[("s.toml", "[verify.sensitivity]\nts = [1e-300]\n")],
+        &["verify", "--config", "s.toml"],
+        &["verify.sensitivity.ts[0] = 1e-300", "RK4 stages"],
+    );
+    refused(
+        "sens-ts-min",
+        &[("s.toml", "[verify.sensitivity]\nts_min = 1e-300\n")],
+        &["verify", "--config", "s.toml"],
+        &["verify.sensitivity.ts_min = 1e-300"],
+    );
+    refused(
+        "dist-horizon",
+        &[("s.toml", "[verify.distribution]\nhorizon = 1e15\n")],
+        &["verify", "--config", "s.toml"],
+        &["verify.distribution.horizon"],
+    );
+    refused(
+        "starts",
+        &[("s.toml", "[verify.search]\nstarts = 1000000000000\n")],
+        &["verify", "--config", "s.toml"],
+        &["search runs per design"],
+    );
+    refused(
+        "energy",
+        &[("s.toml", "[verify.distribution]\nenergy_max = 1e300\n")],
+        &["verify", "--config", "s.toml"],
+        &["verify.distribution.energy_max = 1e300"],
+    );
+    // An existing non-regular file (here a FIFO; `/dev/null` alike) is not replaced.
+    let d = workdir("fifo");
+    let made = Command::new("mkfifo")
+        .arg(d.join("pipe"))
+        .status()
+        .is_ok_and(|s| s.success());
+    if made {
+        refused_in(
+            &d,
+            &["bounds", "--samples", "500", "--out", "pipe"],
+            &[],
+            &["--out pipe", "not a regular file"],
+        );
+    }
+}
+
+/// A γ so small that the laws' 1/γ² gains overflow is refused, not run into NaN.
+#[test]
+fn tiny_gamma_is_refused() {
+    refused(
+        "gamma",
+        &[],
+        &["simulate", "--gamma", "1e-300"],
+        &["gains.gamma = 1e-300"],
+    );
+    refused(
+        "gammas",
+        &[],
+        &["verify", "--gammas", "0.3,1e-300"],
+        &["verify.gammas[1] = 1e-300"],
+    );
+}

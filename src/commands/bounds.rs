@@ -117,7 +117,7 @@ fn run_on_pool(args: &BoundsArgs, mut budget: crate::budget::Budget) -> anyhow::
 /// `selected` constants (λmax: the certified bound over RAL's box). The file must have been
 /// computed at the same `γ` (the constants depend on it through `k_y`).
 pub fn apply_bounds_file(path: &Path, gains: &mut Gains) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::budget::read_input(path)
         .with_context(|| format!("cannot read bounds file {}", path.display()))?;
     let value: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a JSON document", path.display()))?;
@@ -143,7 +143,7 @@ pub fn apply_bounds_file_for(
     kind: ControllerKind,
     gains: &mut Gains,
 ) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::budget::read_input(path)
         .with_context(|| format!("cannot read bounds file {}", path.display()))?;
     let report: BoundsReport = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a complete bounds.json", path.display()))?;

@@ -54,8 +54,9 @@ fn run_on_pool(args: &MergeArgs, mut budget: crate::budget::Budget) -> anyhow::R
     )?;
     let mut shards: Vec<(PathBuf, Report, u64, u64)> = Vec::new();
     for f in &args.files {
-        let text = std::fs::read(f).with_context(|| format!("cannot read {}", f.display()))?;
-        let r: Report = serde_json::from_slice(&text)
+        let text =
+            crate::budget::read_input(f).with_context(|| format!("cannot read {}", f.display()))?;
+        let r: Report = serde_json::from_str(&text)
             .map_err(|e| anyhow::anyhow!("{}: not an rled verify report: {e}", f.display()))?;
         if r.schema_version != SCHEMA_VERSION {
             bail!(

@@ -38,7 +38,7 @@ pub struct ReportArgs {
 
 /// Read and check a verify report.
 pub fn load_report(path: &Path) -> anyhow::Result<Report> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::budget::read_input(path)
         .with_context(|| format!("cannot read report {}", path.display()))?;
     let value: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a JSON document", path.display()))?;

@@ -96,7 +96,7 @@ pub fn human(r: &RunSummary) -> String {
         k => format!(
             "{} (γ = {})",
             k.name().to_uppercase(),
-            r.gamma.unwrap_or(f64::NAN)
+            rled_synth::error::num(r.gamma.unwrap_or(f64::NAN))
         ),
     };
     let outcome = match r.diverged_at {
@@ -108,7 +108,9 @@ pub fn human(r: &RunSummary) -> String {
     };
     o.push_str(&format!(
         "{name}, ts = {} s, {} substeps, horizon {} s: {outcome}\n",
-        r.ts, r.substeps, r.horizon
+        rled_synth::error::num(r.ts),
+        r.substeps,
+        rled_synth::error::num(r.horizon)
     ));
     let l = &r.l2;
     o.push_str(&format!(
