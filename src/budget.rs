@@ -570,13 +570,14 @@ mod tests {
     fn run_over_the_limit_names_the_field_that_drives_it() {
         let mut b = Budget::new("simulate", false);
         let run = RunShape {
-            horizon: (1e15, "simulation.horizon"),
+            horizon: (1e6, "simulation.horizon"),
             ts: (1e-3, "simulation.ts"),
             substeps: (10, "simulation.substeps"),
         };
         let e = b.runs(&run, 1.0, 2, false).unwrap_err().to_string();
+        // 10⁹ periods × 10 substeps × 4 stages.
         assert!(
-            e.starts_with("simulation.horizon = 1000000000000000:"),
+            e.starts_with("simulation.horizon = 1000000: one run needs 4.00e10 RK4 stages"),
             "{e}"
         );
         // The same run is accepted with --force-large.

@@ -437,7 +437,7 @@ fn bad_dh_is_bad_input() {
                 "inertia = [0.0004, 0.0, 0.0, 0.0070, 0.0, -0.0070]",
                 1,
             ),
-            "arm.links[1].inertia = [0.0004, 0.0, 0.0, 0.007, 0.0, -0.007]: must be positive-definite",
+            "arm.links[1].inertia = [0.0004, 0, 0, 0.007, 0, -0.007]: must be positive-definite",
         ),
         (
             "inertia-len",

@@ -256,12 +256,6 @@ fn class3_wrong_input_is_no_longer_accepted_silently() {
     // URDF links get the DH table's physical checks.
     let upper = r#"ixx="0.0004" ixy="0" ixz="0" iyy="0.0070" iyz="0" izz="0.0070""#;
     urdf_case(
-        "triangle",
-        upper,
-        r#"ixx="0.0004" ixy="0" ixz="0" iyy="0.0070" iyz="0" izz="0.0200""#,
-        &["link upper_arm <inertia>", "triangle inequality"],
-    );
-    urdf_case(
         "negative",
         upper,
         r#"ixx="-0.0004" ixy="0" ixz="0" iyy="0.0070" iyz="0" izz="0.0070""#,
@@ -279,20 +273,20 @@ fn class3_wrong_input_is_no_longer_accepted_silently() {
         r#"<parent link="forearm"/>"#,
         &["joint elbow", "itself"],
     );
-    // The DH path refuses the same inertia.
+    // The DH path refuses the same inertia with the same message.
     let dh = std::fs::read_to_string(repo("examples/arm3_dh.toml")).unwrap();
     let first = dh.find("inertia = [").expect("a DH inertia");
     let end = first + dh[first..].find(']').unwrap() + 1;
     let bad = format!(
-        "{}inertia = [0.0004, 0, 0, 0.007, 0, 0.02]{}",
+        "{}inertia = [-0.0004, 0, 0, 0.007, 0, 0.007]{}",
         &dh[..first],
         &dh[end..]
     );
     refused(
-        "dh-triangle",
+        "dh-negative",
         &[("dh.toml", &bad)],
         &["simulate", "--config", "dh.toml"],
-        &["arm.links[0].inertia", "triangle inequality"],
+        &["arm.links[0].inertia", "positive-definite"],
     );
 }
 

@@ -139,6 +139,9 @@ pub struct Timings {
 
 /// `rled tune`.
 pub fn run(args: &TuneArgs) -> anyhow::Result<ExitCode> {
+    // RAYON_NUM_THREADS and --threads against the cores (the per-round verify budget is
+    // `crate::budget::verification`, not yet summed over the rounds here).
+    crate::budget::Budget::new("tune", false).threads(args.threads)?;
     super::with_threads(args.threads, || run_on_pool(args))
 }
 
@@ -210,9 +213,7 @@ fn prepare(args: &TuneArgs) -> anyhow::Result<(Scenario, Vec<ControllerKind>, Ve
         s.tune.validate(c, &s.gains)?;
     }
     if let Some(dir) = &args.out {
-        if dir.exists() && !dir.is_dir() {
-            anyhow::bail!("--out {}: exists and is not a directory", dir.display());
-        }
+        crate::output::check_dir("--out", dir)?;
     }
     Ok((s, controllers, gammas))
 }

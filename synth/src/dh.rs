@@ -133,11 +133,11 @@ pub(crate) fn plain(xs: &[f64]) -> String {
     format!("[{}]", v.join(", "))
 }
 
-/// The physical checks of a rigid body's inertia about its centre of mass,
-/// `[ixx, ixy, ixz, iyy, iyz, izz]`, shared by DH tables and URDF links: finite,
-/// positive-definite, and principal moments obeying the triangle inequality
-/// (`I1 + I2 ≥ I3` for every ordering: no body has one moment larger than the other two
-/// together). Returns the matrix.
+/// The physical checks of a link's inertia about its centre of mass,
+/// `[ixx, ixy, ixz, iyy, iyz, izz]`, shared by DH tables and URDF links: finite and
+/// positive-definite. Returns the matrix. (The triangle inequality of a rigid body's
+/// principal moments is not required: identified models such as the paper's arm lump
+/// the motors' reflected rotor inertia into the joint-axis moment and break it.)
 pub fn check_inertia(field: &str, t: &[f64; 6]) -> Result<Matrix3<f64>, SynthError> {
     if !t.iter().all(|x| x.is_finite()) {
         return Err(SynthError::new(field, plain(t), "must be finite numbers"));
@@ -148,19 +148,6 @@ pub fn check_inertia(field: &str, t: &[f64; 6]) -> Result<Matrix3<f64>, SynthErr
             field,
             plain(t),
             "must be positive-definite ([ixx, ixy, ixz, iyy, iyz, izz] about the centre of mass)",
-        ));
-    }
-    let mut e: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
-    e.sort_by(f64::total_cmp);
-    // Relative tolerance for rounding in tables given to a few digits.
-    if e[0] + e[1] < e[2] * (1.0 - 1e-9) {
-        return Err(SynthError::new(
-            field,
-            plain(t),
-            format!(
-                "principal moments {:.4e}, {:.4e}, {:.4e} break the triangle inequality (the two smaller must add up to at least the largest): no rigid body has this inertia",
-                e[0], e[1], e[2]
-            ),
         ));
     }
     Ok(m)
