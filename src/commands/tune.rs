@@ -139,6 +139,9 @@ pub struct Timings {
 
 /// `rled tune`.
 pub fn run(args: &TuneArgs) -> anyhow::Result<ExitCode> {
+    // RAYON_NUM_THREADS and --threads against the cores (the per-round verify budget is
+    // `crate::budget::verification`, not yet summed over the rounds here).
+    crate::budget::Budget::new("tune", false).threads(args.threads)?;
     super::with_threads(args.threads, || run_on_pool(args))
 }
 
@@ -210,9 +213,7 @@ fn prepare(args: &TuneArgs) -> anyhow::Result<(Scenario, Vec<ControllerKind>, Ve
         s.tune.validate(c, &s.gains)?;
     }
     if let Some(dir) = &args.out {
-        if dir.exists() && !dir.is_dir() {
-            anyhow::bail!("--out {}: exists and is not a directory", dir.display());
-        }
+        crate::output::check_dir("--out", dir)?;
     }
     Ok((s, controllers, gammas))
 }
@@ -410,6 +411,11 @@ fn words(r: &rled_verify::report::Report) -> String {
     }
 }
 
+/// A list, or `none (diverged)` for a run without steady-state figures.
+fn opt_list(xs: &Option<Vec<f64>>) -> String {
+    xs.as_deref().map_or("none (diverged)".into(), list)
+}
+
 fn list(xs: &[f64]) -> String {
     let v: Vec<String> = xs.iter().map(|x| format!("{x:.3}")).collect();
     format!("[{}]", v.join(", "))
@@ -443,8 +449,8 @@ fn human(r: &TuneReport) -> String {
             "  scenario's w: peak |v| {} V -> {} V; steady-state max|e| {} -> {} rad\n",
             list(&t.nominal_run.start.peak_voltage),
             list(&t.nominal_run.tuned.peak_voltage),
-            list(&t.nominal_run.start.steady_state.max_abs_e),
-            list(&t.nominal_run.tuned.steady_state.max_abs_e)
+            opt_list(&t.nominal_run.start.steady_state.max_abs_e),
+            opt_list(&t.nominal_run.tuned.steady_state.max_abs_e)
         ));
         o.push_str(&format!(
             "  {} rounds, {} simulations; replay: rled verify --config {}\n",
