@@ -387,6 +387,7 @@ impl Problem<'_> {
         vs.sensitivity.probes = 0;
         let indices: Vec<u64> = (0..samples).collect();
         let designs = [sys.as_ref()];
+        progress.phase("attack: monte carlo", samples);
         let rows = run_samples(&designs, &vs, &indices, progress);
         let d = finish(&designs, &vs, &self.nominal, rows, progress).remove(0);
         from_report(&d, &vs, sys.channels(), sys.eps0(), samples)
@@ -534,6 +535,11 @@ pub fn tune(
                     .remove(0);
                 runs += pool.probes.len() as u64;
             }
+        }
+        if check != "none" {
+            // The attack and the full verify showed their own phases.
+            progress.phase("tune", budget.rounds as u64);
+            progress.inc(round as u64 - 1);
         }
         runs_total += runs;
         rounds.push(Round {
