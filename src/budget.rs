@@ -562,6 +562,87 @@ pub fn verification(
     Ok(())
 }
 
+/// `rled tune` for the design scenarios `designs` (one per sampling period, controller and
+/// γ, each from `crate::tuning::design_scenario`): per design, at most `tune.rounds` rounds
+/// of CMA-ES candidates scored on a pool of up to `tune.max_pool` disturbances, an attack
+/// (Monte Carlo with `tune.attack_samples` samples and the worst-case search) every
+/// `tune.attack_every` rounds, and full verifications: the starting gains', one after each
+/// attack that finds nothing (counted for every attack, the worst case) and the final one.
+/// Memory is held one design at a time, so it is counted once.
+pub fn tuning(
+    b: &mut Budget,
+    designs: &[crate::scenario::Scenario],
+    t: &crate::tuning::TuneSettings,
+) -> anyhow::Result<()> {
+    let Some(first) = designs.first() else {
+        return Ok(());
+    };
+    let free = |s: &crate::scenario::Scenario| {
+        t.free_gains(s.controller.kind, &s.gains)
+            .map_or(1, |f| f.len().max(1))
+    };
+    let lambda = if t.population > 0 {
+        t.population
+    } else {
+        let n = free(first) as f64;
+        4 + (3.0 * n.ln()).floor() as usize
+    };
+    let attacks = t.rounds.div_ceil(t.attack_every.max(1)) as f64;
+    let pool = (t.max_pool as f64).max(1.0 + t.pool_samples as f64);
+    b.count(
+        "tune.rounds × (tune.population + 1) × tune.max_pool",
+        "pool runs per design",
+        t.rounds as f64 * (lambda as f64 + 1.0) * pool,
+    )?;
+    b.count("tune.attack_samples", "samples", t.attack_samples as f64)?;
+    let bytes = b.bytes;
+    let attacks = attacks.max(1.0);
+    for (i, s) in designs.iter().enumerate() {
+        let (joints, chain) = arm_size(s);
+        let d = &s.verify.distribution;
+        let run = RunShape {
+            horizon: (d.run_horizon(), "verify.distribution.horizon + tail"),
+            ts: (s.simulation.ts, "simulation.ts"),
+            substeps: (s.simulation.substeps, "simulation.substeps"),
+        };
+        b.runs(
+            &run,
+            t.rounds as f64 * (lambda as f64 + 1.0) * pool,
+            joints,
+            chain,
+        )?;
+        // The attacks: a verification with the attack's samples and no sensitivity.
+        let mut attack = s.clone();
+        let v = &mut attack.verify;
+        v.samples = t.attack_samples;
+        v.violation_rate = None;
+        v.dissipation = false;
+        v.sensitivity.ts.clear();
+        v.sensitivity.samples = 0;
+        v.sensitivity.bisection_steps = 0;
+        v.sensitivity.probes = 0;
+        let (stages, seconds) = (b.stages, b.seconds);
+        verification(b, &attack, Some(t.attack_samples), true)?;
+        b.repeat_since(stages, seconds, attacks - 1.0);
+        let (stages, seconds) = (b.stages, b.seconds);
+        verification(b, s, Some(s.verify.sample_count()), true)?;
+        b.repeat_since(stages, seconds, attacks + 1.0);
+        if i + 1 < designs.len() {
+            // The next design reuses this one's memory.
+            b.bytes = bytes;
+        }
+    }
+    Ok(())
+}
+
+impl Budget {
+    /// Count the work added since the totals were (`stages`, `seconds`) `times` more times.
+    fn repeat_since(&mut self, stages: f64, seconds: f64, times: f64) {
+        self.stages += (self.stages - stages) * times;
+        self.seconds += (self.seconds - seconds) * times;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

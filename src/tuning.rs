@@ -432,6 +432,19 @@ pub struct DesignTuning {
     pub tuned_file: String,
     /// The final verify report file, relative to the output directory.
     pub verify_file: String,
+    /// Where the wall time went (machine-dependent: `tune.json` keeps it under `timings`).
+    #[serde(skip)]
+    pub times: DesignTimes,
+}
+
+/// Wall times of one design's tuning, s.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct DesignTimes {
+    /// The search, its attacks and verifications.
+    #[serde(flatten)]
+    pub tune: rled_verify::tune::TuneTimes,
+    /// The full verification of the starting gains, s.
+    pub start_verify_s: f64,
 }
 
 /// The scenario's own run (its `w`, payload and horizon) with both designs.
@@ -469,7 +482,12 @@ pub fn tune_design(
     };
     let out = rled_verify::tune::tune(&problem, &settings.budget(), progress)?;
     let (tuned, text) = tuned_scenario(s, &free, &out.best)?;
+    let t = std::time::Instant::now();
     let start_verify = app::verify(s, progress)?;
+    let times = DesignTimes {
+        tune: out.times.clone(),
+        start_verify_s: t.elapsed().as_secs_f64(),
+    };
     let final_verify = app::header(&tuned, None, vec![out.final_verify.clone()])?;
     let run = |sc: &Scenario| -> anyhow::Result<rled_verify::RunSummary> {
         Ok(app::run_scenario(sc, RunOptions::default())?.0)
@@ -496,6 +514,7 @@ pub fn tune_design(
         final_verify,
         tuned_file: format!("tuned-{name}.toml"),
         verify_file: format!("verify-{name}.json"),
+        times,
     };
     Ok((d, text))
 }

@@ -105,7 +105,8 @@ fn tuned_scenario_keeps_the_spec_and_replays_its_verdict() {
             String::from_utf8_lossy(&o.stderr)
         );
     }
-    let tuned_name = "tuned-rbl-1.toml";
+    // One design: the files are `tuned.toml` and `verify.json`.
+    let tuned_name = "tuned.toml";
     let a = std::fs::read(o1.join(tuned_name)).unwrap();
     assert_eq!(
         a,
@@ -148,7 +149,7 @@ fn tuned_scenario_keeps_the_spec_and_replays_its_verdict() {
     assert!(o.status.code() == Some(0) || o.status.code() == Some(1));
     assert_eq!(
         std::fs::read(&replay).unwrap(),
-        std::fs::read(o1.join("verify-rbl-1.json")).unwrap(),
+        std::fs::read(o1.join("verify.json")).unwrap(),
         "rled verify --config tuned.toml reproduces the final verdict"
     );
     // tune.json embeds the same report.
@@ -192,6 +193,12 @@ fn bad_tune_settings_are_refused_naming_the_field() {
         ("[tune]\nrounds = 0\n", "tune.rounds"),
         ("[tune]\nsigma = 0.0\n", "tune.sigma"),
         ("[tune]\nfree = [\"zeta0\"]\n", "tune.boxes.zeta0"),
+        // Sized refusals of the budget, before any work.
+        (
+            "[tune]\nattack_samples = 100000000\n",
+            "tune.attack_samples",
+        ),
+        ("[tune]\npopulation = 1000000000\n", "tune.population"),
     ] {
         let cfg = d.join("bad.toml");
         // The extra table replaces SMALL's [tune] so keys do not repeat.
@@ -214,4 +221,85 @@ fn bad_tune_settings_are_refused_naming_the_field() {
     let o = rled(&["tune", "--config", s(&cfg), "--controllers", "rb"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--controllers"));
+}
+
+/// `--frontier`: γ scanned upwards, tuning stops at the first γ whose tuned design is not
+/// falsified, and the given gains are verified on until one is met.
+#[test]
+fn frontier_scans_gamma_upwards_and_stops_at_the_first_met() {
+    let d = tmpdir("frontier");
+    let cfg = small(&d, "");
+    let out = d.join("f");
+    let o = rled(&[
+        "tune",
+        "--config",
+        s(&cfg),
+        "--controllers",
+        "rbl",
+        "--gammas",
+        "1.0,0.3",
+        "--frontier",
+        "--ts-list",
+        "1e-3",
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let t = without_timings(&out.join("tune.json"));
+    let row = &t["frontier"][0];
+    let floats = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let tried = floats(&row["tried"]);
+    let start_tried = floats(&row["start_tried"]);
+    assert!(
+        tried.windows(2).all(|w| w[0] < w[1]),
+        "{tried:?} not ascending"
+    );
+    assert!(
+        start_tried.starts_with(&tried),
+        "{start_tried:?} vs {tried:?}"
+    );
+    // One design entry per γ tuned, in the same order; only the last may be met.
+    let designs = t["designs"].as_array().unwrap();
+    assert_eq!(designs.len(), tried.len());
+    let met: Vec<bool> = designs
+        .iter()
+        .map(|d| d["final_verify"]["designs"][0]["verdict"]["status"] == "not-falsified")
+        .collect();
+    assert!(met[..met.len() - 1].iter().all(|m| !m), "{met:?}");
+    match row["tuned_gamma"].as_f64() {
+        Some(g) => {
+            assert_eq!(Some(&g), tried.last());
+            assert!(met[met.len() - 1]);
+        }
+        None => {
+            assert_eq!(tried, vec![0.3, 1.0]);
+            assert!(!met.iter().any(|m| *m));
+        }
+    }
+    match row["start_gamma"].as_f64() {
+        Some(g) => {
+            assert!(start_tried.contains(&g));
+            if start_tried.len() > tried.len() {
+                // Verified alone past the tuned γ: the scan stops at the first one met.
+                assert_eq!(start_tried.last(), Some(&g));
+            }
+        }
+        None => assert_eq!(start_tried, vec![0.3, 1.0]),
+    }
+    for d in designs {
+        let f = d["tuned_file"].as_str().unwrap();
+        assert!(f.starts_with("ts0.001-tuned-rbl-"), "{f}");
+        assert!(out.join(f).exists());
+    }
 }

@@ -2,7 +2,8 @@
 //! loop until `rled verify` no longer falsifies the design at the deployment sampling
 //! period, or the budget runs out. Writes `tune.json`, one `tuned-<c>-<γ>.toml` per design
 //! (`rled verify --config` on it reproduces the final verdict byte for byte) and that
-//! verdict's report `verify-<c>-<γ>.json`.
+//! verdict's report `verify-<c>-<γ>.json`; for a single design, `tuned.toml` and
+//! `verify.json`.
 
 use crate::output::{json_bytes, write_all_atomic};
 use crate::progress::Bar;
@@ -79,6 +80,9 @@ pub struct TuneArgs {
     /// depend on it.
     #[arg(long, value_name = "N", value_parser = super::parse_threads, allow_hyphen_values = true)]
     pub threads: Option<usize>,
+    /// Lift the resource limits (see `Limits` in the README) for a job that exceeds them.
+    #[arg(long)]
+    pub force_large: bool,
 }
 
 /// `tune.json`.
@@ -124,8 +128,11 @@ pub struct FrontierRow {
     pub start_gamma: Option<f64>,
     /// With tuned gains.
     pub tuned_gamma: Option<f64>,
-    /// The γ values tried, largest first.
+    /// The γ values tuned for, smallest first: the scan stops at the first one met.
     pub tried: Vec<f64>,
+    /// The γ values the scenario's gains were verified at (those tuned for, then larger
+    /// ones by verify alone until one is met).
+    pub start_tried: Vec<f64>,
 }
 
 /// Wall times.
@@ -133,16 +140,33 @@ pub struct FrontierRow {
 pub struct Timings {
     /// The whole command, s.
     pub total_s: f64,
-    /// Per design, s.
-    pub designs_s: Vec<f64>,
+    /// Per design tuned.
+    pub designs: Vec<DesignTiming>,
+}
+
+/// One design's wall times, s, by phase.
+#[derive(Debug, Serialize)]
+pub struct DesignTiming {
+    /// Sampling period, s.
+    pub ts: f64,
+    /// Controller.
+    pub controller: ControllerKind,
+    /// `γ`.
+    pub gamma: f64,
+    /// The whole design (tuning, both verifications, the scenario's runs), s.
+    pub total_s: f64,
+    /// By phase.
+    #[serde(flatten)]
+    pub phases: crate::tuning::DesignTimes,
 }
 
 /// `rled tune`.
 pub fn run(args: &TuneArgs) -> anyhow::Result<ExitCode> {
-    // RAYON_NUM_THREADS and --threads against the cores (the per-round verify budget is
-    // `crate::budget::verification`, not yet summed over the rounds here).
-    crate::budget::Budget::new("tune", false).threads(args.threads)?;
-    super::with_threads(args.threads, || run_on_pool(args))
+    // RAYON_NUM_THREADS and --threads against the cores; the work is estimated once the
+    // scenario is read (`crate::budget::tuning`).
+    let mut budget = crate::budget::Budget::new("tune", args.force_large);
+    budget.threads(args.threads)?;
+    super::with_threads(args.threads, || run_on_pool(args, budget))
 }
 
 fn prepare(args: &TuneArgs) -> anyhow::Result<(Scenario, Vec<ControllerKind>, Vec<f64>)> {
@@ -201,7 +225,8 @@ fn prepare(args: &TuneArgs) -> anyhow::Result<(Scenario, Vec<ControllerKind>, Ve
         }
     }
     if args.frontier {
-        gammas.sort_by(|a, b| b.total_cmp(a));
+        // Smallest first: the scan stops at the first γ met (see `run_on_pool`).
+        gammas.sort_by(f64::total_cmp);
     }
     if let Some(list) = &args.ts_list {
         for (i, ts) in list.iter().enumerate() {
@@ -218,13 +243,26 @@ fn prepare(args: &TuneArgs) -> anyhow::Result<(Scenario, Vec<ControllerKind>, Ve
     Ok((s, controllers, gammas))
 }
 
-fn run_on_pool(args: &TuneArgs) -> anyhow::Result<ExitCode> {
+fn run_on_pool(args: &TuneArgs, mut budget: crate::budget::Budget) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
     let (s, controllers, gammas) = prepare(args)?;
     let ts_list = match (&args.ts_list, args.frontier) {
         (Some(l), true) => l.clone(),
         _ => vec![s.simulation.ts],
     };
+    let mut all = Vec::new();
+    for &ts in &ts_list {
+        let mut at_ts = s.clone();
+        at_ts.simulation.ts = ts;
+        for &c in &controllers {
+            for &g in &gammas {
+                all.push(design_scenario(&at_ts, c, g));
+            }
+        }
+    }
+    crate::budget::tuning(&mut budget, &all, &s.tune)?;
+    budget.finish("tune.rounds")?;
+    let single = ts_list.len() * controllers.len() * gammas.len() == 1;
     let bar = Bar::new(args.json);
     let mut designs = Vec::new();
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
@@ -240,43 +278,56 @@ fn run_on_pool(args: &TuneArgs) -> anyhow::Result<ExitCode> {
                 start_gamma: None,
                 tuned_gamma: None,
                 tried: Vec::new(),
+                start_tried: Vec::new(),
             };
             for &g in &gammas {
-                let t = Instant::now();
                 let ds = design_scenario(&at_ts, c, g);
-                let (tuning, text) = tune_design(&ds, &s.tune, &bar)?;
-                times.push(t.elapsed().as_secs_f64());
+                if args.frontier && row.tuned_gamma.is_some() {
+                    // The frontier scans γ upwards: tuned gains met a smaller γ already,
+                    // so only the scenario's gains are still checked, by verify alone.
+                    if row.start_gamma.is_some() {
+                        break;
+                    }
+                    row.start_tried.push(g);
+                    if passed(&crate::app::verify(&ds, &bar)?) {
+                        row.start_gamma = Some(g);
+                    }
+                    continue;
+                }
+                let t = Instant::now();
+                let (mut tuning, text) = tune_design(&ds, &s.tune, &bar)?;
+                times.push(DesignTiming {
+                    ts,
+                    controller: c,
+                    gamma: g,
+                    total_s: t.elapsed().as_secs_f64(),
+                    phases: tuning.times.clone(),
+                });
                 row.tried.push(g);
-                let passed = |r| status_of(r) == Some(Status::NotFalsified);
-                if passed(&tuning.start_verify) {
+                row.start_tried.push(g);
+                if passed(&tuning.start_verify) && row.start_gamma.is_none() {
                     row.start_gamma = Some(g);
                 }
-                let tuned_ok = passed(&tuning.final_verify);
-                if tuned_ok {
+                if passed(&tuning.final_verify) {
                     row.tuned_gamma = Some(g);
                 }
-                let prefix = if args.frontier {
-                    format!("ts{ts}-")
-                } else {
-                    String::new()
-                };
+                if single {
+                    // One design: the names the README and `rled verify --config` use.
+                    tuning.tuned_file = "tuned.toml".into();
+                    tuning.verify_file = "verify.json".into();
+                } else if args.frontier {
+                    tuning.tuned_file = format!("ts{ts}-{}", tuning.tuned_file);
+                    tuning.verify_file = format!("ts{ts}-{}", tuning.verify_file);
+                }
                 files.push((
-                    format!("{prefix}{}", tuning.tuned_file),
+                    tuning.tuned_file.clone(),
                     tuned_toml(&tuning, &text).into_bytes(),
                 ));
                 files.push((
-                    format!("{prefix}{}", tuning.verify_file),
+                    tuning.verify_file.clone(),
                     json_bytes(&tuning.final_verify)?,
                 ));
-                let mut tuning = tuning;
-                tuning.tuned_file = format!("{prefix}{}", tuning.tuned_file);
-                tuning.verify_file = format!("{prefix}{}", tuning.verify_file);
                 designs.push(DesignEntry { ts, tuning });
-                if args.frontier && !tuned_ok && row.start_gamma.is_none() {
-                    // Smaller γ are harder: the scan stops at the first γ that neither the
-                    // scenario's gains nor tuned ones meet.
-                    break;
-                }
             }
             if args.frontier {
                 frontier.push(row);
@@ -294,7 +345,7 @@ fn run_on_pool(args: &TuneArgs) -> anyhow::Result<ExitCode> {
         frontier,
         timings: Timings {
             total_s: t0.elapsed().as_secs_f64(),
-            designs_s: times,
+            designs: times,
         },
     };
     if let Some(dir) = &args.out {
@@ -320,6 +371,11 @@ fn run_on_pool(args: &TuneArgs) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// Whether a verify report's only design was not falsified.
+fn passed(r: &rled_verify::report::Report) -> bool {
+    status_of(r) == Some(Status::NotFalsified)
 }
 
 fn tuned_toml(t: &DesignTuning, text: &str) -> String {
@@ -440,8 +496,11 @@ fn human(r: &TuneReport) -> String {
         o.push_str(&format!("  given gains: {}\n", words(&t.start_verify)));
         o.push_str(&format!("  tuned gains: {}\n", words(&t.final_verify)));
         for (f, v) in t.free.iter().zip(&t.best) {
+            let edge = (*v <= f.lower * (1.0 + 1e-9) || *v >= f.upper * (1.0 - 1e-9))
+                .then_some("  (at the box's edge)")
+                .unwrap_or_default();
             o.push_str(&format!(
-                "    {:<12} {:>11.4e} -> {:>11.4e}   box [{:.3e}, {:.3e}]\n",
+                "    {:<12} {:>11.4e} -> {:>11.4e}   box [{:.3e}, {:.3e}]{edge}\n",
                 f.name, f.start, v, f.lower, f.upper
             ));
         }

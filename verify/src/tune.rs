@@ -36,6 +36,7 @@ use crate::system::{Eval, TestSystem};
 use rayon::prelude::*;
 use rled_synth::error::SynthError;
 use serde::{Deserialize, Serialize};
+use std::time::Instant;
 
 /// One free gain: its name and its box (searched in log space, both ends > 0).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -200,6 +201,22 @@ pub struct TuneOutcome {
     pub runs: u64,
     /// The full verification of the returned design.
     pub final_verify: DesignReport,
+    /// Where the wall time went (machine-dependent; not serialised with the outcome).
+    #[serde(skip)]
+    pub times: TuneTimes,
+}
+
+/// Wall times of one tuning, s: what dominates a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TuneTimes {
+    /// Per round, s (the attack and the full verification of that round included).
+    pub rounds_s: Vec<f64>,
+    /// Scoring candidates on the pool (the CMA-ES search proper), s.
+    pub pool_s: f64,
+    /// The falsifier's attacks (Monte Carlo and worst-case search), s.
+    pub attack_s: f64,
+    /// Full verifications of incumbents (the last one included), s.
+    pub verify_s: f64,
 }
 
 fn score_of(evals: &[Eval], gamma: f64, eps0: f64, voltage_limit: Option<&[f64]>) -> Score {
@@ -470,10 +487,15 @@ pub fn tune(
     progress.phase("tune", budget.rounds as u64);
     let mut ending = Ending::BudgetSpent;
     let mut final_verify = None;
+    let mut times = TuneTimes::default();
+    let secs = |t: Instant| t.elapsed().as_secs_f64();
     for round in 1..=budget.rounds {
+        let t_round = Instant::now();
         let ys = es.ask(&mut rng);
         let xs: Vec<Vec<f64>> = ys.iter().map(|y| problem.decode(y)).collect();
+        let t = Instant::now();
         let scores = problem.score_all(&xs, &pool);
+        times.pool_s += secs(t);
         let mut runs = (xs.len() * pool.probes.len()) as u64;
         // Box handling: the decoded point is clamped; the distance outside the unit cube
         // is penalised so that the mean returns into it.
@@ -496,8 +518,10 @@ pub fn tune(
         let last = round == budget.rounds;
         if incumbent.1.violations == 0 && (round % budget.attack_every == 0 || last) {
             check = "attack".into();
+            let t = Instant::now();
             let (probes, violated, r) =
                 problem.attack(&incumbent.0, budget.attack_samples, progress);
+            times.attack_s += secs(t);
             runs += r;
             let mut grew = false;
             for p in probes {
@@ -509,7 +533,9 @@ pub fn tune(
             }
             if !violated {
                 check = "full-verify".into();
+                let t = Instant::now();
                 let d = problem.full.verify(&incumbent.0, progress)?;
+                times.verify_s += secs(t);
                 let falsified = d
                     .verdict
                     .as_ref()
@@ -530,9 +556,11 @@ pub fn tune(
             }
             if grew {
                 // The pool changed: the incumbent is scored again on it.
+                let t = Instant::now();
                 incumbent.1 = problem
                     .score_all(std::slice::from_ref(&incumbent.0), &pool)
                     .remove(0);
+                times.pool_s += secs(t);
                 runs += pool.probes.len() as u64;
             }
         }
@@ -552,13 +580,19 @@ pub fn tune(
             runs,
         });
         progress.inc(1);
+        times.rounds_s.push(secs(t_round));
         if ending == Ending::NotFalsified {
             break;
         }
     }
     let final_verify = match final_verify {
         Some(d) => d,
-        None => problem.full.verify(&incumbent.0, progress)?,
+        None => {
+            let t = Instant::now();
+            let d = problem.full.verify(&incumbent.0, progress)?;
+            times.verify_s += secs(t);
+            d
+        }
     };
     Ok(TuneOutcome {
         ending,
@@ -568,5 +602,6 @@ pub fn tune(
         rounds,
         runs: runs_total,
         final_verify,
+        times,
     })
 }
