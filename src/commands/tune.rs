@@ -496,9 +496,11 @@ fn human(r: &TuneReport) -> String {
         o.push_str(&format!("  given gains: {}\n", words(&t.start_verify)));
         o.push_str(&format!("  tuned gains: {}\n", words(&t.final_verify)));
         for (f, v) in t.free.iter().zip(&t.best) {
-            let edge = (*v <= f.lower * (1.0 + 1e-9) || *v >= f.upper * (1.0 - 1e-9))
-                .then_some("  (at the box's edge)")
-                .unwrap_or_default();
+            let edge = if *v <= f.lower * (1.0 + 1e-9) || *v >= f.upper * (1.0 - 1e-9) {
+                "  (at the box's edge)"
+            } else {
+                ""
+            };
             o.push_str(&format!(
                 "    {:<12} {:>11.4e} -> {:>11.4e}   box [{:.3e}, {:.3e}]{edge}\n",
                 f.name, f.start, v, f.lower, f.upper
