@@ -33,6 +33,15 @@ impl Bar {
             plain,
         )
     }
+    /// A line on stderr above the bar (nothing when quiet).
+    pub fn note(&self, line: &str) {
+        if let Some(b) = &self.0 {
+            b.println(line);
+        }
+        if self.1.is_some() {
+            eprintln!("{line}");
+        }
+    }
     /// Remove the bar.
     pub fn finish(&self) {
         if let Some(b) = &self.0 {
@@ -133,5 +142,31 @@ impl Plain {
                 now.duration_since(self.start).as_secs_f64()
             );
         }
+    }
+}
+
+/// Progress whose phases carry a prefix (`rbl γ = 0.3 (2/6): tune`), for a command that
+/// runs several jobs one after another.
+pub struct Prefixed<'a> {
+    /// Where the progress goes.
+    pub inner: &'a dyn Progress,
+    /// Put before every phase name.
+    pub prefix: String,
+}
+
+impl std::fmt::Debug for Prefixed<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Prefixed")
+            .field("prefix", &self.prefix)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Progress for Prefixed<'_> {
+    fn phase(&self, name: &str, total: u64) {
+        self.inner.phase(&format!("{}: {name}", self.prefix), total);
+    }
+    fn inc(&self, n: u64) {
+        self.inner.inc(n);
     }
 }

@@ -6,7 +6,7 @@
 //! `verify.json`.
 
 use crate::output::{json_bytes, write_all_atomic};
-use crate::progress::Bar;
+use crate::progress::{Bar, Prefixed};
 use crate::scenario::Scenario;
 use crate::tuning::{DesignTuning, design_scenario, status_of, tune_design};
 use clap::Args;
@@ -262,7 +262,8 @@ fn run_on_pool(args: &TuneArgs, mut budget: crate::budget::Budget) -> anyhow::Re
     }
     crate::budget::tuning(&mut budget, &all, &s.tune)?;
     budget.finish("tune.rounds")?;
-    let single = ts_list.len() * controllers.len() * gammas.len() == 1;
+    let single = all.len() == 1;
+    let mut done = 0;
     let bar = Bar::new(args.json);
     let mut designs = Vec::new();
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
@@ -295,7 +296,25 @@ fn run_on_pool(args: &TuneArgs, mut budget: crate::budget::Budget) -> anyhow::Re
                     continue;
                 }
                 let t = Instant::now();
-                let (mut tuning, text) = tune_design(&ds, &s.tune, &bar)?;
+                done += 1;
+                let label = if args.frontier {
+                    format!("{c} γ = {g}, ts = {ts} s (design {done})")
+                } else {
+                    format!("{c} γ = {g}, ts = {ts} s ({done}/{})", all.len())
+                };
+                let progress = Prefixed {
+                    inner: &bar,
+                    prefix: label.clone(),
+                };
+                let (mut tuning, text) = tune_design(&ds, &s.tune, &progress)?;
+                bar.note(&format!(
+                    "rled tune: {label}: {} in {:.0} s",
+                    match tuning.ending {
+                        Ending::NotFalsified => "design found, not falsified",
+                        Ending::BudgetSpent => "budget spent, still falsified",
+                    },
+                    t.elapsed().as_secs_f64()
+                ));
                 times.push(DesignTiming {
                     ts,
                     controller: c,
