@@ -588,7 +588,7 @@ pub fn tuning(
         4 + (3.0 * n.ln()).floor() as usize
     };
     let attacks = t.rounds.div_ceil(t.attack_every.max(1)) as f64;
-    let pool = (t.max_pool as f64).max(1.0 + t.pool_samples as f64);
+    let pool = (t.max_pool as f64).max(4.0 + t.pool_samples as f64);
     b.count(
         "tune.rounds × (tune.population + 1) × tune.max_pool",
         "pool runs per design",

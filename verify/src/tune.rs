@@ -5,7 +5,8 @@
 //! the project's CMA-ES over the gains in log space, normalised to the unit cube of their
 //! boxes. A candidate is scored on a *pool* of disturbances:
 //!
-//! - the scenario's own `w` (the nominal probe),
+//! - the scenario's own `w` (the nominal probe), and the same `w` at the smallest and the
+//!   largest payload of the distribution (the vertices of the parameter range),
 //! - a fixed subset of Monte-Carlo samples (indices `0 … pool_samples − 1`),
 //! - every witness the falsifier found against an earlier incumbent.
 //!
@@ -124,12 +125,12 @@ impl TuneBudget {
         if self.attack_samples == 0 {
             return Err(SynthError::new("tune.attack_samples", 0, "must be >= 1"));
         }
-        if self.max_pool < 1 + self.pool_samples as usize {
+        if self.max_pool < 4 + self.pool_samples as usize {
             return Err(SynthError::new(
                 "tune.max_pool",
                 self.max_pool,
                 format!(
-                    "must hold at least the scenario's w and the {} pool samples",
+                    "must hold at least the scenario's w (at its payload and the range's two ends), the {} pool samples and one witness",
                     self.pool_samples
                 ),
             ));
@@ -300,24 +301,38 @@ pub struct Pool {
 }
 
 impl Pool {
-    /// The scenario's `w` and Monte-Carlo samples `0 … pool_samples − 1`.
+    /// The scenario's `w`; the same `w` at the ends of the distribution's payload range
+    /// (the vertices of the parameter box, where a robust design is usually hardest to
+    /// hold: multi-model tuning's standard set), when they differ from the scenario's
+    /// payload; and Monte-Carlo samples `0 … pool_samples − 1`.
     pub fn initial(problem: &Problem<'_>, pool_samples: u64, channels: usize) -> Self {
         let vs = problem.verify;
         let horizon = vs.distribution.run_horizon();
-        Pool {
-            probes: std::iter::once(problem.nominal.clone())
-                .chain((0..pool_samples).map(|i| {
-                    let s = draw(&vs.distribution, vs.seed, i, channels);
-                    Probe {
-                        source: format!("Monte-Carlo sample {i}"),
-                        disturbance: s.disturbance,
-                        payload: s.payload,
-                        horizon,
-                    }
-                }))
-                .collect(),
-            fixed: 1 + pool_samples as usize,
+        let nominal = &problem.nominal;
+        let mut probes = vec![nominal.clone()];
+        for (end, payload) in [
+            ("smallest", vs.distribution.payload_min),
+            ("largest", vs.distribution.payload_max),
+        ] {
+            if payload != nominal.payload && probes.iter().all(|p| p.payload != payload) {
+                probes.push(Probe {
+                    source: format!("scenario's w, {end} payload {payload} kg"),
+                    payload,
+                    ..nominal.clone()
+                });
+            }
         }
+        probes.extend((0..pool_samples).map(|i| {
+            let s = draw(&vs.distribution, vs.seed, i, channels);
+            Probe {
+                source: format!("Monte-Carlo sample {i}"),
+                disturbance: s.disturbance,
+                payload: s.payload,
+                horizon,
+            }
+        }));
+        let fixed = probes.len();
+        Pool { probes, fixed }
     }
 
     fn add(&mut self, p: Probe, max: usize) -> bool {
@@ -328,7 +343,7 @@ impl Pool {
         {
             return false;
         }
-        if self.probes.len() >= max {
+        if self.probes.len() >= max && self.probes.len() > self.fixed {
             self.probes.remove(self.fixed);
         }
         self.probes.push(p);
