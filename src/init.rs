@@ -342,6 +342,10 @@ const OPTIONAL: &[(&str, &str)] = &[
     ),
     (
         "arm",
+        "# rigid_inertias = true           # urdf, dh: every link inertia must be a rigid body's (triangle inequality); false for identified models",
+    ),
+    (
+        "arm",
         "# [[arm.links]]                   # dh, base to tip: a (m), alpha (rad), d (m), theta_offset (rad, theta = q + theta_offset; default 0),",
     ),
     (

@@ -92,6 +92,11 @@ pub struct ArmSpec {
     /// `dh`: `"standard"` (distal) or `"modified"` (proximal, Craig).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub convention: Option<rled_synth::dh::DhConvention>,
+    /// `urdf`, `dh`: require every link inertia to be a rigid body's (principal moments
+    /// that satisfy the triangle inequality). `false` for identified models that lump the
+    /// motors' reflected rotor inertia into a link (the paper's arm as URDF does).
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub rigid_inertias: bool,
     /// `urdf`, `dh`: the chain and the parameters computed from it, filled by
     /// [`Scenario::from_file`] (and [`Scenario::from_json`]).
     #[serde(skip)]
@@ -103,6 +108,14 @@ pub struct ArmSpec {
 
 fn default_payload() -> f64 {
     paper::PAYLOAD_MAX
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 /// Where a serial chain comes from.
@@ -162,6 +175,7 @@ impl Default for ArmSpec {
             friction: None,
             payload_com: None,
             convention: None,
+            rigid_inertias: true,
             resolved: None,
             links: Vec::new(),
         }
@@ -392,6 +406,11 @@ impl Scenario {
             .enumerate()
             .map(|(i, l)| dh_link(i, l))
             .collect::<Result<Vec<_>, _>>()?;
+        if a.rigid_inertias {
+            for (i, l) in links.iter().enumerate() {
+                rled_synth::dh::check_triangle(&format!("arm.links[{i}].inertia"), &l.inertia)?;
+            }
+        }
         let gravity = gravity_of(a)?;
         let source = ChainSource::Dh(convention, links);
         let (params_empty, params_loaded) = match joints {
@@ -434,6 +453,15 @@ impl Scenario {
             }
         }
         let joints = rled_synth::urdf::count_moving_joints(&text).map_err(urdf_err)?;
+        if a.rigid_inertias {
+            for (name, t) in rled_synth::urdf::link_inertias(&text).map_err(urdf_err)? {
+                // The loader's own checks (finite, positive-definite) come first.
+                if rled_synth::dh::check_inertia("", &t).is_ok() {
+                    rled_synth::dh::check_triangle(&format!("link {name} <inertia>"), &t)
+                        .map_err(urdf_err)?;
+                }
+            }
+        }
         let gravity = gravity_of(a)?;
         let source = ChainSource::Urdf(text);
         let (params_empty, params_loaded) = match joints {

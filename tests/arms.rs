@@ -127,7 +127,7 @@ fn paper_arm_as_urdf_matches_closed_form() {
     let urdf = d.join("urdf.toml");
     std::fs::write(
         &urdf,
-        "[arm]\nmodel = \"urdf\"\nurdf = \"paper_arm.urdf\"\npayload_max = 0.25\npayload = 0.0\n\
+        "[arm]\nmodel = \"urdf\"\nurdf = \"paper_arm.urdf\"\nrigid_inertias = false\npayload_max = 0.25\npayload = 0.0\n\
          [controller]\nnominal_payload = 0.0\n[gains]\nadaptation = []\nparam_min = []\nparam_max = []\n[simulation]\nhorizon = 2.5\n",
     )
     .unwrap();
@@ -363,7 +363,7 @@ fn paper_arm_as_dh_matches_closed_form() {
     let zb = b["l2"]["z_norm"].as_f64().unwrap();
     for conv in ["standard", "modified"] {
         let mut t = format!(
-            "[arm]\nmodel = \"dh\"\nconvention = \"{conv}\"\npayload_max = 0.25\npayload = 0.0\nfriction = [0.0471, 0.0189]\n"
+            "[arm]\nmodel = \"dh\"\nconvention = \"{conv}\"\nrigid_inertias = false\npayload_max = 0.25\npayload = 0.0\nfriction = [0.0471, 0.0189]\n"
         );
         for (a, c, m, izz) in links(conv) {
             t.push_str(&format!(

@@ -261,6 +261,17 @@ fn class3_wrong_input_is_no_longer_accepted_silently() {
         r#"ixx="-0.0004" ixy="0" ixz="0" iyy="0.0070" iyz="0" izz="0.0070""#,
         &["link upper_arm <inertia>", "positive-definite"],
     );
+    // A positive-definite inertia that no rigid body has (izz > ixx + iyy).
+    urdf_case(
+        "triangle",
+        upper,
+        r#"ixx="0.0004" ixy="0" ixz="0" iyy="0.0070" iyz="0" izz="0.0200""#,
+        &[
+            "link upper_arm <inertia>",
+            "triangle inequality",
+            "rigid_inertias",
+        ],
+    );
     urdf_case(
         "limits",
         r#"lower="-2.0" upper="2.0""#,
@@ -287,6 +298,17 @@ fn class3_wrong_input_is_no_longer_accepted_silently() {
         &[("dh.toml", &bad)],
         &["simulate", "--config", "dh.toml"],
         &["arm.links[0].inertia", "positive-definite"],
+    );
+    let bad = format!(
+        "{}inertia = [0.0004, 0, 0, 0.007, 0, 0.02]{}",
+        &dh[..first],
+        &dh[end..]
+    );
+    refused(
+        "dh-triangle",
+        &[("dh.toml", &bad)],
+        &["simulate", "--config", "dh.toml"],
+        &["arm.links[0].inertia", "triangle inequality"],
     );
 }
 

@@ -135,9 +135,10 @@ pub(crate) fn plain(xs: &[f64]) -> String {
 
 /// The physical checks of a link's inertia about its centre of mass,
 /// `[ixx, ixy, ixz, iyy, iyz, izz]`, shared by DH tables and URDF links: finite and
-/// positive-definite. Returns the matrix. (The triangle inequality of a rigid body's
-/// principal moments is not required: identified models such as the paper's arm lump
-/// the motors' reflected rotor inertia into the joint-axis moment and break it.)
+/// positive-definite. Returns the matrix. The triangle inequality of a rigid body's
+/// principal moments is [`check_triangle`], applied by the scenario unless
+/// `arm.rigid_inertias = false` (identified models such as the paper's arm lump the
+/// motors' reflected rotor inertia into the joint-axis moment and break it).
 pub fn check_inertia(field: &str, t: &[f64; 6]) -> Result<Matrix3<f64>, SynthError> {
     if !t.iter().all(|x| x.is_finite()) {
         return Err(SynthError::new(field, plain(t), "must be finite numbers"));
@@ -151,6 +152,28 @@ pub fn check_inertia(field: &str, t: &[f64; 6]) -> Result<Matrix3<f64>, SynthErr
         ));
     }
     Ok(m)
+}
+
+/// The triangle inequality of a rigid body's principal moments (each at most the sum of
+/// the other two, to a relative 1e-9 of their sum, so thin rods and flat plates pass):
+/// a link inertia that breaks it belongs to no rigid body. `t` is
+/// `[ixx, ixy, ixz, iyy, iyz, izz]`, already checked by [`check_inertia`].
+pub fn check_triangle(field: &str, t: &[f64; 6]) -> Result<(), SynthError> {
+    let m = Matrix3::new(t[0], t[1], t[2], t[1], t[3], t[4], t[2], t[4], t[5]);
+    let mut p: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
+    p.sort_by(f64::total_cmp);
+    let sum: f64 = p.iter().sum();
+    if p[2] > (p[0] + p[1]) + 1e-9 * sum {
+        return Err(SynthError::new(
+            field,
+            plain(t),
+            format!(
+                "principal moments [{:.6e}, {:.6e}, {:.6e}] break the triangle inequality (the largest exceeds the sum of the others), so no rigid body has them; for an identified model that lumps rotor inertia into a link, set arm.rigid_inertias = false",
+                p[0], p[1], p[2]
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The inertia about the centre of mass as a matrix, checked positive-definite.

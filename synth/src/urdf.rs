@@ -89,6 +89,24 @@ fn link_inertial(link: &urdf_rs::Link) -> Result<Option<Inertial>, SynthError> {
     Ok(Some(inertial_from_com(i.mass.value, &o.p, &ic_link)))
 }
 
+/// Each link's inertia about its centre of mass as the file gives it,
+/// `(name, [ixx, ixy, ixz, iyy, iyz, izz])`, for the links that have one, in file order.
+pub fn link_inertias(text: &str) -> Result<Vec<(String, [f64; 6])>, SynthError> {
+    let robot = urdf_rs::read_from_string(text)
+        .map_err(|e| err("URDF", "<file>", format!("cannot parse: {e}")))?;
+    Ok(robot
+        .links
+        .iter()
+        .map(|l| {
+            let t = &l.inertial.inertia;
+            (l, [t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz])
+        })
+        // No <inertial> (or an all-zero one): a massless frame, as the loader treats it.
+        .filter(|(l, t)| l.inertial.mass.value != 0.0 || t.iter().any(|x| *x != 0.0))
+        .map(|(l, t)| (l.name.clone(), t))
+        .collect())
+}
+
 /// Number of moving joints of a URDF serial arm (to choose the arm's size before loading).
 pub fn count_moving_joints(text: &str) -> Result<usize, SynthError> {
     Ok(walk(text)?.joints.len())
