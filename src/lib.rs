@@ -5,10 +5,12 @@ pub mod app;
 pub mod budget;
 pub mod cli;
 pub mod commands;
+pub mod constants;
 pub mod init;
 pub mod output;
 pub mod progress;
 pub mod scenario;
 pub mod tuning;
+pub mod verify_output;
 
 pub use scenario::Scenario;

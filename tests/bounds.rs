@@ -117,7 +117,7 @@ fn writes_the_file_and_prints_the_table_beside_the_paper() {
 
     // apply_bounds_file takes `selected` (λmax: the RAL-box certificate).
     let mut g = rled_synth::Gains::default();
-    rled::commands::bounds::apply_bounds_file(&path, &mut g).unwrap();
+    rled::constants::apply_bounds_file(&path, &mut g).unwrap();
     let sel = &v["selected"];
     assert_eq!(g.zeta[1], sel["zeta"][1].as_f64().unwrap());
     assert_eq!(g.xi[4], sel["xi"][4].as_f64().unwrap());
@@ -134,7 +134,7 @@ fn writes_the_file_and_prints_the_table_beside_the_paper() {
     assert!(g.lambda_max > 0.3295);
     // For another law.
     let mut g2 = rled_synth::Gains::default();
-    rled::commands::bounds::apply_bounds_file_for(&path, rled_synth::ControllerKind::Ral, &mut g2)
+    rled::constants::apply_bounds_file_for(&path, rled_synth::ControllerKind::Ral, &mut g2)
         .unwrap();
     assert_eq!(g2.lambda_max, g.lambda_max);
     // Computed at γ = 0.15: refused for another γ.
@@ -142,7 +142,7 @@ fn writes_the_file_and_prints_the_table_beside_the_paper() {
         gamma: 1.0,
         ..Default::default()
     };
-    let err = rled::commands::bounds::apply_bounds_file(&path, &mut g3).unwrap_err();
+    let err = rled::constants::apply_bounds_file(&path, &mut g3).unwrap_err();
     assert!(format!("{err:#}").contains("gamma"));
 }
 

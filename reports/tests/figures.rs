@@ -171,3 +171,36 @@ fn cell_tables_mark_each_verdict_cell() {
         doc.contains("<td>a &lt; b</td><td class=\"fail\">FAILS</td><td class=\"pass\">holds</td>")
     );
 }
+
+#[test]
+fn a_legend_with_many_entries_goes_below_and_keeps_the_plot() {
+    // A 3-joint chain's RAL has 33 parameters: 33 curves, 33 legend entries.
+    let t: Vec<f64> = (0..500).map(|i| i as f64 * 0.02).collect();
+    let series: Vec<Series> = (1..=33)
+        .map(|i| {
+            Series::line(
+                format!("â{i} / a{i}(250 g)"),
+                t.clone(),
+                t.iter()
+                    .map(|x| 1.0 + 0.02 * i as f64 * (x + i as f64).sin())
+                    .collect(),
+            )
+        })
+        .collect();
+    let f = Figure::Line(LinePlot::new(
+        "33 estimates",
+        "time t [s]",
+        "â_i / a_i [-]",
+        series,
+    ));
+    let svg = f.to_svg().unwrap();
+    assert_eq!(check_svg(&svg), Vec::<String>::new());
+    assert_eq!(texts(&svg, "legend").len(), 33);
+    // The plot keeps at least half the canvas height.
+    let g = svg.split("<g class=\"frame\">").nth(1).unwrap();
+    let h: f64 = {
+        let v = g.split("height=\"").nth(1).unwrap();
+        v[..v.find('"').unwrap()].parse().unwrap()
+    };
+    assert!(h > 270.0, "plot height {h}");
+}

@@ -2,10 +2,10 @@
 //! single run makes (byte-identical): the rows are concatenated, then the same finishing
 //! phase runs (search, validation, sensitivity, verdicts), which depends only on the rows.
 
-use super::verify::emit;
 use crate::app::{complete, validate};
 use crate::progress::Bar;
 use crate::scenario::Scenario;
+use crate::verify_output::{emit, parse_shard};
 use anyhow::{Context, bail};
 use clap::Args;
 use rled_verify::report::{Report, Row, SCHEMA_VERSION};
@@ -71,8 +71,7 @@ fn run_on_pool(args: &MergeArgs, mut budget: crate::budget::Budget) -> anyhow::R
                 f.display()
             );
         };
-        let (k, n) =
-            super::verify::parse_shard(tag).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
+        let (k, n) = parse_shard(tag).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
         shards.push((f.clone(), r, k, n));
     }
     let (first_path, first, _, n) = &shards[0];

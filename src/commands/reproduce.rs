@@ -331,7 +331,7 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
 
     // 1. Bounds.
     let st = Stage::new("bounds", 1);
-    let bounds = super::bounds::compute(&s)?;
+    let bounds = crate::constants::compute(&s)?;
     st.inc(1);
     stages.push(st.done());
 
@@ -526,7 +526,7 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     print!("{}", claims_text(&PERIODS, &claim_sets));
     println!("{SS_DEFINITION}");
     println!("verify (ts = {} ms):", fmt_g(s.simulation.ts * 1e3));
-    print!("{}", super::verify::human(&verify_report));
+    print!("{}", crate::verify_output::human(&verify_report));
     let times: Vec<String> = stages
         .iter()
         .map(|(n, t)| format!("{n} {t:.1} s"))

@@ -39,7 +39,7 @@ pub fn apply_overrides(s: &mut Scenario, a: &SimulateArgs) {
 /// Replace the gains' ζ, ξ and λmax by those of `controller.bounds`, if it is set.
 pub fn apply_bounds(s: &mut Scenario) -> anyhow::Result<()> {
     if let Some(path) = s.controller.bounds.clone() {
-        super::bounds::apply_bounds_file_for(&path, s.controller.kind, &mut s.gains)?;
+        crate::constants::apply_bounds_file_for(&path, s.controller.kind, &mut s.gains)?;
     }
     Ok(())
 }

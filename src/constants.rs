@@ -1,0 +1,107 @@
+//! The law's constants (ζ, ξ, λmax): computed from a scenario (what `rled bounds`
+//! reports) and applied from a `bounds.json` (what `simulate --bounds` and `[controller]
+//! bounds` read). Below the command modules, which all reach it from here.
+
+use crate::scenario::Scenario;
+use anyhow::Context;
+use rled_bounds::{BoundsReport, Model, Problem, Selected};
+use rled_synth::{Arm, ControllerKind, Gains};
+use std::path::Path;
+
+/// Compute the bounds of a scenario (validating it first).
+pub fn compute(s: &Scenario) -> anyhow::Result<BoundsReport> {
+    s.validate()?;
+    crate::with_arm!(s, compute_arm, [s], [])
+}
+
+fn compute_arm<A: Arm<N, P>, const N: usize, const P: usize>(
+    s: &Scenario,
+    arm: A,
+) -> anyhow::Result<BoundsReport> {
+    let motors = s.motors_for::<N>()?;
+    let traj = s.trajectory_for::<N>()?;
+    let period = traj.period.ok_or_else(|| {
+        anyhow::anyhow!(
+            "trajectory: `rled bounds` needs a periodic reference (one period is the time domain)"
+        )
+    })?;
+    let pb = Problem {
+        model: Model {
+            arm,
+            motors,
+            trajectory: traj.trajectory,
+            period,
+            params_empty: s.params_at::<P>(0.0),
+            params_loaded: s.params_at::<P>(s.arm.payload_max),
+            payload_max: s.arm.payload_max,
+        },
+        nominal: s.params_at::<P>(s.controller.nominal_payload),
+        gains: s.gains.clone(),
+        controller: s.controller.kind,
+        w_max_default: s.disturbance.peak_norm(),
+    };
+    Ok(rled_bounds::compute(&pb, &s.bounds)?)
+}
+
+/// Load `bounds.json` and overwrite `gains.zeta`, `gains.xi` and `gains.lambda_max` with its
+/// `selected` constants (λmax: the certified bound over RAL's box). The file must have been
+/// computed at the same `γ` (the constants depend on it through `k_y`).
+pub fn apply_bounds_file(path: &Path, gains: &mut Gains) -> anyhow::Result<()> {
+    let text = crate::budget::read_input(path)
+        .with_context(|| format!("cannot read bounds file {}", path.display()))?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a JSON document", path.display()))?;
+    let sel = value.get("selected").cloned().with_context(|| {
+        format!(
+            "{}: no `selected` constants (not a bounds.json?)",
+            path.display()
+        )
+    })?;
+    let sel: Selected = serde_json::from_value(sel).with_context(|| {
+        format!(
+            "{}: `selected` is incomplete (a fit or the λ certificate did not solve?)",
+            path.display()
+        )
+    })?;
+    apply_selected(path, &sel, gains)
+}
+
+/// As [`apply_bounds_file`], but the constants for `kind` (and the file's mode) rather than
+/// for the scenario's controller the file was computed with.
+pub fn apply_bounds_file_for(
+    path: &Path,
+    kind: ControllerKind,
+    gains: &mut Gains,
+) -> anyhow::Result<()> {
+    let text = crate::budget::read_input(path)
+        .with_context(|| format!("cannot read bounds file {}", path.display()))?;
+    let report: BoundsReport = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a complete bounds.json", path.display()))?;
+    let sel = report
+        .constants_for(kind, report.settings.mode)
+        .with_context(|| format!("{}: no constants for {kind}", path.display()))?;
+    apply_selected(path, &sel, gains)
+}
+
+fn apply_selected(path: &Path, sel: &Selected, gains: &mut Gains) -> anyhow::Result<()> {
+    let all = sel.zeta.iter().chain(&sel.xi).chain([&sel.lambda_max]);
+    if all.into_iter().any(|x| !x.is_finite() || *x < 0.0) {
+        anyhow::bail!(
+            "{}: selected constants are not finite and non-negative",
+            path.display()
+        );
+    }
+    if let Some(g) = sel.gamma {
+        if (g - gains.gamma).abs() > 1e-12 * g.abs().max(1.0) {
+            anyhow::bail!(
+                "gains.gamma = {}: {} was computed at gamma = {g}; ζ and ξ depend on γ (re-run `rled bounds` with this γ)",
+                gains.gamma,
+                path.display()
+            );
+        }
+    }
+    gains.zeta = sel.zeta;
+    gains.xi = sel.xi;
+    gains.lambda_max = sel.lambda_max;
+    Ok(())
+}
