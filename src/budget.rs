@@ -613,14 +613,7 @@ pub fn tuning(
         )?;
         // The attacks: a verification with the attack's samples and no sensitivity.
         let mut attack = s.clone();
-        let v = &mut attack.verify;
-        v.samples = t.attack_samples;
-        v.violation_rate = None;
-        v.dissipation = false;
-        v.sensitivity.ts.clear();
-        v.sensitivity.samples = 0;
-        v.sensitivity.bisection_steps = 0;
-        v.sensitivity.probes = 0;
+        attack.verify = rled_verify::tune::attack_settings(&s.verify, t.attack_samples);
         let (stages, seconds) = (b.stages, b.seconds);
         verification(b, &attack, Some(t.attack_samples), true)?;
         b.repeat_since(stages, seconds, attacks - 1.0);

@@ -409,14 +409,7 @@ impl Problem<'_> {
         let Ok(sys) = self.factory.build(x) else {
             return (Vec::new(), true, 0);
         };
-        let mut vs = self.verify.clone();
-        vs.samples = samples;
-        vs.violation_rate = None;
-        vs.dissipation = false;
-        vs.sensitivity.ts.clear();
-        vs.sensitivity.samples = 0;
-        vs.sensitivity.bisection_steps = 0;
-        vs.sensitivity.probes = 0;
+        let vs = attack_settings(self.verify, samples);
         let indices: Vec<u64> = (0..samples).collect();
         let designs = [sys.as_ref()];
         progress.phase("attack: monte carlo", samples);
@@ -424,6 +417,21 @@ impl Problem<'_> {
         let d = finish(&designs, &vs, &self.nominal, rows, progress).remove(0);
         from_report(&d, &vs, sys.channels(), sys.eps0(), samples)
     }
+}
+
+/// The `[verify]` settings of an attack: `samples` Monte-Carlo samples (no violation-rate
+/// sizing), the worst-case search as configured, no dissipation check and no
+/// sampling-rate sensitivity.
+pub fn attack_settings(verify: &VerifySettings, samples: u64) -> VerifySettings {
+    let mut vs = verify.clone();
+    vs.samples = samples;
+    vs.violation_rate = None;
+    vs.dissipation = false;
+    vs.sensitivity.ts.clear();
+    vs.sensitivity.samples = 0;
+    vs.sensitivity.bisection_steps = 0;
+    vs.sensitivity.probes = 0;
+    vs
 }
 
 /// The probes a verify report offers to the pool: its violating Monte-Carlo rows, its
