@@ -1,5 +1,5 @@
-//! The single-file HTML report: inline SVG figures, inline CSS, no scripts and no external
-//! references.
+//! The HTML report: inline CSS, no scripts and no external references; figures are SVG
+//! files beside the page (small ones inlined).
 
 use std::fmt::Write as _;
 
@@ -52,6 +52,27 @@ pub enum Block {
         /// Caption.
         caption: String,
     },
+    /// A figure in its own file beside the page, shown by an `<img>` that links to it, or
+    /// inlined when `inline` holds the SVG (small figures).
+    Figure {
+        /// The SVG file, relative to the page.
+        src: String,
+        /// The SVG document to inline instead of the `<img>`.
+        inline: Option<String>,
+        /// Alternative text (the title).
+        alt: String,
+        /// Caption.
+        caption: String,
+    },
+    /// A collapsed section: `<details>` with a summary line.
+    Details {
+        /// The summary line.
+        summary: String,
+        /// What it holds.
+        body: Vec<Block>,
+    },
+    /// A warning paragraph (highlighted).
+    Warning(String),
     /// Relative links to files beside the report: `(href, text)`.
     Links(Vec<(String, String)>),
     /// Preformatted text.
@@ -61,7 +82,7 @@ pub enum Block {
 const STYLE: &str = "body{font-family:sans-serif;max-width:1000px;margin:2em auto;padding:0 1em;color:#222}\
 table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:left;font-size:14px}\
 th{background:#eee}tr.pass td:last-child{color:#17692a;font-weight:bold}tr.fail td:last-child{color:#a11;font-weight:bold}\
-td.pass{color:#17692a;font-weight:bold}td.fail{color:#a11;font-weight:bold}figure{margin:1em 0}figure svg{max-width:100%;height:auto}pre{background:#f6f6f6;padding:1em;overflow:auto;font-size:12px}";
+td.pass{color:#17692a;font-weight:bold}td.fail{color:#a11;font-weight:bold}figure{margin:1em 0}figure svg,figure img{max-width:100%;height:auto}p.warning{background:#fff3cd;border-left:4px solid #c90;padding:6px 10px}summary{cursor:pointer;font-weight:bold}pre{background:#f6f6f6;padding:1em;overflow:auto;font-size:12px}";
 
 /// Render a complete HTML document.
 pub fn document(title: &str, blocks: &[Block]) -> String {
@@ -72,6 +93,12 @@ pub fn document(title: &str, blocks: &[Block]) -> String {
         escape(title),
         escape(title)
     );
+    write_blocks(&mut o, blocks);
+    o.push_str("</body>\n</html>\n");
+    o
+}
+
+fn write_blocks(o: &mut String, blocks: &[Block]) {
     for b in blocks {
         match b {
             Block::Heading(h) => {
@@ -139,8 +166,36 @@ pub fn document(title: &str, blocks: &[Block]) -> String {
             Block::Pre(t) => {
                 let _ = writeln!(o, "<pre>{}</pre>", escape(t));
             }
+            Block::Figure {
+                src,
+                inline,
+                alt,
+                caption,
+            } => {
+                match inline {
+                    Some(svg) => {
+                        let body = svg.trim_start_matches(|c: char| c != '<');
+                        let _ = writeln!(o, "<figure>\n{}", body.trim_end());
+                    }
+                    None => {
+                        let _ = writeln!(
+                            o,
+                            "<figure>\n<a href=\"{0}\"><img src=\"{0}\" width=\"960\" height=\"540\" loading=\"lazy\" alt=\"{1}\"></a>",
+                            escape(src),
+                            escape(alt)
+                        );
+                    }
+                }
+                let _ = writeln!(o, "<figcaption>{}</figcaption>\n</figure>", escape(caption));
+            }
+            Block::Details { summary, body } => {
+                let _ = writeln!(o, "<details>\n<summary>{}</summary>", escape(summary));
+                write_blocks(o, body);
+                o.push_str("</details>\n");
+            }
+            Block::Warning(t) => {
+                let _ = writeln!(o, "<p class=\"warning\">{}</p>", escape(t));
+            }
         }
     }
-    o.push_str("</body>\n</html>\n");
-    o
 }

@@ -17,25 +17,41 @@ pub struct Rendered {
     pub svg: String,
     /// The PNG file's bytes.
     pub png: Vec<u8>,
+    /// What is drawn (line styles, colours, markers), from the figure itself.
+    pub key: String,
+    /// The title.
+    pub title: String,
 }
 
+/// Figures up to this many bytes of SVG are inlined in the page; larger ones are linked.
+pub const INLINE_MAX: usize = 12_000;
+
 impl Rendered {
-    /// The page block that shows it (inline SVG).
+    /// The page block that shows it: an image of `figures/<stem>.svg` (inline SVG when
+    /// small), captioned by what it shows and by what is drawn.
     pub fn block(&self) -> Block {
-        Block::Svg {
-            svg: self.svg.clone(),
-            caption: format!("{} ({}.png, {}.svg)", self.caption, self.stem, self.stem),
+        Block::Figure {
+            src: format!("figures/{}.svg", self.stem),
+            inline: (self.svg.len() <= INLINE_MAX).then(|| self.svg.clone()),
+            alt: self.title.clone(),
+            caption: format!(
+                "{} {} ({}.png, {}.svg)",
+                self.caption, self.key, self.stem, self.stem
+            ),
         }
     }
 }
 
 /// Render one figure to SVG and PNG.
 pub fn render(f: &NamedFigure) -> Result<Rendered, FigureError> {
+    let scene = f.figure.scene()?;
     Ok(Rendered {
         stem: f.stem.clone(),
         caption: f.caption.clone(),
-        svg: f.figure.to_svg()?,
+        svg: scene.to_svg(),
         png: f.figure.to_png()?,
+        key: f.figure.key()?,
+        title: f.figure.title().to_string(),
     })
 }
 

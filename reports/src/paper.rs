@@ -4,7 +4,7 @@
 //!
 //! Nothing here simulates: the runs are handed in (`rled reproduce` makes them).
 
-use crate::figure::{Figure, LinePlot, Series};
+use crate::figure::{Figure, LinePlot, Note, Series};
 use rled_verify::{Outcome, RunSummary, Trace};
 use serde::Serialize;
 
@@ -388,16 +388,39 @@ fn col(t: &Trace, name: &str) -> Vec<f64> {
     t.column(name).unwrap_or_default()
 }
 
-fn line(title: String, y_label: &str, series: Vec<Series>) -> Figure {
-    Figure::Line(LinePlot {
-        title,
-        x_label: "time t [s]".into(),
-        y_label: y_label.into(),
-        series,
-        hlines: vec![],
-        vlines: vec![],
-        log_x: false,
-    })
+fn line(title: String, y_label: &str, series: Vec<Series>, diverged_at: Option<f64>) -> Figure {
+    let notes = stop_notes(&series, diverged_at, "");
+    let mut p = LinePlot::new(title, "time t [s]", y_label, series);
+    p.notes = notes;
+    Figure::Line(p)
+}
+
+/// Where each curve of a diverged run stops: a × at its last finite point, the text
+/// `diverged at t = …` beside the first.
+pub fn stop_notes(series: &[Series], diverged_at: Option<f64>, who: &str) -> Vec<Note> {
+    let Some(t) = diverged_at else {
+        return vec![];
+    };
+    series
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| {
+            let (x, y) =
+                s.x.iter()
+                    .zip(&s.y)
+                    .rev()
+                    .find(|(x, y)| x.is_finite() && y.is_finite())?;
+            Some(Note {
+                x: *x,
+                y: *y,
+                text: if i == 0 {
+                    format!("{who}diverged at t = {t:.3} s")
+                } else {
+                    String::new()
+                },
+            })
+        })
+        .collect()
 }
 
 /// The figures of one run: position errors, velocity errors, input voltages.
@@ -433,8 +456,12 @@ pub fn run_figures(r: &Run, ts: f64) -> Vec<NamedFigure> {
         .collect();
     let cap = |what: &str| {
         format!(
-            "{what}: {} at ts = {tl} (counterpart of the paper's {}).",
-            r.name, r.paper_figures
+            "{what}: {} at ts = {tl} (counterpart of the paper's {}).{}",
+            r.name,
+            r.paper_figures,
+            r.summary.diverged_at.map_or(String::new(), |t| format!(
+                " The run diverged at t = {t:.3} s: the curves stop there."
+            ))
         )
     };
     vec![
@@ -445,6 +472,7 @@ pub fn run_figures(r: &Run, ts: f64) -> Vec<NamedFigure> {
                 format!("Position errors: {} (ts = {tl})", r.name),
                 "position error e [rad]",
                 mk("e", "e"),
+                r.summary.diverged_at,
             ),
         },
         NamedFigure {
@@ -454,6 +482,7 @@ pub fn run_figures(r: &Run, ts: f64) -> Vec<NamedFigure> {
                 format!("Velocity errors: {} (ts = {tl})", r.name),
                 "velocity error ė [rad/s]",
                 mk("de", "ė"),
+                r.summary.diverged_at,
             ),
         },
         NamedFigure {
@@ -463,6 +492,7 @@ pub fn run_figures(r: &Run, ts: f64) -> Vec<NamedFigure> {
                 format!("Input voltages: {} (ts = {tl})", r.name),
                 "voltage v [V]",
                 motors,
+                r.summary.diverged_at,
             ),
         },
     ]
@@ -470,24 +500,38 @@ pub fn run_figures(r: &Run, ts: f64) -> Vec<NamedFigure> {
 
 /// Link-1 position error of one controller at every γ (and RB), on one plot.
 pub fn gamma_comparison(runs: &[&Run], controller: &str, ts: f64) -> NamedFigure {
-    let series = runs
+    let series: Vec<Series> = runs
         .iter()
         .map(|r| Series::line(r.name.clone(), col(&r.trace, "t"), col(&r.trace, "e1")))
         .collect();
+    let mut notes = Vec::new();
+    for (r, s) in runs.iter().zip(&series) {
+        let who = format!("{} ", r.name.split(" controller").next().unwrap_or(&r.name));
+        notes.extend(stop_notes(
+            std::slice::from_ref(s),
+            r.summary.diverged_at,
+            &who,
+        ));
+    }
     NamedFigure {
         stem: format!("{}-{}-gamma", ts_id(ts), controller.to_lowercase()),
         caption: format!(
             "Position error of link 1 for {controller} at each γ at ts = {} (Figures 6, 8, 9 and 10, 13, 14 overlaid).",
             ts_label(ts)
         ),
-        figure: line(
-            format!(
-                "{controller}: link-1 position error against γ (ts = {})",
-                ts_label(ts)
-            ),
-            "position error e1 [rad]",
-            series,
-        ),
+        figure: {
+            let mut p = LinePlot::new(
+                format!(
+                    "{controller}: link-1 position error against γ (ts = {})",
+                    ts_label(ts)
+                ),
+                "time t [s]",
+                "position error e1 [rad]",
+                series,
+            );
+            p.notes = notes;
+            Figure::Line(p)
+        },
     }
 }
 
@@ -511,15 +555,18 @@ pub fn estimate_figure(r: &Run, a_true: &[f64], names: &[&str], ts: f64) -> Opti
             r.name,
             ts_label(ts)
         ),
-        figure: Figure::Line(LinePlot {
-            title: format!("Estimated parameters: {} (ts = {})", r.name, ts_label(ts)),
-            x_label: "time t [s]".into(),
-            y_label: "â_i / a_i(250 g) [-]".into(),
-            series,
-            hlines: vec![(1.0, "real value a(250 g)".into())],
-            vlines: vec![],
-            log_x: false,
-        }),
+        figure: {
+            let notes = stop_notes(&series, r.summary.diverged_at, "");
+            let mut p = LinePlot::new(
+                format!("Estimated parameters: {} (ts = {})", r.name, ts_label(ts)),
+                "time t [s]",
+                "â_i / a_i(250 g) [-]",
+                series,
+            );
+            p.hlines = vec![(1.0, "real value a(250 g)".into())];
+            p.notes = notes;
+            Figure::Line(p)
+        },
     })
 }
 
@@ -540,47 +587,59 @@ pub fn sweep_figures(rbl: &[RunSummary], ral: &[RunSummary], ts: f64) -> Vec<Nam
     let (x3, y3) = pts(rbl, &peak);
     let (x4, y4) = pts(ral, &peak);
     let tl = ts_label(ts);
+    let diverged: Vec<String> = [("RBL", rbl), ("RAL", ral)]
+        .iter()
+        .flat_map(|(name, runs)| {
+            runs.iter()
+                .filter(|r| r.outcome != Outcome::Completed)
+                .map(move |r| {
+                    format!(
+                        "{name} γ = {} (at t = {})",
+                        r.gamma.map_or("∞".into(), fmt_g),
+                        r.diverged_at.map_or("?".into(), |t| format!("{t:.3} s"))
+                    )
+                })
+        })
+        .collect();
+    let left_out = if diverged.is_empty() {
+        "no run diverged".to_string()
+    } else {
+        format!("diverged, so not drawn: {}", diverged.join(", "))
+    };
+    let plot = |title: String, y_label: &str, series: Vec<Series>| {
+        let mut p = LinePlot::new(title, "design γ [-]", y_label, series);
+        p.log_x = true;
+        Figure::Line(p)
+    };
     vec![
         NamedFigure {
             stem: format!("sweep-{}-ratio", ts_id(ts)),
             caption: format!(
-                "Achieved ‖z‖_T/‖w‖_T at T = 10 s against the design γ, paper's w, ts = {tl}; the dashed line is ratio = γ (runs that diverged are left out)."
+                "Achieved ‖z‖_T/‖w‖_T at T = 10 s against the design γ, paper's w, ts = {tl}; {left_out}."
             ),
-            figure: Figure::Line(LinePlot {
-                title: format!("γ trade-off: achieved ratio against γ (ts = {tl})"),
-                x_label: "design γ [-]".into(),
-                y_label: "‖z‖_T / ‖w‖_T [-]".into(),
-                series: vec![
-                    Series::line("RBL", x1.clone(), y1.clone()),
-                    Series::line("RAL", x2.clone(), y2.clone()),
-                    Series::points("RBL runs", x1, y1),
-                    Series::points("RAL runs", x2, y2),
-                    Series::line("ratio = γ", gam.clone(), gam.clone()),
+            figure: plot(
+                format!("γ trade-off: achieved ratio against γ (ts = {tl})"),
+                "‖z‖_T / ‖w‖_T [-]",
+                vec![
+                    Series::line_points("RBL", x1, y1),
+                    Series::line_points("RAL", x2, y2),
+                    Series::dashed("ratio = γ", gam.clone(), gam),
                 ],
-                hlines: vec![],
-                vlines: vec![],
-                log_x: true,
-            }),
+            ),
         },
         NamedFigure {
             stem: format!("sweep-{}-voltage", ts_id(ts)),
             caption: format!(
-                "Peak input voltage max_i max_t |v_i| against the design γ, paper's w, ts = {tl}."
+                "Peak input voltage max_i max_t |v_i| against the design γ, paper's w, ts = {tl}; {left_out}."
             ),
-            figure: Figure::Line(LinePlot {
-                title: format!("γ trade-off: peak voltage against γ (ts = {tl})"),
-                x_label: "design γ [-]".into(),
-                y_label: "peak voltage max |v| [V]".into(),
-                series: vec![
-                    Series::line("RBL", x3.clone(), y3.clone()),
-                    Series::line("RAL", x4.clone(), y4.clone()),
-                    Series::points("RBL runs", x3, y3),
-                    Series::points("RAL runs", x4, y4),
+            figure: plot(
+                format!("γ trade-off: peak voltage against γ (ts = {tl})"),
+                "peak voltage max |v| [V]",
+                vec![
+                    Series::line_points("RBL", x3, y3),
+                    Series::line_points("RAL", x4, y4),
                 ],
-                hlines: vec![],
-                vlines: vec![],
-                log_x: true,
-            }),
+            ),
         },
     ]
 }

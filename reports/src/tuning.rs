@@ -2,7 +2,7 @@
 //! `γ_eff` with the given and the tuned gains, the scenario's own run with both, and the
 //! γ frontier. Drawn from data handed in (the command replays the runs).
 
-use crate::figure::{Figure, LinePlot, Series};
+use crate::figure::{Figure, LinePlot, Series, YScale};
 use crate::paper::{NamedFigure, ts_label};
 use rled_verify::Trace;
 
@@ -65,38 +65,42 @@ pub fn design_figures(d: &TunedDesign<'_>) -> Vec<NamedFigure> {
                 "Objective of the incumbent against the round, {}: max over the pool of (γ_eff − γ)/γ plus the penalties; below 0 every pool run meets the spec. A step up is the pool growing by a witness.",
                 d.name
             ),
-            figure: Figure::Line(LinePlot {
-                title: format!("Tuning objective: {}", d.name),
-                x_label: "round".into(),
-                y_label: "objective (incumbent)".into(),
-                series: vec![Series::points(
-                    "incumbent",
-                    d.objective.iter().map(|(r, _)| *r as f64).collect(),
-                    d.objective.iter().map(|(_, o)| *o).collect(),
-                )],
-                hlines: vec![(0.0, "spec met on the pool".into())],
-                vlines: vec![],
-                log_x: false,
-            }),
+            figure: {
+                let mut p = LinePlot::new(
+                    format!("Tuning objective: {}", d.name),
+                    "round",
+                    "objective (incumbent)",
+                    vec![Series::points(
+                        "incumbent",
+                        d.objective.iter().map(|(r, _)| *r as f64).collect(),
+                        d.objective.iter().map(|(_, o)| *o).collect(),
+                    )],
+                );
+                p.hlines = vec![(0.0, "spec met on the pool".into())];
+                Figure::Line(p)
+            },
         },
         NamedFigure {
             stem: format!("tune-{}-gamma-eff", d.id),
             caption: format!(
-                "Empirical distribution of γ_eff over the Monte-Carlo samples of the final verify, given gains against tuned gains, {}; the spec holds for a run iff γ_eff ≤ γ (dashed). Runs with γ_eff = 0 (‖z‖ never above ε0) start the curves above 0.",
+                "Empirical distribution of γ_eff over the Monte-Carlo samples of the final verify, given gains against tuned gains, {}; the spec holds for a run iff γ_eff ≤ γ. Runs with γ_eff = 0 (‖z‖ never above ε0) start the curves above 0.",
                 d.name
             ),
-            figure: Figure::Line(LinePlot {
-                title: format!("γ_eff, given vs tuned gains: {}", d.name),
-                x_label: "γ_eff".into(),
-                y_label: "fraction of samples ≤ γ_eff".into(),
-                series: vec![
-                    ecdf("given gains", &d.gamma_eff_start),
-                    ecdf("tuned gains", &d.gamma_eff_tuned),
-                ],
-                hlines: vec![],
-                vlines: vec![(d.gamma, format!("γ = {}", d.gamma))],
-                log_x: true,
-            }),
+            figure: {
+                let mut p = LinePlot::new(
+                    format!("γ_eff, given vs tuned gains: {}", d.name),
+                    "γ_eff",
+                    "fraction of samples ≤ γ_eff",
+                    vec![
+                        ecdf("given gains", &d.gamma_eff_start),
+                        ecdf("tuned gains", &d.gamma_eff_tuned),
+                    ],
+                );
+                p.vlines = vec![(d.gamma, format!("γ = {}", d.gamma))];
+                p.log_x = true;
+                p.y_scale = YScale::Linear;
+                Figure::Line(p)
+            },
         },
     ];
     let n = d
@@ -126,15 +130,12 @@ pub fn design_figures(d: &TunedDesign<'_>) -> Vec<NamedFigure> {
                 "{what} on the scenario's own disturbance, given and tuned gains, {}.",
                 d.name
             ),
-            figure: Figure::Line(LinePlot {
-                title: format!("{what}: {}", d.name),
-                x_label: "time t [s]".into(),
-                y_label: unit.into(),
+            figure: Figure::Line(LinePlot::new(
+                format!("{what}: {}", d.name),
+                "time t [s]",
+                unit,
                 series,
-                hlines: vec![],
-                vlines: vec![],
-                log_x: false,
-            }),
+            )),
         });
     }
     out
@@ -185,14 +186,11 @@ pub fn frontier_figure(rows: &[FrontierPoint]) -> Option<NamedFigure> {
             "The γ frontier: the smallest γ tried that the verifier did not falsify, per sampling period ({}), with the given and with tuned gains. A missing marker: every γ tried was falsified.",
             ts_list.join(", ")
         ),
-        figure: Figure::Line(LinePlot {
-            title: "Smallest γ not falsified".into(),
-            x_label: "sampling period ts [ms]".into(),
-            y_label: "γ".into(),
+        figure: Figure::Line(LinePlot::new(
+            "Smallest γ not falsified",
+            "sampling period ts [ms]",
+            "γ",
             series,
-            hlines: vec![],
-            vlines: vec![],
-            log_x: false,
-        }),
+        )),
     })
 }

@@ -4,6 +4,7 @@
 
 use crate::figure::{Figure, Histogram, LinePlot, Series};
 use crate::html::Block;
+use crate::paper::stop_notes;
 use crate::paper::{NamedFigure, fmt_g};
 use rled_verify::report::{DesignReport, Report, Status};
 use rled_verify::{DisturbanceSpec, Trace};
@@ -108,20 +109,8 @@ pub struct WitnessRun {
     pub q: (f64, f64),
     /// The trace.
     pub trace: Trace,
-}
-
-/// Keep at most `n` evenly spaced points.
-fn thin(x: &[f64], y: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
-    let step = x.len().div_ceil(n.max(1)).max(1);
-    let mut xs: Vec<f64> = x.iter().step_by(step).copied().collect();
-    let mut ys: Vec<f64> = y.iter().step_by(step).copied().collect();
-    if let (Some(&lx), Some(&ly)) = (x.last(), y.last()) {
-        if xs.last() != Some(&lx) {
-            xs.push(lx);
-            ys.push(ly);
-        }
-    }
-    (xs, ys)
+    /// When the replay diverged, s (`None`: it completed).
+    pub diverged_at: Option<f64>,
 }
 
 /// Running `‖z‖_t` and `γ‖w‖_t + ε0` from a trace (trapezoid rule on its rows).
@@ -172,34 +161,30 @@ pub fn witness_figures(w: &WitnessRun) -> Vec<NamedFigure> {
     let series = |p: &str, what: &str| -> Vec<Series> {
         (1..=n)
             .map(|i| {
-                let (x, y) = thin(
-                    &t,
-                    &w.trace.column(&format!("{p}{i}")).unwrap_or_default(),
-                    2000,
-                );
-                Series::line(format!("{what}{i}"), x, y)
+                Series::line(
+                    format!("{what}{i}"),
+                    t.clone(),
+                    w.trace.column(&format!("{p}{i}")).unwrap_or_default(),
+                )
             })
             .collect()
     };
+    // Every sample instant is handed over: the figure draws the per-pixel envelope.
     let line = |title: String, y: &str, s: Vec<Series>| {
-        Figure::Line(LinePlot {
-            title,
-            x_label: "time t [s]".into(),
-            y_label: y.into(),
-            series: s,
-            hlines: vec![],
-            vlines: vec![],
-            log_x: false,
-        })
+        let notes = stop_notes(&s, w.diverged_at, "");
+        let mut p = LinePlot::new(title, "time t [s]", y, s);
+        p.notes = notes;
+        Figure::Line(p)
     };
     let (tt, z, b) = running_norms(w);
-    let (x1, y1) = thin(&tt, &z, 2000);
-    let (x2, y2) = thin(&tt, &b, 2000);
     let src = format!(
-        "{}; payload {:.4} kg, ts = {} ms",
+        "{}; payload {:.4} kg, ts = {} ms{}",
         w.choice.source,
         w.choice.payload,
-        fmt_g(w.choice.ts * 1e3)
+        fmt_g(w.choice.ts * 1e3),
+        w.diverged_at.map_or(String::new(), |t| format!(
+            "; the replay diverged at t = {t:.3} s and the curves stop there"
+        ))
     );
     vec![
         NamedFigure {
@@ -214,8 +199,11 @@ pub fn witness_figures(w: &WitnessRun) -> Vec<NamedFigure> {
         NamedFigure {
             stem: format!("{stem}-response"),
             caption: format!(
-                "Position errors the worst-case disturbance causes for {}.",
-                w.name
+                "Position errors the worst-case disturbance causes for {}{}.",
+                w.name,
+                w.diverged_at.map_or(String::new(), |t| format!(
+                    " (the replay diverged at t = {t:.3} s)"
+                ))
             ),
             figure: line(
                 format!("Response to the worst case: {}", w.name),
@@ -233,8 +221,8 @@ pub fn witness_figures(w: &WitnessRun) -> Vec<NamedFigure> {
                 format!("‖z‖_T against γ‖w‖_T + ε0: {}", w.name),
                 "L2 norm over [0, T]",
                 vec![
-                    Series::line("‖z‖_T", x1, y1),
-                    Series::line(format!("{}·‖w‖_T + ε0", fmt_g(w.gamma)), x2, y2),
+                    Series::line("‖z‖_T", tt.clone(), z),
+                    Series::line(format!("{}·‖w‖_T + ε0", fmt_g(w.gamma)), tt, b),
                 ],
             ),
         },
@@ -257,8 +245,12 @@ pub fn report_figures(r: &Report) -> Vec<NamedFigure> {
             out.push(NamedFigure {
                 stem: format!("hist-{id}"),
                 caption: format!(
-                    "Distribution of γ_eff = max_T (‖z‖_T − ε0)⁺/‖w‖_T over the Monte-Carlo samples for {name}{kept}{}.",
-                    if d.gamma.is_some() { "; the red line is the design γ" } else { "" }
+                    "Distribution of γ_eff = max_T (‖z‖_T − ε0)⁺/‖w‖_T over the Monte-Carlo samples for {name}{kept}{}{}.",
+                    if d.gamma.is_some() { "; the spec holds for a sample iff γ_eff ≤ γ" } else { "" },
+                    {
+                        let k = d.rows.iter().filter(|r| r.outcome != rled_verify::Outcome::Completed).count();
+                        if k > 0 { format!("; {k} of these samples diverged") } else { String::new() }
+                    }
                 ),
                 figure: Figure::Histogram(Histogram {
                     title: format!("γ_eff of {name}{kept}"),
@@ -278,29 +270,32 @@ pub fn report_figures(r: &Report) -> Vec<NamedFigure> {
                 .filter(|r| r.falsified)
                 .map(|r| (r.ts, r.gamma_eff_max))
                 .unzip();
-            let mut series = vec![
-                Series::line("max γ_eff over the probes", x.clone(), y.clone()),
-                Series::points("periods tested", x, y),
-            ];
+            let mut series = vec![Series::line_points(
+                "max γ_eff over the probes, per period tested",
+                x,
+                y,
+            )];
             if !fx.is_empty() {
                 series.push(Series::points("falsified", fx, fy));
             }
             out.push(NamedFigure {
                 stem: format!("sensitivity-{id}"),
                 caption: format!(
-                    "Largest γ_eff over the probe set against the sampling period for {name}; dashed: the design γ. Largest ts not falsified: {}; smallest falsified: {}.",
+                    "Largest γ_eff over the probe set against the sampling period for {name}, against the design γ. Largest ts not falsified: {}; smallest falsified: {}.",
                     s.largest_not_falsified_ts.map_or("none".into(), |t| format!("{} ms", fmt_g(t * 1e3))),
                     s.smallest_falsified_ts.map_or("none".into(), |t| format!("{} ms", fmt_g(t * 1e3)))
                 ),
-                figure: Figure::Line(LinePlot {
-                    title: format!("Gain against sampling period: {name}"),
-                    x_label: "sampling period ts [s]".into(),
-                    y_label: "max γ_eff [-]".into(),
-                    series,
-                    hlines: vec![(g, format!("γ = {}", fmt_g(g)))],
-                    vlines: vec![],
-                    log_x: true,
-                }),
+                figure: {
+                    let mut p = LinePlot::new(
+                        format!("Gain against sampling period: {name}"),
+                        "sampling period ts [s]",
+                        "max γ_eff [-]",
+                        series,
+                    );
+                    p.hlines = vec![(g, format!("γ = {}", fmt_g(g)))];
+                    p.log_x = true;
+                    Figure::Line(p)
+                },
             });
         }
     }
@@ -311,13 +306,15 @@ fn opt(x: Option<f64>, prec: usize) -> String {
     x.map_or("n/a".into(), |v| format!("{v:.prec$e}"))
 }
 
-/// The verdict table: one row per design with its statistics.
-pub fn verdict_table(r: &Report) -> Block {
+/// The verdict table: one row per design with its statistics; `replays` are the witness
+/// runs drawn on the page (a replay that diverged says so in the witness column).
+pub fn verdict_table(r: &Report, replays: &[WitnessRun]) -> Block {
     let header = [
         "design",
         "verdict",
         "N",
         "violations k",
+        "diverged samples",
         "violation rate ≤ (1 − β)",
         "γ_eff mean / p50 / p90 / p99 / max",
         "gain lower bound",
@@ -354,6 +351,14 @@ pub fn verdict_table(r: &Report) -> Block {
                     String::new(),
                 ),
                 (
+                    mc.map_or("-".into(), |m| m.diverged.to_string()),
+                    if mc.is_some_and(|m| m.diverged > 0) {
+                        "fail".to_string()
+                    } else {
+                        String::new()
+                    },
+                ),
+                (
                     v.map_or("-".into(), |v| {
                         format!("{} (β = {})", opt(v.violation_rate_upper, 2), v.beta)
                     }),
@@ -384,14 +389,25 @@ pub fn verdict_table(r: &Report) -> Block {
                     String::new(),
                 ),
                 (
-                    v.and_then(|v| v.witness.as_ref()).map_or("-".into(), |w| {
-                        format!(
-                            "{} (payload {:.3} kg, margin {})",
-                            w.source,
-                            w.payload,
-                            opt(w.margin, 3)
-                        )
-                    }),
+                    {
+                        let cell = v.and_then(|v| v.witness.as_ref()).map_or("-".into(), |w| {
+                            format!(
+                                "{} (payload {:.3} kg, margin {})",
+                                w.source,
+                                w.payload,
+                                opt(w.margin, 3)
+                            )
+                        });
+                        let id = design_id(d);
+                        match replays
+                            .iter()
+                            .find(|w| w.choice.design == id)
+                            .and_then(|w| w.diverged_at)
+                        {
+                            Some(t) => format!("{cell}; its replay DIVERGED at t = {t:.3} s"),
+                            None => cell,
+                        }
+                    },
                     String::new(),
                 ),
             ]

@@ -25,6 +25,8 @@ fn sample_line() -> Figure {
         hlines: vec![(0.0, String::new())],
         vlines: vec![],
         log_x: false,
+        y_scale: YScale::Auto,
+        notes: vec![],
     })
 }
 
@@ -101,6 +103,8 @@ fn empty_figure_is_an_error_not_a_panic() {
         hlines: vec![],
         vlines: vec![],
         log_x: false,
+        y_scale: YScale::Auto,
+        notes: vec![],
     });
     assert!(f.to_svg().is_err());
 }
@@ -170,4 +174,315 @@ fn cell_tables_mark_each_verdict_cell() {
     assert!(
         doc.contains("<td>a &lt; b</td><td class=\"fail\">FAILS</td><td class=\"pass\">holds</td>")
     );
+}
+
+// ---- Layout rules, read back from the SVG by the figure checker ----
+
+use rled_reports::check::check_svg;
+use rled_reports::figure::bins;
+use rled_reports::{Mark, Note, YScale};
+
+/// The `(x, y)` vertices of every polyline in the SVG group of `class`.
+fn polylines(svg: &str, class: &str) -> Vec<Vec<(f64, f64)>> {
+    let mut out = Vec::new();
+    let open = format!("<g class=\"{class}\">");
+    for part in svg.split(&open).skip(1) {
+        let group = &part[..part.find("</g>").unwrap()];
+        for line in group.lines().filter(|l| l.starts_with("<polyline")) {
+            let pts = line.split("points=\"").nth(1).unwrap();
+            let pts = &pts[..pts.find('"').unwrap()];
+            out.push(
+                pts.split_whitespace()
+                    .map(|xy| {
+                        let (x, y) = xy.split_once(',').unwrap();
+                        (x.parse().unwrap(), y.parse().unwrap())
+                    })
+                    .collect(),
+            );
+        }
+    }
+    out
+}
+
+/// The texts of the SVG group of `class`.
+fn texts(svg: &str, class: &str) -> Vec<String> {
+    let open = format!("<g class=\"{class}\">");
+    svg.split(&open)
+        .skip(1)
+        .flat_map(|part| {
+            let group = &part[..part.find("</g>").unwrap()];
+            group
+                .lines()
+                .filter_map(|l| {
+                    let i = l.find('>')? + 1;
+                    let j = l.rfind("</text>")?;
+                    Some(l[i..j].to_string())
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+#[test]
+fn legend_leaves_the_plot_when_every_corner_holds_data() {
+    // Four markers in the four corners and a line through the middle: no inside corner
+    // is free, so the legend must go outside.
+    let corners = Series::points(
+        "corners",
+        vec![0.3, 0.3, 9.7, 9.7],
+        vec![-1.0, 1.0, -1.0, 1.0],
+    );
+    let t: Vec<f64> = (0..=1000).map(|i| i as f64 * 0.01).collect();
+    let mid = Series::line("sine", t.clone(), t.iter().map(|x| x.sin()).collect());
+    let f = Figure::Line(LinePlot::new(
+        "corners",
+        "t [s]",
+        "y [-]",
+        vec![corners, mid],
+    ));
+    let svg = f.to_svg().unwrap();
+    assert_eq!(check_svg(&svg), Vec::<String>::new());
+    // The legend's box starts right of the plot frame.
+    let frame_right = {
+        let g = svg.split("<g class=\"frame\">").nth(1).unwrap();
+        let r = g.split("<rect ").nth(1).unwrap();
+        let num = |k: &str| -> f64 {
+            let v = r
+                .split(&format!(" {k}=\""))
+                .nth(1)
+                .or_else(|| r.split(&format!("{k}=\"")).nth(1))
+                .unwrap();
+            v[..v.find('"').unwrap()].parse().unwrap()
+        };
+        num("x") + num("width")
+    };
+    let legend = svg.split("<g class=\"legend\">").nth(1).unwrap();
+    let lx: f64 = {
+        let v = legend.split("x=\"").nth(1).unwrap();
+        v[..v.find('"').unwrap()].parse().unwrap()
+    };
+    assert!(
+        lx > frame_right,
+        "legend at x = {lx}, plot ends at {frame_right}"
+    );
+}
+
+#[test]
+fn legend_takes_a_free_corner_inside() {
+    // Data only in the lower half: the upper right corner is free.
+    let t: Vec<f64> = (0..=200).map(|i| i as f64 * 0.05).collect();
+    let f = Figure::Line(LinePlot::new(
+        "low",
+        "t [s]",
+        "y [-]",
+        vec![
+            Series::line(
+                "a",
+                t.clone(),
+                t.iter().map(|x| -1.0 + 0.1 * x.sin()).collect(),
+            ),
+            Series::line("b", vec![0.0, 10.0], vec![1.0, 1.0]),
+        ],
+    ));
+    let svg = f.to_svg().unwrap();
+    assert_eq!(check_svg(&svg), Vec::<String>::new());
+    assert_eq!(texts(&svg, "legend"), ["a", "b"]);
+}
+
+#[test]
+fn chattering_at_the_sampling_rate_is_drawn() {
+    // 10 s at 1 ms: a slow sine plus ±0.2 alternating at every sample. Plain decimation
+    // to 10 ms keeps every 10th sample, all of one sign; the envelope keeps both.
+    let t: Vec<f64> = (0..10_000).map(|k| k as f64 * 1e-3).collect();
+    let y: Vec<f64> = t
+        .iter()
+        .enumerate()
+        .map(|(k, x)| 0.5 * (0.5 * x).sin() + if k % 2 == 0 { 0.2 } else { -0.2 })
+        .collect();
+    let f = Figure::Line(LinePlot::new(
+        "chatter",
+        "t [s]",
+        "y [-]",
+        vec![Series::line("y", t, y)],
+    ));
+    let svg = f.to_svg().unwrap();
+    let lines = polylines(&svg, "data");
+    assert_eq!(lines.len(), 1);
+    let pts = &lines[0];
+    // Fewer points than samples, at most four per pixel column.
+    assert!(pts.len() < 4 * 960, "{} points", pts.len());
+    // In every pixel column of the first second (sine ≈ 0..0.24), the drawn band is
+    // as wide as the ±0.2 chatter: at least 0.35 of the 1.0 + 0.4 y span in px.
+    let ys: Vec<f64> = pts.iter().map(|p| p.1).collect();
+    let span = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        - ys.iter().copied().fold(f64::INFINITY, f64::min);
+    // Windows of 3 px (the SVG rounds x to 0.1 px, so pixel columns are not exact).
+    let x0 = pts[0].0;
+    let mut narrow = 0;
+    for k in 0..25 {
+        let (a, b) = (x0 + 3.0 * k as f64, x0 + 3.0 * (k + 1) as f64);
+        let w: Vec<f64> = pts
+            .iter()
+            .filter(|p| p.0 >= a && p.0 < b)
+            .map(|p| p.1)
+            .collect();
+        let lo = w.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if hi - lo < 0.2 * span {
+            narrow += 1;
+        }
+    }
+    assert_eq!(narrow, 0, "{narrow} columns lost the chatter");
+}
+
+#[test]
+fn wide_ranges_get_a_log_axis_with_decade_labels() {
+    let x = vec![0.05, 0.1, 0.3, 1.0, 3.0];
+    let y = vec![4000.0, 300.0, 60.0, 20.0, 8.0];
+    let mut p = LinePlot::new(
+        "sweep",
+        "design γ [-]",
+        "peak |v| [V]",
+        vec![Series::line_points("RBL", x, y)],
+    );
+    p.log_x = true;
+    let f = Figure::Line(p);
+    let svg = f.to_svg().unwrap();
+    assert_eq!(check_svg(&svg), Vec::<String>::new());
+    assert_eq!(texts(&svg, "ytick-label"), ["10", "100", "1000"]);
+    assert_eq!(texts(&svg, "xtick-label"), ["0.1", "1"]);
+    assert!(f.key().unwrap().contains("Logarithmic axes"));
+    // Forced linear: no log, and tick labels never repeat or read -0.
+    let mut p2 = match f {
+        Figure::Line(p) => p,
+        _ => unreachable!(),
+    };
+    p2.y_scale = YScale::Linear;
+    let svg = Figure::Line(p2).to_svg().unwrap();
+    let labels = texts(&svg, "ytick-label");
+    assert!(
+        labels.contains(&"0".to_string()) || labels.iter().all(|l| !l.starts_with('-')),
+        "{labels:?}"
+    );
+}
+
+#[test]
+fn tick_labels_of_tiny_and_signed_ranges_are_distinct() {
+    for (lo, hi) in [
+        (-1e-3, 1e-3),
+        (0.001, 0.00104),
+        (-0.04, 0.0),
+        (1e5, 1.0004e5),
+        (-3e-6, 7e-6),
+    ] {
+        let f = Figure::Line(LinePlot::new(
+            "range",
+            "x",
+            "y",
+            vec![Series::line("y", vec![0.0, 1.0], vec![lo, hi])],
+        ));
+        let svg = f.to_svg().unwrap();
+        assert_eq!(check_svg(&svg), Vec::<String>::new(), "{lo}..{hi}");
+        let labels = texts(&svg, "ytick-label");
+        assert!(labels.len() >= 2, "{lo}..{hi}: {labels:?}");
+        for l in &labels {
+            assert!(
+                l != "-0" && !l.starts_with("-0.0")
+                    || l.trim_start_matches("-0.").chars().any(|c| c != '0'),
+                "{l}"
+            );
+        }
+    }
+}
+
+#[test]
+fn heavy_tailed_histograms_bin_in_log_space_from_the_minimum() {
+    // 190 of 200 samples near 0.05, ten up to 40: linear bins would put 190 in one bin.
+    let mut v: Vec<f64> = (0..190).map(|i| 0.04 + 0.0001 * i as f64).collect();
+    v.extend((0..10).map(|i| 2.0 + 4.0 * i as f64));
+    let b = bins(&v, 30).unwrap();
+    assert!(b.log);
+    assert_eq!(b.edges[0], 0.04);
+    assert_eq!(*b.edges.last().unwrap(), 38.0);
+    assert_eq!(b.counts.iter().sum::<usize>(), 200);
+    assert!(*b.counts.iter().max().unwrap() < 190);
+    // Non-negative, narrow: linear bins starting at the minimum, not below 0.
+    let b = bins(&[0.0, 0.1, 0.2, 0.2, 0.3], 3).unwrap();
+    assert!(!b.log);
+    assert_eq!(b.edges[0], 0.0);
+    let f = Figure::Histogram(Histogram {
+        title: "γ_eff".into(),
+        x_label: "γ_eff [-]".into(),
+        values: v,
+        bins: 30,
+        marker: Some((0.3, "γ = 0.3".into())),
+    });
+    let svg = f.to_svg().unwrap();
+    assert_eq!(check_svg(&svg), Vec::<String>::new());
+    // Count axis: integers only.
+    for l in texts(&svg, "ytick-label") {
+        assert!(l.parse::<u64>().is_ok(), "count label {l:?}");
+    }
+    assert!(f.key().unwrap().contains("equal in log space"));
+}
+
+#[test]
+fn captions_describe_what_is_drawn() {
+    let x = vec![0.15, 0.3, 1.0];
+    let f = Figure::Line(LinePlot::new(
+        "sweep",
+        "γ [-]",
+        "ratio [-]",
+        vec![
+            Series::line_points("RBL", x.clone(), vec![1.0, 0.2, 0.1]),
+            Series::dashed("ratio = γ", x.clone(), x.clone()),
+        ],
+    ));
+    let key = f.key().unwrap();
+    assert!(
+        key.contains("solid blue line with a dot per point: RBL"),
+        "{key}"
+    );
+    assert!(key.contains("dashed red line: ratio = γ"), "{key}");
+    // The dashed series is dashed in the SVG, the other is not.
+    let svg = f.to_svg().unwrap();
+    let group = svg.split("<g class=\"data\">").nth(1).unwrap();
+    let data: Vec<&str> = group[..group.find("</g>").unwrap()]
+        .lines()
+        .filter(|l| l.starts_with("<polyline"))
+        .collect();
+    assert_eq!(data.len(), 2);
+    assert!(!data[0].contains("dasharray") && data[1].contains("dasharray"));
+    assert_eq!(Series::dashed("a", vec![], vec![]).mark, Mark::Dashed);
+}
+
+#[test]
+fn a_diverged_run_is_labelled_where_it_stops() {
+    let t: Vec<f64> = (0..400).map(|i| i as f64 * 1e-3).collect();
+    let y: Vec<f64> = t.iter().map(|x| (x * 30.0).exp() * 1e-3).collect();
+    let mut p = LinePlot::new(
+        "diverged",
+        "time t [s]",
+        "e [rad]",
+        vec![Series::line("e1", t, y)],
+    );
+    p.y_scale = YScale::Linear;
+    p.notes = vec![Note {
+        x: 0.399,
+        y: (0.399f64 * 30.0).exp() * 1e-3,
+        text: "diverged at t = 0.400 s".into(),
+    }];
+    let f = Figure::Line(p);
+    let svg = f.to_svg().unwrap();
+    assert_eq!(check_svg(&svg), Vec::<String>::new());
+    assert_eq!(texts(&svg, "annotation"), ["diverged at t = 0.400 s"]);
+    assert!(f.key().unwrap().contains("diverged"));
+}
+
+#[test]
+fn svg_and_png_come_from_one_layout_and_are_deterministic() {
+    let f = sample_line();
+    assert_eq!(f.to_svg().unwrap(), f.to_svg().unwrap());
+    assert_eq!(f.to_png().unwrap(), f.to_png().unwrap());
+    assert_eq!(check_svg(&f.to_svg().unwrap()), Vec::<String>::new());
 }

@@ -149,7 +149,7 @@ pub fn replay_witnesses(s: &Scenario, r: &Report) -> anyhow::Result<Vec<WitnessR
                 horizon,
             )?;
             w.simulation.trace_every = 1;
-            let (_, trace) = crate::app::run_scenario(
+            let (summary, trace) = crate::app::run_scenario(
                 &w,
                 RunOptions {
                     trace: true,
@@ -162,6 +162,7 @@ pub fn replay_witnesses(s: &Scenario, r: &Report) -> anyhow::Result<Vec<WitnessR
                 eps0: d.eps0,
                 q: (w.gains.q1, w.gains.q2),
                 trace: trace.context("no trace")?,
+                diverged_at: summary.diverged_at,
                 choice: c,
             })
         })
@@ -224,7 +225,7 @@ pub fn verify_section(s: &Scenario, r: &Report) -> anyhow::Result<VerifySection>
             "N = {} Monte-Carlo samples per design (seed {}; {}), {}; the spec tested is ‖z‖_T ≤ γ‖w‖_T + ε0 for every prefix T. Sampled evidence never says \"verified\": \"not falsified\" is a statement about this distribution and this search.",
             r.samples, r.seed, r.seeding, r.tool
         )),
-        verdict_table(r),
+        verdict_table(r, &witnesses),
     ];
     blocks.extend(dissipation_notes(r));
     fn find<'a>(figures: &'a [Rendered], p: &'a str) -> impl Iterator<Item = &'a Rendered> {
@@ -262,6 +263,19 @@ pub fn verify_section(s: &Scenario, r: &Report) -> anyhow::Result<VerifySection>
         figures,
         traces,
     })
+}
+
+/// The scenario as TOML, collapsed (`<details>`), for the end of a page.
+pub fn scenario_block(s: &Scenario) -> anyhow::Result<Block> {
+    Ok(Block::Details {
+        summary: "Scenario (TOML; rled verify --config reads it)".into(),
+        body: vec![Block::Pre(toml::to_string(s)?)],
+    })
+}
+
+/// A page size for the summary line: bytes, and the figures it links.
+pub fn page_size(bytes: usize) -> String {
+    format!("{:.0} kB, figures linked", bytes as f64 / 1e3)
 }
 
 /// Links to files beside the page.
@@ -305,12 +319,12 @@ fn run_on_pool(args: &ReportArgs) -> anyhow::Result<ExitCode> {
         listed.push(format!("figures/{}.png", f.stem));
         listed.push(format!("figures/{}.svg", f.stem));
     }
-    let mut blocks = vec![Block::Heading("Scenario".into())];
-    blocks.push(Block::Pre(toml::to_string(&s)?));
-    blocks.push(Block::Heading("Verdicts".into()));
+    // Verdicts first; the scenario, collapsed, at the end.
+    let mut blocks = vec![Block::Heading("Verdicts".into())];
     blocks.extend(sec.blocks);
     blocks.push(Block::Heading("Files".into()));
     blocks.push(links(&listed));
+    blocks.push(scenario_block(&s)?);
     let html = document(
         &format!("rled verify report ({})", args.report.display()),
         &blocks,
@@ -326,11 +340,13 @@ fn run_on_pool(args: &ReportArgs) -> anyhow::Result<ExitCode> {
     let traces = args.out.join("traces");
     files.extend(sec.traces.iter().map(|(n, b)| (traces.join(n), b.clone())));
     files.push((args.out.join("report.json"), json_bytes(&report)?));
+    let html_len = html.len();
     files.push((args.out.join("index.html"), html.into_bytes()));
     crate::output::write_set(&files)?;
     println!(
-        "wrote {}/index.html, {} figures (PNG and SVG) in {}/figures, {} witness traces",
+        "wrote {}/index.html ({}), {} figures (PNG and SVG) in {}/figures, {} witness traces",
         args.out.display(),
+        page_size(html_len),
         sec.figures.len(),
         args.out.display(),
         sec.traces.len()

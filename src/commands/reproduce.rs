@@ -1,11 +1,12 @@
-//! `rled reproduce [--out DIR] [--quick]`: the paper's §5 regenerated end to end from the
-//! built-in scenario: `bounds`; the closed-loop runs of §5 (w = 0 baseline, RB, RBL and
+//! `rled reproduce [--config FILE] [--out DIR] [--quick]`: the paper's §5 regenerated end to
+//! end from the built-in scenario (or any arm's scenario file): `bounds`; the closed-loop runs of §5 (w = 0 baseline, RB, RBL and
 //! RAL at γ = 1.0, 0.3, 0.15) at the paper's 1 ms and at 0.1 ms; a γ sweep; a `verify`
 //! pass; then the figures, `report.json`, the CSV traces and `index.html`, and the claims
 //! table on standard output. Exit 0 whenever it ran, whatever the claims' outcome.
 
 use super::report::{
-    VerifySection, check_out_dir, figure_files, links, render_all, verify_section,
+    VerifySection, check_out_dir, figure_files, links, page_size, render_all, scenario_block,
+    verify_section,
 };
 use crate::output::json_bytes;
 use crate::scenario::Scenario;
@@ -27,6 +28,10 @@ use std::time::Instant;
 /// `rled reproduce` arguments.
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
+    /// A scenario file (any arm); default: the built-in paper scenario. Its controllers are
+    /// run at the paper's γ values and sampling periods.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
     /// Directory for index.html, report.json, figures/ and traces/ (created if missing).
     #[arg(long, value_name = "DIR", default_value = "reproduce")]
     pub out: PathBuf,
@@ -195,12 +200,18 @@ fn scenario_for(base: &Scenario, j: &Job) -> Scenario {
         s.disturbance = DisturbanceSpec::Zero;
     }
     s.simulation.ts = j.ts;
-    // One trace row every 10 ms at any ts.
-    s.simulation.trace_every = ((0.01 / j.ts).round() as usize).max(1);
+    // A trace row at every sample instant: the figures draw its per-pixel envelope, so
+    // chattering at the sampling rate shows; the CSV files keep one row per 10 ms.
+    s.simulation.trace_every = 1;
     s
 }
 
-fn run_jobs(base: &Scenario, jobs: &[Job], stage: &Stage) -> anyhow::Result<Vec<Run>> {
+/// Rows of a CSV trace: one every 10 ms at any ts.
+fn csv_step(ts: f64) -> usize {
+    ((0.01 / ts).round() as usize).max(1)
+}
+
+fn run_jobs(base: &Scenario, jobs: &[Job], stage: &Stage, trace: bool) -> anyhow::Result<Vec<Run>> {
     stage.phase("closed-loop runs", jobs.len() as u64);
     jobs.par_iter()
         .map(|j| {
@@ -208,7 +219,7 @@ fn run_jobs(base: &Scenario, jobs: &[Job], stage: &Stage) -> anyhow::Result<Vec<
             let (summary, trace) = crate::app::run_scenario(
                 &s,
                 RunOptions {
-                    trace: true,
+                    trace,
                     dissipation: false,
                 },
             )?;
@@ -227,7 +238,21 @@ fn run_jobs(base: &Scenario, jobs: &[Job], stage: &Stage) -> anyhow::Result<Vec<
         .collect()
 }
 
-fn section(s: &Scenario, ts: f64, gammas: &[f64], runs: Vec<Run>) -> Section5 {
+/// The plant's parameters `a(payload)` and the arm's parameter names.
+fn true_params(s: &Scenario) -> anyhow::Result<(Vec<f64>, Vec<String>)> {
+    fn of<A: rled_synth::Arm<N, P>, const N: usize, const P: usize>(
+        s: &Scenario,
+        arm: A,
+    ) -> anyhow::Result<(Vec<f64>, Vec<String>)> {
+        Ok((
+            s.params_at::<P>(s.arm.payload).iter().copied().collect(),
+            arm.param_names().iter().map(|n| n.to_string()).collect(),
+        ))
+    }
+    crate::with_arm!(s, of, [s], [])
+}
+
+fn section(s: &Scenario, ts: f64, gammas: &[f64], runs: Vec<Run>, a_true: &[f64]) -> Section5 {
     let mut it = runs.into_iter();
     let baseline = it.next().expect("baseline");
     let rb = it.next().expect("rb");
@@ -240,7 +265,7 @@ fn section(s: &Scenario, ts: f64, gammas: &[f64], runs: Vec<Run>) -> Section5 {
         rbl: rbl.to_vec(),
         ral: ral.to_vec(),
         gammas: gammas.to_vec(),
-        a_true: s.params_at::<5>(s.arm.payload).iter().copied().collect(),
+        a_true: a_true.to_vec(),
         a_min: s.gains.param_min.clone(),
         a_max: s.gains.param_max.clone(),
     }
@@ -322,10 +347,11 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
     check_out_dir(&args.out)?;
     crate::output::check_dir("--out", &args.out)?;
-    let mut s = Scenario::default();
+    let mut s = super::load_scenario(args.config.as_deref())?;
     verify_budget(&mut s, args.quick);
     s.validate()?;
     crate::app::validate(&s)?;
+    let (a_true, param_names) = true_params(&s)?;
     let gammas = paper::GAMMAS.to_vec();
     let mut stages = Vec::new();
 
@@ -340,8 +366,8 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     for &ts in &PERIODS {
         let st = Stage::new(&format!("§5 runs, ts = {}", ts_label(ts)), 0);
         let jobs = section_jobs(ts, &gammas);
-        let runs = run_jobs(&s, &jobs, &st)?;
-        sections.push(section(&s, ts, &gammas, runs));
+        let runs = run_jobs(&s, &jobs, &st, true)?;
+        sections.push(section(&s, ts, &gammas, runs, &a_true));
         stages.push(st.done());
     }
 
@@ -364,7 +390,7 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    let sweep_runs = run_jobs(&s, &sweep_jobs, &st)?;
+    let sweep_runs = run_jobs(&s, &sweep_jobs, &st, false)?;
     stages.push(st.done());
     let sweep_of = |ts: f64, kind: ControllerKind, sec: &Section5| -> Vec<RunSummary> {
         let mut v: Vec<RunSummary> = sweep_jobs
@@ -409,7 +435,7 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     // 5. Claims, figures, page.
     let st = Stage::new("figures and page", 0);
     let claim_sets: Vec<Vec<Claim>> = sections.iter().map(claims).collect();
-    let names = ["j1", "j2", "j3", "d1", "d2"];
+    let names: Vec<&str> = param_names.iter().map(String::as_str).collect();
     let mut figs = Vec::new();
     for (sec, (rbl, ral)) in sections.iter().zip(&sweeps) {
         figs.extend(section_figures(sec, &names));
@@ -428,7 +454,18 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
         for r in all_runs(sec) {
             traces.push((
                 format!("{}-{}.csv", ts_id(sec.ts), r.id),
-                r.trace.to_csv().into_bytes(),
+                rled_verify::Trace {
+                    columns: r.trace.columns.clone(),
+                    rows: r
+                        .trace
+                        .rows
+                        .iter()
+                        .step_by(csv_step(sec.ts))
+                        .cloned()
+                        .collect(),
+                }
+                .to_csv()
+                .into_bytes(),
             ));
         }
     }
@@ -495,7 +532,9 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
         verify_blocks,
         &listed,
         args.quick,
+        args.config.as_deref(),
     )?;
+    let html_len = html.len();
 
     // All files of the reproduction are written together, or none.
     let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
@@ -532,10 +571,11 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
         .map(|(n, t)| format!("{n} {t:.1} s"))
         .collect();
     println!(
-        "wrote {} files to {} (open {}/index.html) in {:.1} s: {}",
+        "wrote {} files to {} (open {}/index.html, {}) in {:.1} s: {}",
         listed.len(),
         args.out.display(),
         args.out.display(),
+        page_size(html_len),
         t0.elapsed().as_secs_f64(),
         times.join(", ")
     );
@@ -559,15 +599,22 @@ fn page(
     verify_blocks: Vec<Block>,
     listed: &[String],
     quick: bool,
+    config: Option<&std::path::Path>,
 ) -> anyhow::Result<String> {
-    let mut b = vec![Block::Paragraph(format!(
-        "Ishii, Shen and Qu, §5, regenerated by `rled reproduce`{} from the built-in scenario: the plant carries the 250 g payload, RB and RBL use a(0 g), RAL starts there; θd = (π/4) sin(0.8πt)·[1, −1], w = [1.0, 0.1] sin(1.5πt) N·m; exact velocity measurement; every run at ts = 1 ms (the paper's) and at 0.1 ms (near the continuous-time limit the proof speaks of), 10 RK4 substeps per period, 10 s.",
-        if quick {
-            " --quick (reduced verify budget)"
-        } else {
-            ""
-        }
-    ))];
+    let budget = if quick {
+        " --quick (reduced verify budget)"
+    } else {
+        ""
+    };
+    let mut b = vec![Block::Paragraph(match config {
+        None => format!(
+            "Ishii, Shen and Qu, §5, regenerated by `rled reproduce`{budget} from the built-in scenario: the plant carries the 250 g payload, RB and RBL use a(0 g), RAL starts there; θd = (π/4) sin(0.8πt)·[1, −1], w = [1.0, 0.1] sin(1.5πt) N·m; exact velocity measurement; every run at ts = 1 ms (the paper's) and at 0.1 ms (near the continuous-time limit the proof speaks of), 10 RK4 substeps per period, 10 s."
+        ),
+        Some(p) => format!(
+            "The runs of the paper's §5 (Ishii, Shen and Qu) by `rled reproduce --config {}`{budget}: the scenario of that file (its arm, payload, trajectory and disturbance; the scenario is at the end of the page), RB, RBL and RAL at the paper's γ values, every run at ts = 1 ms and at 0.1 ms. The claims are the paper's, tested on this arm.",
+            p.display()
+        ),
+    })];
     b.push(Block::Heading("Claims of §5".into()));
     b.push(Block::Paragraph(format!(
         "Each claim as a computed inequality, with the numbers that decide it and the run(s) that decide it, at both sampling periods. {SS_DEFINITION}. Nothing is tuned to pass."
@@ -609,10 +656,9 @@ fn page(
         fmt_g(s.simulation.ts * 1e3)
     )));
     b.extend(verify_blocks);
-    b.push(Block::Heading("Scenario".into()));
-    b.push(Block::Pre(toml::to_string(s)?));
     b.push(Block::Heading("Files".into()));
     b.push(links(listed));
+    b.push(scenario_block(s)?);
     Ok(document(
         "rled reproduce: §5 of Ishii, Shen and Qu, regenerated",
         &b,
