@@ -1,7 +1,9 @@
 //! End-to-end tests of `rled reproduce` and `rled report`: every file listed is written,
 //! every figure is a valid PNG/SVG of the stated size, not blank, with its title and axis
-//! labels as text; index.html is well-formed, self-contained, and has one claims row per
-//! claim; bad input exits 2 and writes nothing.
+//! labels as text, and passes the figure checker (no legend over the data, no overlapping
+//! or clipped text); index.html is well-formed, has no external references, links its
+//! figures, is under 1 MB and has one claims row per claim; bad input exits 2 and writes
+//! nothing.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -217,6 +219,32 @@ fn figures_are_valid_sized_inked_and_labelled() {
     }
 }
 
+/// Run the figure checker over every SVG in `dir` (at least `min` of them).
+fn assert_checked(dir: &Path, min: usize) {
+    let mut n = 0;
+    let mut bad = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "svg") {
+            n += 1;
+            let problems = rled_reports::check::check_svg(&std::fs::read_to_string(&p).unwrap());
+            if !problems.is_empty() {
+                bad.push(format!("{}: {}", p.display(), problems.join("; ")));
+            }
+        }
+    }
+    assert!(n >= min, "only {n} figures in {}", dir.display());
+    assert!(bad.is_empty(), "{} of {n} figures fail:\n{}", bad.len(), bad.join("\n"));
+}
+
+#[test]
+fn every_reproduce_figure_passes_the_checker() {
+    let (dir, stdout) = quick();
+    assert_checked(&dir.join("figures"), 80);
+    // The page size is reported.
+    assert!(stdout.contains("kB, figures linked"), "{stdout}");
+}
+
 /// A light well-formedness check: every element opened is closed in order (void elements
 /// and self-closing tags aside), attributes are quoted.
 fn check_well_formed(html: &str) -> Result<usize, String> {
@@ -282,13 +310,27 @@ fn index_html_is_self_contained_with_one_row_per_claim() {
         "href=\"http",
         "@import",
         "url(",
-        "<img",
         "<iframe",
     ] {
         assert!(!html.contains(external), "external reference {external:?}");
     }
-    // Figures inline.
-    assert!(html.matches("<svg").count() > 50);
+    // Every figure on the page, as a linked file (or inline when small); the page stays
+    // small (the issue's target: under 1 MB without losing a figure).
+    let figures = std::fs::read_dir(dir.join("figures"))
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "svg"))
+        .count();
+    assert_eq!(html.matches("<figure>").count(), figures);
+    assert!(html.len() < 1_000_000, "index.html is {} bytes", html.len());
+    for part in html.split("src=\"").skip(1) {
+        let src = &part[..part.find('"').unwrap()];
+        assert!(dir.join(src).exists(), "image of missing {src}");
+    }
+    // Claims first, the scenario collapsed at the end.
+    let claims_at = html.find("<table id=\"claims\">").unwrap();
+    let details_at = html.find("<details>").expect("scenario in <details>");
+    assert!(claims_at < details_at);
+    assert!(html[details_at..].contains("Scenario"));
     // The claims table: one row per claim of report.json, both periods.
     let report = json(&dir.join("report.json"));
     let periods = report["periods"].as_array().unwrap();
@@ -387,6 +429,11 @@ fn report_draws_a_verify_report() {
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     check_well_formed(&html).unwrap();
     assert!(html.contains("<table id=\"verdicts\">"));
+    // Verdicts first, the scenario collapsed after them.
+    assert!(html.find("<table id=\"verdicts\">").unwrap() < html.find("<details>").unwrap());
+    assert!(html.contains("diverged samples"));
+    // Every figure `report` draws passes the checker.
+    assert_checked(&out.join("figures"), 10);
     assert!(out.join("report.json").exists());
     for stem in [
         "hist-ral-0.15",
@@ -445,6 +492,19 @@ fn bad_input_exits_2_and_writes_nothing() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("verify.json"), "{}", stderr(&o));
     assert!(!out.exists());
+    // A scenario file that does not exist.
+    let out2 = d.join("out2");
+    let o = rled(&[
+        "reproduce",
+        "--quick",
+        "--config",
+        "/nonexistent/s.toml",
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("/nonexistent/s.toml"), "{}", stderr(&o));
+    assert!(!out2.exists());
     // Unknown flag.
     let o = rled(&["reproduce", "--budget", "3"]);
     assert_eq!(o.status.code(), Some(2));

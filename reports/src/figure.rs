@@ -746,7 +746,7 @@ impl Plan {
             Role::AxisLabel,
             text(
                 (l.left + l.right) / 2.0,
-                l.bottom + 7.0 + TICK_SIZE * 1.2 + 6.0 + xsz,
+                l.bottom + 9.0 + TICK_SIZE * 1.2 + 6.0 + xsz,
                 &self.x_label,
                 xsz,
                 Anchor::Middle,
@@ -870,6 +870,19 @@ impl Plan {
                 );
                 if !n.text.is_empty() {
                     let (tx, ty, a) = self.note_text_at(&l, n);
+                    let tw = text_width(&n.text, NOTE_SIZE, false);
+                    let b = text_box(tx, ty, tw, NOTE_SIZE, a, false);
+                    s.push(
+                        Role::Annotation,
+                        Prim::Rect {
+                            x0: b.0 - 3.0,
+                            y0: b.2 - 2.0,
+                            x1: b.1 + 3.0,
+                            y1: b.3 + 2.0,
+                            fill: Some((Rgb(255, 255, 255), 0.85)),
+                            stroke: None,
+                        },
+                    );
                     s.push(Role::Annotation, text(tx, ty, &n.text, NOTE_SIZE, a));
                 }
             }
@@ -1354,8 +1367,12 @@ impl Figure {
     /// Render to PNG bytes (RGB, [`SIZE`]), so that the caller can write the file
     /// atomically.
     pub fn to_png(&self) -> Result<Vec<u8>, FigureError> {
+        self.png_of(&self.scene()?)
+    }
+
+    /// Rasterise this figure's laid-out scene to PNG bytes.
+    pub fn png_of(&self, scene: &Scene) -> Result<Vec<u8>, FigureError> {
         use plotters::prelude::*;
-        let scene = self.scene()?;
         let (w, h) = SIZE;
         let mut buf = vec![0u8; (w as usize) * (h as usize) * 3];
         {

@@ -49,7 +49,7 @@ pub fn render(f: &NamedFigure) -> Result<Rendered, FigureError> {
         stem: f.stem.clone(),
         caption: f.caption.clone(),
         svg: scene.to_svg(),
-        png: f.figure.to_png()?,
+        png: f.figure.png_of(&scene)?,
         key: f.figure.key()?,
         title: f.figure.title().to_string(),
     })
@@ -223,6 +223,19 @@ pub fn bounds_table(
     }
     for l in &b.lambda {
         rows.push(vec![
+            (format!("λmin of M, {}", l.set), String::new()),
+            (
+                format!("{:.4}", l.min.best()),
+                if l.min.best() <= 0.0 {
+                    "fail".to_string()
+                } else {
+                    String::new()
+                },
+            ),
+            (String::new(), String::new()),
+            (String::new(), String::new()),
+        ]);
+        rows.push(vec![
             (format!("λmax of M, {}", l.set), String::new()),
             (format!("{:.4}", l.max.best()), String::new()),
             (String::new(), String::new()),
@@ -241,4 +254,21 @@ pub fn bounds_table(
         header,
         rows,
     }
+}
+
+/// Warnings a bounds report deserves: `M` indefinite somewhere on a parameter set
+/// (λmin ≤ 0), which a "pass" elsewhere would hide.
+pub fn bounds_warnings(b: &BoundsReport) -> Vec<Block> {
+    b.lambda
+        .iter()
+        .filter(|l| l.min.best() <= 0.0)
+        .map(|l| {
+            Block::Warning(format!(
+                "λmin of M over {} ({}) is {:.4} ≤ 0: M is indefinite there, so parameter estimates in that set describe no physical arm, and the proof's premise λmin(M) > 0 fails on it.",
+                l.set,
+                l.description,
+                l.min.best()
+            ))
+        })
+        .collect()
 }

@@ -370,6 +370,15 @@ impl Scene {
                         stroke_width: width.round().max(1.0) as u32,
                     };
                     match dash {
+                        // plotters joins wide polylines with unlimited miters: at the
+                        // sharp turns of an envelope they spike across the canvas.
+                        // Segments drawn one by one have no joins.
+                        None if style.stroke_width > 1 => {
+                            for w in pts.windows(2) {
+                                root.draw(&PathElement::new(vec![ip(w[0]), ip(w[1])], style))
+                                    .map_err(e)?;
+                            }
+                        }
                         None => root
                             .draw(&PathElement::new(
                                 pts.iter().copied().map(ip).collect::<Vec<_>>(),
