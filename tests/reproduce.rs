@@ -234,7 +234,12 @@ fn assert_checked(dir: &Path, min: usize) {
         }
     }
     assert!(n >= min, "only {n} figures in {}", dir.display());
-    assert!(bad.is_empty(), "{} of {n} figures fail:\n{}", bad.len(), bad.join("\n"));
+    assert!(
+        bad.is_empty(),
+        "{} of {n} figures fail:\n{}",
+        bad.len(),
+        bad.join("\n")
+    );
 }
 
 #[test]
@@ -318,7 +323,13 @@ fn index_html_is_self_contained_with_one_row_per_claim() {
     // small (the target: under 1 MB without losing a figure).
     let figures = std::fs::read_dir(dir.join("figures"))
         .unwrap()
-        .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "svg"))
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "svg")
+        })
         .count();
     assert_eq!(html.matches("<figure>").count(), figures);
     assert!(html.len() < 1_000_000, "index.html is {} bytes", html.len());

@@ -567,7 +567,7 @@ impl Plan {
         while title_size > 9.0 && text_width(&self.title, title_size, true) > w - 24.0 {
             title_size -= 1.0;
         }
-        let x_area = TICK_SIZE * 1.2 + 8.0 + LABEL_SIZE * 1.3 + 10.0;
+        let x_area = TICK_SIZE * 1.2 + 8.0 + LABEL_SIZE * 1.3 + 13.0;
         let mut l = Layout {
             w,
             left: 60.0,
@@ -730,7 +730,7 @@ impl Plan {
                 Role::XTickLabel,
                 text(
                     l.px(*v),
-                    l.bottom + 7.0 + ASCENT_PX,
+                    l.bottom + 10.0 + ASCENT_PX,
                     t,
                     TICK_SIZE,
                     Anchor::Middle,
@@ -746,7 +746,7 @@ impl Plan {
             Role::AxisLabel,
             text(
                 (l.left + l.right) / 2.0,
-                l.bottom + 9.0 + TICK_SIZE * 1.2 + 6.0 + xsz,
+                l.bottom + 10.0 + TICK_SIZE * 1.2 + 6.0 + xsz,
                 &self.x_label,
                 xsz,
                 Anchor::Middle,

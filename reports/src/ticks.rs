@@ -95,19 +95,22 @@ fn decimal(n: i64, e: i32) -> String {
     format!("{sign}{int}.{frac}")
 }
 
-/// `n · 10^e` as `m.mmme±x`, with the exponent `big` shared by the axis.
-fn scientific(n: i64, e: i32, big: i32) -> String {
+/// `n · 10^e` as `m.mmme±x`, normalised per label and without trailing zeros (exact, so
+/// distinct values give distinct labels).
+fn scientific(n: i64, e: i32) -> String {
     if n == 0 {
         return "0".into();
     }
-    // n · 10^e = (n · 10^(e − big)) · 10^big.
-    let shift = e - big;
-    let m = if shift >= 0 {
-        decimal(n.saturating_mul(10i64.saturating_pow(shift as u32)), 0)
+    let sign = if n < 0 { "-" } else { "" };
+    let digits = n.unsigned_abs().to_string();
+    let trimmed = digits.trim_end_matches('0');
+    let exp = e + digits.len() as i32 - 1;
+    let (first, rest) = trimmed.split_at(1);
+    if rest.is_empty() {
+        format!("{sign}{first}e{exp}")
     } else {
-        decimal(n, shift)
-    };
-    format!("{m}e{big}")
+        format!("{sign}{first}.{rest}e{exp}")
+    }
 }
 
 /// The label of `m · 10^k` on a log axis.
@@ -153,13 +156,12 @@ pub fn linear(
                 continue;
             }
             let max_abs = lo.abs().max(hi.abs());
-            let big = max_abs.log10().floor() as i32;
             let sci = max_abs >= 1e5 || e < -4;
             let ticks: Vec<(f64, String)> = (k0..=k1)
                 .map(|k| {
                     let v = (k * m) as f64 * 10f64.powi(e);
                     let l = if sci {
-                        scientific(k * m, e, big)
+                        scientific(k * m, e)
                     } else {
                         decimal(k * m, e)
                     };
@@ -262,7 +264,10 @@ mod tests {
         assert_eq!(decimal(15, -1), "1.5");
         assert_eq!(decimal(-2, -3), "-0.002");
         assert_eq!(decimal(4, 2), "400");
-        assert_eq!(scientific(25, -6, -5), "2.5e-5");
+        assert_eq!(scientific(25, -6), "2.5e-5");
+        assert_eq!(scientific(55, -7), "5.5e-6");
+        assert_eq!(scientific(-100, -7), "-1e-5");
+        assert_eq!(scientific(12, 5), "1.2e6");
     }
 
     #[test]

@@ -486,3 +486,84 @@ fn svg_and_png_come_from_one_layout_and_are_deterministic() {
     assert_eq!(f.to_png().unwrap(), f.to_png().unwrap());
     assert_eq!(check_svg(&f.to_svg().unwrap()), Vec::<String>::new());
 }
+
+/// A small deterministic generator for the sweep below.
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[test]
+fn every_figure_of_a_sweep_over_scales_passes_the_checker() {
+    // Line plots and histograms over magnitudes from 1e-6 to 1e6, signed and not, log
+    // and linear, 1 to 6 series, with reference lines: the layout rules hold for all.
+    let mut r = Lcg(7);
+    let mut failures = Vec::new();
+    for case in 0..120 {
+        let mag = 10f64.powf(-6.0 + 12.0 * r.next());
+        let signed = r.next() < 0.5;
+        let fig = if case % 3 == 0 {
+            let n = 5 + (r.next() * 300.0) as usize;
+            let heavy = r.next() < 0.5;
+            let values: Vec<f64> = (0..n)
+                .map(|_| {
+                    let u = r.next();
+                    mag * if heavy { (8.0 * u).exp() } else { 1.0 + u }
+                })
+                .collect();
+            Figure::Histogram(Histogram {
+                title: format!("case {case}"),
+                x_label: "γ_eff [-]".into(),
+                values,
+                bins: 30,
+                marker: Some((mag * 1.5, "γ".into())),
+            })
+        } else {
+            let k = 1 + (r.next() * 6.0) as usize;
+            let m = 2 + (r.next() * 3000.0) as usize;
+            let log_x = r.next() < 0.3;
+            let series: Vec<Series> = (0..k)
+                .map(|j| {
+                    let x: Vec<f64> = (0..m)
+                        .map(|i| {
+                            if log_x {
+                                1e-4 * 1.01f64.powi(i as i32)
+                            } else {
+                                i as f64 * 0.01
+                            }
+                        })
+                        .collect();
+                    let y: Vec<f64> = (0..m)
+                        .map(|i| {
+                            let v = mag * ((i as f64 * 0.07 + j as f64).sin() + 1.2 * r.next());
+                            if signed { v - mag } else { v.abs() }
+                        })
+                        .collect();
+                    Series::line(format!("series number {j}"), x, y)
+                })
+                .collect();
+            let mut p = LinePlot::new(
+                format!("case {case}: a title of some length"),
+                "time t [s]",
+                "y [-]",
+                series,
+            );
+            p.log_x = log_x;
+            if r.next() < 0.5 {
+                p.hlines = vec![(mag * 0.5, "reference".into())];
+            }
+            Figure::Line(p)
+        };
+        let problems = check_svg(&fig.to_svg().unwrap());
+        if !problems.is_empty() {
+            failures.push(format!("case {case}: {problems:?}"));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}

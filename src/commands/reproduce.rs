@@ -13,7 +13,9 @@ use crate::scenario::Scenario;
 use clap::Args;
 use rayon::prelude::*;
 use rled_reports::html::{Block, document};
-use rled_reports::page::{Rendered, bounds_table, bounds_warnings, claims_markdown, claims_table, claims_text};
+use rled_reports::page::{
+    Rendered, bounds_table, bounds_warnings, claims_markdown, claims_table, claims_text,
+};
 use rled_reports::paper::{
     Claim, Run, SS_DEFINITION, Section5, claims, fmt_g, section_figures, sweep_figures, ts_id,
     ts_label,
