@@ -75,10 +75,9 @@ fn parse(svg: &str) -> Result<Parsed, String> {
             }
             "g" => class.push(attr(tag, "class").unwrap_or_default()),
             "/g" => {
-                if class.pop().as_deref() == Some("legend") {
-                    if let Some(b) = legend.take() {
-                        p.legends.push(b);
-                    }
+                let closed = class.pop();
+                if let (Some("legend"), Some(b)) = (closed.as_deref(), legend.take()) {
+                    p.legends.push(b);
                 }
             }
             "polyline" => {

@@ -15,7 +15,7 @@
 //! * [`Figure::key`] describes what is drawn (line style, colour, marker) for the caption.
 
 use crate::scene::{Anchor, Prim, Rgb, Role, Scene, text_box, text_width};
-use crate::ticks::{self, Scale, Ticks};
+use crate::ticks::{self, Fits, Labels, Scale, Ticks};
 use std::path::Path;
 
 /// Why a figure could not be drawn or written.
@@ -263,6 +263,9 @@ enum Item {
 /// A rectangle `[x0, x1] × [y0, y1]`, px.
 type Boxf = (f64, f64, f64, f64);
 
+/// A segment, px.
+type Seg = ((f64, f64), (f64, f64));
+
 fn overlaps(a: Boxf, b: Boxf) -> bool {
     a.0 < b.1 && b.0 < a.1 && a.2 < b.3 && b.2 < a.3
 }
@@ -365,8 +368,8 @@ struct Plan {
     entries: Vec<Entry>,
 }
 
-fn fits_x(size: f64, w: f64) -> impl Fn(&[(f64, String)], &dyn Fn(f64) -> f64) -> bool {
-    move |t: &[(f64, String)], px: &dyn Fn(f64) -> f64| {
+fn fits_x(size: f64, w: f64) -> impl Fn(&Labels, &dyn Fn(f64) -> f64) -> bool {
+    move |t: &Labels, px: &dyn Fn(f64) -> f64| {
         let mut prev = f64::NEG_INFINITY;
         for (v, l) in t {
             let x = px(*v);
@@ -383,12 +386,7 @@ fn fits_x(size: f64, w: f64) -> impl Fn(&[(f64, String)], &dyn Fn(f64) -> f64) -
     }
 }
 
-fn axis_ticks(
-    s: &Scale,
-    len: f64,
-    horizontal: bool,
-    fits: &dyn Fn(&[(f64, String)]) -> bool,
-) -> Ticks {
+fn axis_ticks(s: &Scale, len: f64, horizontal: bool, fits: Fits<'_>) -> Ticks {
     if s.log {
         ticks::log(s.lo, s.hi, fits)
     } else {
@@ -434,7 +432,7 @@ const PAD: f64 = 8.0;
 
 impl Plan {
     /// Pixel obstacles: segments and boxes the legend must not touch.
-    fn obstacles(&self, l: &Layout) -> (Vec<((f64, f64), (f64, f64))>, Vec<Boxf>) {
+    fn obstacles(&self, l: &Layout) -> (Vec<Seg>, Vec<Boxf>) {
         let mut segs = Vec::new();
         let mut boxes = Vec::new();
         for it in &self.items {

@@ -4,6 +4,12 @@
 //! drawn size. Log axes are labelled at decades (1, 2, 5 × 10^k when the axis spans less
 //! than two), minor ticks carry no label.
 
+/// Tick values with their labels.
+pub type Labels = [(f64, String)];
+
+/// Whether a set of labels can be drawn (no overlaps, inside the canvas).
+pub type Fits<'a> = &'a dyn Fn(&Labels) -> bool;
+
 /// One axis: the range drawn and how.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Scale {
@@ -124,15 +130,9 @@ pub fn log_label(m: i64, k: i32) -> String {
 
 /// Linear ticks between `lo` and `hi`: the smallest step `m · 10^e` giving at most
 /// `max_count` ticks whose labels `fits`.
-pub fn linear(
-    lo: f64,
-    hi: f64,
-    integer: bool,
-    max_count: usize,
-    fits: &dyn Fn(&[(f64, String)]) -> bool,
-) -> Ticks {
+pub fn linear(lo: f64, hi: f64, integer: bool, max_count: usize, fits: Fits<'_>) -> Ticks {
     let span = hi - lo;
-    if !(span > 0.0) || !span.is_finite() {
+    if span.is_nan() || span <= 0.0 || !span.is_finite() {
         return Ticks::default();
     }
     let mut e = (span / max_count.max(2) as f64).log10().floor() as i32 - 1;
@@ -186,7 +186,7 @@ pub fn linear(
 /// Log ticks between `lo` and `hi` (both > 0). Candidates are `m · 10^k`; decades are
 /// labelled first, then 5s and 2s when fewer than two decades fall on the axis, then the
 /// rest; a candidate whose label does not `fit` beside those already taken is dropped.
-pub fn log(lo: f64, hi: f64, fits: &dyn Fn(&[(f64, String)]) -> bool) -> Ticks {
+pub fn log(lo: f64, hi: f64, fits: Fits<'_>) -> Ticks {
     if !(lo > 0.0 && hi > lo && hi.is_finite()) {
         return Ticks::default();
     }
