@@ -567,3 +567,36 @@ fn every_figure_of_a_sweep_over_scales_passes_the_checker() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+#[test]
+fn a_legend_with_many_entries_goes_below_and_keeps_the_plot() {
+    // A 3-joint chain's RAL has 33 parameters: 33 curves, 33 legend entries.
+    let t: Vec<f64> = (0..500).map(|i| i as f64 * 0.02).collect();
+    let series: Vec<Series> = (1..=33)
+        .map(|i| {
+            Series::line(
+                format!("â{i} / a{i}(250 g)"),
+                t.clone(),
+                t.iter()
+                    .map(|x| 1.0 + 0.02 * i as f64 * (x + i as f64).sin())
+                    .collect(),
+            )
+        })
+        .collect();
+    let f = Figure::Line(LinePlot::new(
+        "33 estimates",
+        "time t [s]",
+        "â_i / a_i [-]",
+        series,
+    ));
+    let svg = f.to_svg().unwrap();
+    assert_eq!(check_svg(&svg), Vec::<String>::new());
+    assert_eq!(texts(&svg, "legend").len(), 33);
+    // The plot keeps at least half the canvas height.
+    let g = svg.split("<g class=\"frame\">").nth(1).unwrap();
+    let h: f64 = {
+        let v = g.split("height=\"").nth(1).unwrap();
+        v[..v.find('"').unwrap()].parse().unwrap()
+    };
+    assert!(h > 270.0, "plot height {h}");
+}
