@@ -17,25 +17,41 @@ pub struct Rendered {
     pub svg: String,
     /// The PNG file's bytes.
     pub png: Vec<u8>,
+    /// What is drawn (line styles, colours, markers), from the figure itself.
+    pub key: String,
+    /// The title.
+    pub title: String,
 }
 
+/// Figures up to this many bytes of SVG are inlined in the page; larger ones are linked.
+pub const INLINE_MAX: usize = 12_000;
+
 impl Rendered {
-    /// The page block that shows it (inline SVG).
+    /// The page block that shows it: an image of `figures/<stem>.svg` (inline SVG when
+    /// small), captioned by what it shows and by what is drawn.
     pub fn block(&self) -> Block {
-        Block::Svg {
-            svg: self.svg.clone(),
-            caption: format!("{} ({}.png, {}.svg)", self.caption, self.stem, self.stem),
+        Block::Figure {
+            src: format!("figures/{}.svg", self.stem),
+            inline: (self.svg.len() <= INLINE_MAX).then(|| self.svg.clone()),
+            alt: self.title.clone(),
+            caption: format!(
+                "{} {} ({}.png, {}.svg)",
+                self.caption, self.key, self.stem, self.stem
+            ),
         }
     }
 }
 
 /// Render one figure to SVG and PNG.
 pub fn render(f: &NamedFigure) -> Result<Rendered, FigureError> {
+    let scene = f.figure.scene()?;
     Ok(Rendered {
         stem: f.stem.clone(),
         caption: f.caption.clone(),
-        svg: f.figure.to_svg()?,
-        png: f.figure.to_png()?,
+        svg: scene.to_svg(),
+        png: f.figure.png_of(&scene)?,
+        key: f.figure.key()?,
+        title: f.figure.title().to_string(),
     })
 }
 
@@ -207,6 +223,19 @@ pub fn bounds_table(
     }
     for l in &b.lambda {
         rows.push(vec![
+            (format!("λmin of M, {}", l.set), String::new()),
+            (
+                format!("{:.4}", l.min.best()),
+                if l.min.best() <= 0.0 {
+                    "fail".to_string()
+                } else {
+                    String::new()
+                },
+            ),
+            (String::new(), String::new()),
+            (String::new(), String::new()),
+        ]);
+        rows.push(vec![
             (format!("λmax of M, {}", l.set), String::new()),
             (format!("{:.4}", l.max.best()), String::new()),
             (String::new(), String::new()),
@@ -225,4 +254,21 @@ pub fn bounds_table(
         header,
         rows,
     }
+}
+
+/// Warnings a bounds report deserves: `M` indefinite somewhere on a parameter set
+/// (λmin ≤ 0), which a "pass" elsewhere would hide.
+pub fn bounds_warnings(b: &BoundsReport) -> Vec<Block> {
+    b.lambda
+        .iter()
+        .filter(|l| l.min.best() <= 0.0)
+        .map(|l| {
+            Block::Warning(format!(
+                "λmin of M over {} ({}) is {:.4} ≤ 0: M is indefinite there, so parameter estimates in that set describe no physical arm, and the proof's premise λmin(M) > 0 fails on it.",
+                l.set,
+                l.description,
+                l.min.best()
+            ))
+        })
+        .collect()
 }
