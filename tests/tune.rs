@@ -269,12 +269,13 @@ fn frontier_scans_gamma_upwards_and_stops_at_the_first_met() {
         start_tried.starts_with(&tried),
         "{start_tried:?} vs {tried:?}"
     );
-    // One design entry per γ tuned, in the same order; only the last may be met.
+    // One design entry per γ tuned, in the same order; only the last may be met (found:
+    // the tuning ended on a design nothing falsified, pool witnesses included).
     let designs = t["designs"].as_array().unwrap();
     assert_eq!(designs.len(), tried.len());
     let met: Vec<bool> = designs
         .iter()
-        .map(|d| d["final_verify"]["designs"][0]["verdict"]["status"] == "not-falsified")
+        .map(|d| d["ending"] == "not-falsified")
         .collect();
     assert!(met[..met.len() - 1].iter().all(|m| !m), "{met:?}");
     match row["tuned_gamma"].as_f64() {

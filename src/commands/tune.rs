@@ -327,7 +327,10 @@ fn run_on_pool(args: &TuneArgs, mut budget: crate::budget::Budget) -> anyhow::Re
                 if passed(&tuning.start_verify) && row.start_gamma.is_none() {
                     row.start_gamma = Some(g);
                 }
-                if passed(&tuning.final_verify) {
+                // Found means the tuning ended on a design nothing falsified: a budget-spent
+                // design still violates on a pool disturbance (an earlier attack's witness)
+                // even where the final verify's own samples miss it.
+                if tuning.ending == Ending::NotFalsified {
                     row.tuned_gamma = Some(g);
                 }
                 if single {
@@ -514,6 +517,14 @@ fn human(r: &TuneReport) -> String {
         ));
         o.push_str(&format!("  given gains: {}\n", words(&t.start_verify)));
         o.push_str(&format!("  tuned gains: {}\n", words(&t.final_verify)));
+        if t.ending == Ending::BudgetSpent && t.best_score.violations > 0 {
+            o.push_str(&format!(
+                "    and it violates the spec on {} of the pool's {} disturbances (witnesses of earlier attacks; {} diverged): no design\n",
+                t.best_score.violations,
+                t.rounds.last().map_or(0, |r| r.pool),
+                t.best_score.diverged
+            ));
+        }
         for (f, v) in t.free.iter().zip(&t.best) {
             let edge = if *v <= f.lower * (1.0 + 1e-9) || *v >= f.upper * (1.0 - 1e-9) {
                 "  (at the box's edge)"
