@@ -192,14 +192,6 @@ pub fn write_files(dir: &Path, files: &[(String, Vec<u8>)]) -> anyhow::Result<()
     crate::output::write_all_atomic(dir, &refs)
 }
 
-/// Fail early (exit 2, nothing written) if DIR exists and is not a directory.
-pub fn check_out_dir(dir: &Path) -> anyhow::Result<()> {
-    if dir.exists() && !dir.is_dir() {
-        anyhow::bail!("--out {}: exists and is not a directory", dir.display());
-    }
-    Ok(())
-}
-
 /// The verify part of a page: verdict table, dissipation notes, histograms, witnesses,
 /// sensitivity; and the rendered figures and witness traces to write.
 #[derive(Debug)]
@@ -290,7 +282,6 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn run_on_pool(args: &ReportArgs) -> anyhow::Result<ExitCode> {
-    check_out_dir(&args.out)?;
     crate::output::check_dir("--out", &args.out)?;
     if let Some(v) = tune_result(&args.report)? {
         return tune_page(args, &v);

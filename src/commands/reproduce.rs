@@ -5,8 +5,7 @@
 //! table on standard output. Exit 0 whenever it ran, whatever the claims' outcome.
 
 use super::report::{
-    VerifySection, check_out_dir, figure_files, links, page_size, render_all, scenario_block,
-    verify_section,
+    VerifySection, figure_files, links, page_size, render_all, scenario_block, verify_section,
 };
 use crate::output::json_bytes;
 use crate::scenario::Scenario;
@@ -347,7 +346,6 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
 
 fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
-    check_out_dir(&args.out)?;
     crate::output::check_dir("--out", &args.out)?;
     let mut s = super::load_scenario(args.config.as_deref())?;
     verify_budget(&mut s, args.quick);
