@@ -8,6 +8,7 @@ pub mod commands;
 pub mod constants;
 pub mod init;
 pub mod output;
+pub mod pages;
 pub mod progress;
 pub mod scenario;
 pub mod tuning;

@@ -4,10 +4,10 @@
 //! pass; then the figures, `report.json`, the CSV traces and `index.html`, and the claims
 //! table on standard output. Exit 0 whenever it ran, whatever the claims' outcome.
 
-use super::report::{
+use crate::output::json_bytes;
+use crate::pages::{
     VerifySection, figure_files, links, page_size, render_all, scenario_block, verify_section,
 };
-use crate::output::json_bytes;
 use crate::scenario::Scenario;
 use clap::Args;
 use rayon::prelude::*;
