@@ -296,3 +296,20 @@ fn run_arm<A: Arm<N, P>, const N: usize, const P: usize>(
         opts,
     ))
 }
+
+/// Run `f` on a local rayon pool of `threads` workers (`--threads N`, `threads=` in Python), or, without the
+/// option, on rayon's global pool (all cores, or `RAYON_NUM_THREADS` if set). Results do
+/// not depend on the thread count; only the wall time does.
+pub fn with_threads<R: Send>(
+    threads: Option<usize>,
+    f: impl FnOnce() -> anyhow::Result<R> + Send,
+) -> anyhow::Result<R> {
+    match threads {
+        None => f(),
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| anyhow::anyhow!("--threads = {n}: cannot start the thread pool: {e}"))?
+            .install(f),
+    }
+}

@@ -7,7 +7,7 @@ use crate::scenario::Scenario;
 use anyhow::Context;
 use rayon::prelude::*;
 use rled_reports::NamedFigure;
-use rled_reports::html::Block;
+use rled_reports::html::{Block, document};
 use rled_reports::page::{Rendered, render};
 use rled_reports::verification::{
     WitnessRun, design_name, dissipation_notes, report_figures, verdict_table, witness_choices,
@@ -15,13 +15,18 @@ use rled_reports::verification::{
 };
 use rled_verify::RunOptions;
 use rled_verify::report::Report;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Read and check a verify report.
 pub fn load_report(path: &Path) -> anyhow::Result<Report> {
     let text = crate::budget::read_input(path)
         .with_context(|| format!("cannot read report {}", path.display()))?;
-    let value: serde_json::Value = serde_json::from_str(&text)
+    parse_report(path, &text)
+}
+
+/// Check a verify report given as JSON text; `path` names it in errors.
+pub fn parse_report(path: &Path, text: &str) -> anyhow::Result<Report> {
+    let value: serde_json::Value = serde_json::from_str(text)
         .with_context(|| format!("{}: not a JSON document", path.display()))?;
     if value.get("periods").is_some() && value.get("verify").is_some() {
         anyhow::bail!(
@@ -254,4 +259,72 @@ pub fn page_size(bytes: usize) -> String {
 /// Links to files beside the page.
 pub fn links(files: &[String]) -> Block {
     Block::Links(files.iter().map(|f| (f.clone(), f.clone())).collect())
+}
+
+/// Refuse a report whose witness replays exceed the limits (`label` names the report).
+pub fn check_replays(label: &str, s: &Scenario, report: &Report) -> anyhow::Result<()> {
+    let mut budget = crate::budget::Budget::new("report", false);
+    let runs: Vec<(f64, f64, usize)> = witness_choices(report)
+        .iter()
+        .map(|c| {
+            (
+                c.horizon
+                    .unwrap_or_else(|| s.verify.distribution.run_horizon()),
+                c.ts,
+                c.substeps,
+            )
+        })
+        .collect();
+    crate::budget::replays(&mut budget, s, &runs).map_err(|e| anyhow::anyhow!("{label}: {e}"))?;
+    budget.finish("report")
+}
+
+/// A verify report's page, ready to write: `index.html`, `report.json`, `figures/`,
+/// `traces/`, as paths relative to the output directory.
+#[derive(Debug)]
+pub struct VerifyPage {
+    /// `(relative path, bytes)`, written together.
+    pub files: Vec<(PathBuf, Vec<u8>)>,
+    /// Bytes of `index.html`.
+    pub html_len: usize,
+    /// Figures drawn (each as PNG and SVG).
+    pub figures: usize,
+    /// Witness traces written.
+    pub traces: usize,
+}
+
+/// The page of a verify report (`rled report`): verdicts first, the files, the scenario
+/// collapsed at the end. `label` is the report's name in the title.
+pub fn verify_page(label: &str, s: &Scenario, report: &Report) -> anyhow::Result<VerifyPage> {
+    let sec = verify_section(s, report)?;
+    let mut listed: Vec<String> = vec!["report.json".into()];
+    listed.extend(sec.traces.iter().map(|(n, _)| format!("traces/{n}")));
+    for f in &sec.figures {
+        listed.push(format!("figures/{}.png", f.stem));
+        listed.push(format!("figures/{}.svg", f.stem));
+    }
+    let mut blocks = vec![Block::Heading("Verdicts".into())];
+    blocks.extend(sec.blocks);
+    blocks.push(Block::Heading("Files".into()));
+    blocks.push(links(&listed));
+    blocks.push(scenario_block(s)?);
+    let html = document(&format!("rled verify report ({label})"), &blocks);
+    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+    let figures = Path::new("figures");
+    files.extend(
+        figure_files(&sec.figures)
+            .into_iter()
+            .map(|(n, b)| (figures.join(n), b)),
+    );
+    let traces = Path::new("traces");
+    files.extend(sec.traces.iter().map(|(n, b)| (traces.join(n), b.clone())));
+    files.push(("report.json".into(), crate::output::json_bytes(report)?));
+    let html_len = html.len();
+    files.push(("index.html".into(), html.into_bytes()));
+    Ok(VerifyPage {
+        files,
+        html_len,
+        figures: sec.figures.len(),
+        traces: sec.traces.len(),
+    })
 }

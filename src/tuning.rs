@@ -528,3 +528,366 @@ pub fn design_stem(kind: ControllerKind, gamma: f64) -> String {
 pub fn status_of(r: &Report) -> Option<Status> {
     r.designs.first()?.verdict.as_ref().map(|v| v.status)
 }
+
+// ---------------------------------------------------------------------------------------
+// The whole of `rled tune`'s work: every design of a plan, the frontier, the report and
+// its files. The command (and the Python front end) only parse options and show output.
+
+/// What one `rled tune` runs: the scenario (with the caller's overrides), the controllers,
+/// the γ values (smallest first for a frontier) and the sampling periods.
+#[derive(Debug, Clone)]
+pub struct TunePlan {
+    /// The scenario, validated.
+    pub scenario: Scenario,
+    /// Controllers with a γ (RBL, RAL).
+    pub controllers: Vec<ControllerKind>,
+    /// The γ values, distinct and positive.
+    pub gammas: Vec<f64>,
+    /// The γ frontier: per sampling period, the smallest γ met.
+    pub frontier: bool,
+    /// Sampling periods, s (the scenario's alone unless a frontier).
+    pub ts_list: Vec<f64>,
+}
+
+impl TunePlan {
+    /// Check a plan. `controllers` and `gammas` default to `verify.controllers` (those with
+    /// a γ) and `verify.gammas`. `flag` is how the caller spells its options in errors:
+    /// `"--"` on the command line (`--ts-list[0] = …`), `""` from Python (`ts_list[0]`).
+    pub fn new(
+        s: Scenario,
+        controllers: Option<Vec<ControllerKind>>,
+        gammas: Option<Vec<f64>>,
+        frontier: bool,
+        ts_list: Option<Vec<f64>>,
+        flag: &str,
+    ) -> anyhow::Result<Self> {
+        let name = |n: &str| option_name(flag, n);
+        let controllers: Vec<ControllerKind> = match controllers {
+            Some(c) => c,
+            None => s
+                .verify
+                .controllers
+                .iter()
+                .copied()
+                .filter(|c| c.has_gamma())
+                .collect(),
+        };
+        if let Some(c) = controllers.iter().find(|c| !c.has_gamma()) {
+            anyhow::bail!(
+                "{}: {c}: has no γ to tune for (tune rbl or ral; rb is reported by rled verify for comparison)",
+                name("controllers")
+            );
+        }
+        if controllers.is_empty() {
+            anyhow::bail!(
+                "{}: no controller with a γ (rbl, ral) to tune",
+                name("controllers")
+            );
+        }
+        let mut gammas = gammas.unwrap_or_else(|| s.verify.gammas.clone());
+        for (i, g) in gammas.iter().enumerate() {
+            rled_synth::error::positive(&format!("{}[{i}]", name("gammas")), *g)?;
+            if gammas[..i].contains(g) {
+                anyhow::bail!("{}[{i}] = {g}: listed twice", name("gammas"));
+            }
+        }
+        if frontier {
+            // Smallest first: the scan stops at the first γ met (see `run`).
+            gammas.sort_by(f64::total_cmp);
+        }
+        if let Some(list) = &ts_list {
+            for (i, ts) in list.iter().enumerate() {
+                rled_synth::error::positive(&format!("{}[{i}]", name("ts_list")), *ts)?;
+            }
+        }
+        app::validate(&s)?;
+        for &c in &controllers {
+            s.tune.validate(c, &s.gains)?;
+        }
+        let ts_list = match (ts_list, frontier) {
+            (Some(l), true) => l,
+            _ => vec![s.simulation.ts],
+        };
+        Ok(Self {
+            scenario: s,
+            controllers,
+            gammas,
+            frontier,
+            ts_list,
+        })
+    }
+
+    /// Every design the plan may tune, as its scenario (for the budget estimate).
+    pub fn designs(&self) -> Vec<Scenario> {
+        let mut all = Vec::new();
+        for &ts in &self.ts_list {
+            let mut at_ts = self.scenario.clone();
+            at_ts.simulation.ts = ts;
+            for &c in &self.controllers {
+                for &g in &self.gammas {
+                    all.push(design_scenario(&at_ts, c, g));
+                }
+            }
+        }
+        all
+    }
+}
+
+/// An option's name as the caller spells it: `--ts-list` on the command line (`flag` =
+/// `"--"`), `ts_list` as a Python keyword (`flag` = `""`).
+fn option_name(flag: &str, name: &str) -> String {
+    if flag.is_empty() {
+        name.to_string()
+    } else {
+        format!("{flag}{}", name.replace('_', "-"))
+    }
+}
+
+/// Small budgets for the search and the verifications (`rled tune --quick`: tests, CI):
+/// fewer rounds, a smaller pool, 100 Monte-Carlo samples, a shorter search, no
+/// sensitivity samples.
+pub fn quick(s: &mut Scenario) {
+    s.tune.quick();
+    let v = &mut s.verify;
+    v.samples = v.samples.min(100);
+    v.violation_rate = None;
+    v.search.evaluations_per_stage = v.search.evaluations_per_stage.min(20);
+    v.search.segments.truncate(3);
+    v.search.energy_levels.truncate(2);
+    v.sensitivity.samples = 0;
+    v.sensitivity.ts.clear();
+    v.sensitivity.bisection_steps = v.sensitivity.bisection_steps.min(2);
+    v.dissipation = false;
+}
+
+/// `tune.json`.
+#[derive(Debug, Serialize)]
+pub struct TuneReport {
+    /// Bumped whenever a field changes meaning.
+    pub schema_version: u32,
+    /// `rled <version>`.
+    pub tool: String,
+    /// `"tune"`.
+    pub kind: &'static str,
+    /// The scenario as given (with the command-line overrides).
+    pub scenario: serde_json::Value,
+    /// What the words mean.
+    pub evidence: String,
+    /// One entry per (sampling period, controller, γ) tuned.
+    pub designs: Vec<DesignEntry>,
+    /// The γ frontier (`--frontier`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub frontier: Vec<FrontierRow>,
+    /// Wall times, s (the only part of the file that depends on the machine).
+    pub timings: Timings,
+}
+
+/// One tuned design.
+#[derive(Debug, Serialize)]
+pub struct DesignEntry {
+    /// Sampling period, s.
+    pub ts: f64,
+    /// The tuning.
+    #[serde(flatten)]
+    pub tuning: DesignTuning,
+}
+
+/// The smallest γ not falsified at one sampling period.
+#[derive(Debug, Serialize)]
+pub struct FrontierRow {
+    /// Sampling period, s.
+    pub ts: f64,
+    /// Controller.
+    pub controller: ControllerKind,
+    /// With the scenario's gains (`None`: every γ tried was falsified).
+    pub start_gamma: Option<f64>,
+    /// With tuned gains.
+    pub tuned_gamma: Option<f64>,
+    /// The γ values tuned for, smallest first: the scan stops at the first one met.
+    pub tried: Vec<f64>,
+    /// The γ values the scenario's gains were verified at (those tuned for, then larger
+    /// ones by verify alone until one is met).
+    pub start_tried: Vec<f64>,
+}
+
+/// Wall times.
+#[derive(Debug, Serialize)]
+pub struct Timings {
+    /// The whole command, s.
+    pub total_s: f64,
+    /// Per design tuned.
+    pub designs: Vec<DesignTiming>,
+}
+
+/// One design's wall times, s, by phase.
+#[derive(Debug, Serialize)]
+pub struct DesignTiming {
+    /// Sampling period, s.
+    pub ts: f64,
+    /// Controller.
+    pub controller: ControllerKind,
+    /// `γ`.
+    pub gamma: f64,
+    /// The whole design (tuning, both verifications, the scenario's runs), s.
+    pub total_s: f64,
+    /// By phase.
+    #[serde(flatten)]
+    pub phases: DesignTimes,
+}
+
+/// A finished `rled tune`: the report and the files `--out` holds (`tune.json` last).
+#[derive(Debug)]
+pub struct TuneRun {
+    /// `tune.json`.
+    pub report: TuneReport,
+    /// `(name, bytes)`: the tuned scenarios, their verify reports, `tune.json`.
+    pub files: Vec<(String, Vec<u8>)>,
+}
+
+impl TuneRun {
+    /// Whether every design tuned ended not falsified.
+    pub fn all_found(&self) -> bool {
+        self.report
+            .designs
+            .iter()
+            .all(|d| d.tuning.ending == Ending::NotFalsified)
+    }
+}
+
+/// Run a plan: tune each design in turn (for a frontier, per sampling period and
+/// controller, γ upwards until one is met, then the scenario's gains alone by verify).
+/// `note` receives one line as each design ends.
+pub fn run(
+    plan: &TunePlan,
+    progress: &dyn Progress,
+    note: &dyn Fn(&str),
+) -> anyhow::Result<TuneRun> {
+    let t0 = std::time::Instant::now();
+    let s = &plan.scenario;
+    let total = plan.designs().len();
+    let single = total == 1;
+    let mut done = 0;
+    let mut designs = Vec::new();
+    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
+    let mut times = Vec::new();
+    let mut frontier = Vec::new();
+    for &ts in &plan.ts_list {
+        let mut at_ts = s.clone();
+        at_ts.simulation.ts = ts;
+        for &c in &plan.controllers {
+            let mut row = FrontierRow {
+                ts,
+                controller: c,
+                start_gamma: None,
+                tuned_gamma: None,
+                tried: Vec::new(),
+                start_tried: Vec::new(),
+            };
+            for &g in &plan.gammas {
+                let ds = design_scenario(&at_ts, c, g);
+                if plan.frontier && row.tuned_gamma.is_some() {
+                    // The frontier scans γ upwards: tuned gains met a smaller γ already,
+                    // so only the scenario's gains are still checked, by verify alone.
+                    if row.start_gamma.is_some() {
+                        break;
+                    }
+                    row.start_tried.push(g);
+                    if passed(&app::verify(&ds, progress)?) {
+                        row.start_gamma = Some(g);
+                    }
+                    continue;
+                }
+                let t = std::time::Instant::now();
+                done += 1;
+                let label = if plan.frontier {
+                    format!("{c} γ = {g}, ts = {ts} s (design {done})")
+                } else {
+                    format!("{c} γ = {g}, ts = {ts} s ({done}/{total})")
+                };
+                let prefixed = crate::progress::Prefixed {
+                    inner: progress,
+                    prefix: label.clone(),
+                };
+                let (mut tuning, text) = tune_design(&ds, &s.tune, &prefixed)?;
+                note(&format!(
+                    "rled tune: {label}: {} in {:.0} s",
+                    match tuning.ending {
+                        Ending::NotFalsified => "design found, not falsified",
+                        Ending::BudgetSpent => "budget spent, still falsified",
+                    },
+                    t.elapsed().as_secs_f64()
+                ));
+                times.push(DesignTiming {
+                    ts,
+                    controller: c,
+                    gamma: g,
+                    total_s: t.elapsed().as_secs_f64(),
+                    phases: tuning.times.clone(),
+                });
+                row.tried.push(g);
+                row.start_tried.push(g);
+                if passed(&tuning.start_verify) && row.start_gamma.is_none() {
+                    row.start_gamma = Some(g);
+                }
+                // Found means the tuning ended on a design nothing falsified: a budget-spent
+                // design still violates on a pool disturbance (an earlier attack's witness)
+                // even where the final verify's own samples miss it.
+                if tuning.ending == Ending::NotFalsified {
+                    row.tuned_gamma = Some(g);
+                }
+                if single {
+                    // One design: the names the README and `rled verify --config` use.
+                    tuning.tuned_file = "tuned.toml".into();
+                    tuning.verify_file = "verify.json".into();
+                } else if plan.frontier {
+                    tuning.tuned_file = format!("ts{ts}-{}", tuning.tuned_file);
+                    tuning.verify_file = format!("ts{ts}-{}", tuning.verify_file);
+                }
+                files.push((
+                    tuning.tuned_file.clone(),
+                    tuned_toml(&tuning, &text).into_bytes(),
+                ));
+                files.push((
+                    tuning.verify_file.clone(),
+                    crate::output::json_bytes(&tuning.final_verify)?,
+                ));
+                designs.push(DesignEntry { ts, tuning });
+            }
+            if plan.frontier {
+                frontier.push(row);
+            }
+        }
+    }
+    let report = TuneReport {
+        schema_version: 1,
+        tool: format!("rled {}", env!("CARGO_PKG_VERSION")),
+        kind: "tune",
+        scenario: serde_json::to_value(s)?,
+        evidence: "not falsified = no validated counter-example in N Monte-Carlo samples of verify.distribution (violation rate bounded by Clopper-Pearson at confidence 1 - beta) and the worst-case search's budget; sampled evidence, never a proof".into(),
+        designs,
+        frontier,
+        timings: Timings {
+            total_s: t0.elapsed().as_secs_f64(),
+            designs: times,
+        },
+    };
+    files.push(("tune.json".into(), crate::output::json_bytes(&report)?));
+    Ok(TuneRun { report, files })
+}
+
+/// Whether a verify report's only design was not falsified.
+fn passed(r: &rled_verify::report::Report) -> bool {
+    status_of(r) == Some(Status::NotFalsified)
+}
+
+fn tuned_toml(t: &DesignTuning, text: &str) -> String {
+    format!(
+        "# rled tune: {} with γ = {} ({}); the spec is the input scenario's.\n# Replay the final verdict: rled verify --config THIS_FILE\n{text}",
+        t.controller,
+        t.gamma,
+        match t.ending {
+            Ending::NotFalsified => "not falsified by the final verify",
+            Ending::BudgetSpent => "budget spent: the best design found, still falsified",
+        }
+    )
+}

@@ -20,22 +20,7 @@ pub fn parse_threads(text: &str) -> Result<usize, String> {
     }
 }
 
-/// Run `f` on a local rayon pool of `threads` workers (`--threads N`), or, without the
-/// option, on rayon's global pool (all cores, or `RAYON_NUM_THREADS` if set). Results do
-/// not depend on the thread count; only the wall time does.
-pub fn with_threads<R: Send>(
-    threads: Option<usize>,
-    f: impl FnOnce() -> anyhow::Result<R> + Send,
-) -> anyhow::Result<R> {
-    match threads {
-        None => f(),
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build()
-            .map_err(|e| anyhow::anyhow!("--threads = {n}: cannot start the thread pool: {e}"))?
-            .install(f),
-    }
-}
+pub use crate::app::with_threads;
 
 /// The scenario from `--config`, or the built-in paper scenario.
 pub fn load_scenario(config: Option<&Path>) -> anyhow::Result<Scenario> {

@@ -5,15 +5,14 @@
 
 use crate::output::json_bytes;
 use crate::pages::{
-    figure_files, links, load_report, page_size, render_all, report_scenario, scenario_block,
-    verify_section, write_files,
+    check_replays, figure_files, links, load_report, page_size, render_all, report_scenario,
+    verify_page, write_files,
 };
 use crate::scenario::Scenario;
 use anyhow::Context;
 use clap::Args;
 use rled_reports::html::{Block, document};
 use rled_reports::page::Rendered;
-use rled_reports::verification::witness_choices;
 use rled_verify::RunOptions;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -47,59 +46,22 @@ fn run_on_pool(args: &ReportArgs) -> anyhow::Result<ExitCode> {
     }
     let report = load_report(&args.report)?;
     let s = report_scenario(&args.report, &report)?;
-    let mut budget = crate::budget::Budget::new("report", false);
-    let runs: Vec<(f64, f64, usize)> = witness_choices(&report)
-        .iter()
-        .map(|c| {
-            (
-                c.horizon
-                    .unwrap_or_else(|| s.verify.distribution.run_horizon()),
-                c.ts,
-                c.substeps,
-            )
-        })
-        .collect();
-    crate::budget::replays(&mut budget, &s, &runs)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", args.report.display()))?;
-    budget.finish("report")?;
-    let sec = verify_section(&s, &report)?;
-    let mut listed: Vec<String> = vec!["report.json".into()];
-    listed.extend(sec.traces.iter().map(|(n, _)| format!("traces/{n}")));
-    for f in &sec.figures {
-        listed.push(format!("figures/{}.png", f.stem));
-        listed.push(format!("figures/{}.svg", f.stem));
-    }
-    // Verdicts first; the scenario, collapsed, at the end.
-    let mut blocks = vec![Block::Heading("Verdicts".into())];
-    blocks.extend(sec.blocks);
-    blocks.push(Block::Heading("Files".into()));
-    blocks.push(links(&listed));
-    blocks.push(scenario_block(&s)?);
-    let html = document(
-        &format!("rled verify report ({})", args.report.display()),
-        &blocks,
-    );
+    check_replays(&args.report.display().to_string(), &s, &report)?;
+    let page = verify_page(&args.report.display().to_string(), &s, &report)?;
     // All files are written together, or none.
-    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
-    let figures = args.out.join("figures");
-    files.extend(
-        figure_files(&sec.figures)
-            .into_iter()
-            .map(|(n, b)| (figures.join(n), b)),
-    );
-    let traces = args.out.join("traces");
-    files.extend(sec.traces.iter().map(|(n, b)| (traces.join(n), b.clone())));
-    files.push((args.out.join("report.json"), json_bytes(&report)?));
-    let html_len = html.len();
-    files.push((args.out.join("index.html"), html.into_bytes()));
+    let files: Vec<(PathBuf, Vec<u8>)> = page
+        .files
+        .into_iter()
+        .map(|(n, b)| (args.out.join(n), b))
+        .collect();
     crate::output::write_set(&files)?;
     println!(
         "wrote {}/index.html ({}), {} figures (PNG and SVG) in {}/figures, {} witness traces",
         args.out.display(),
-        page_size(html_len),
-        sec.figures.len(),
+        page_size(page.html_len),
+        page.figures,
         args.out.display(),
-        sec.traces.len()
+        page.traces
     );
     Ok(ExitCode::SUCCESS)
 }
