@@ -169,4 +169,7 @@ impl Progress for Prefixed<'_> {
     fn inc(&self, n: u64) {
         self.inner.inc(n);
     }
+    fn checkpoint(&self) {
+        self.inner.checkpoint();
+    }
 }

@@ -324,6 +324,11 @@ pub trait Progress: Sync {
     fn phase(&self, name: &str, total: u64);
     /// `n` units done.
     fn inc(&self, n: u64);
+    /// A point between units of work where a front end may stop the run: the Python
+    /// module unwinds from here on Ctrl-C, so the tasks rayon has not started yet end at
+    /// once instead of running to their first `inc`. Called at the start of each parallel
+    /// task; the default does nothing.
+    fn checkpoint(&self) {}
 }
 
 /// No progress output.
@@ -385,6 +390,7 @@ pub fn run_samples_with(
     let per_task: Vec<Vec<Vec<Row>>> = indices
         .par_chunks(SAMPLES_PER_TASK)
         .map(|chunk| {
+            progress.checkpoint();
             let samples: Vec<_> = chunk
                 .iter()
                 .map(|&i| draw(d, vs.seed, i, designs[0].channels()))

@@ -1,0 +1,468 @@
+//! `rled._rled`: the Python extension module. A thin front end over the same library API
+//! the command line uses (`rled::app`, `rled::constants`, `rled::tuning`, `rled::pages`):
+//! each function checks its input and estimates its work as the matching command does,
+//! runs with the GIL released on a worker thread while the calling thread shows progress
+//! and watches for Ctrl-C, and returns what the command's JSON files hold, as text.
+//! `python/rled/__init__.py` turns that into Python objects and numpy arrays.
+
+use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+use rled::Scenario as Sc;
+use rled::budget::Budget;
+use rled::output::json_bytes;
+use rled_verify::{Progress, RunOptions};
+use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// A scenario (`rled init`'s TOML, validated). Immutable: changes make a new one.
+#[pyclass(frozen, module = "rled._rled")]
+#[derive(Debug, Clone)]
+struct Scenario {
+    inner: Sc,
+}
+
+/// An error of the library as Python raises it: input and usage errors as `ValueError`
+/// with the message the command line prints after `error: `, I/O errors as `OSError`.
+fn py_err(e: anyhow::Error) -> PyErr {
+    let msg = format!("{e:#}");
+    if e.chain()
+        .any(|c| c.downcast_ref::<std::io::Error>().is_some())
+    {
+        PyOSError::new_err(msg)
+    } else {
+        PyValueError::new_err(msg)
+    }
+}
+
+#[pymethods]
+impl Scenario {
+    /// The built-in scenario: the paper's §5.
+    #[staticmethod]
+    fn default() -> Self {
+        Self {
+            inner: Sc::default(),
+        }
+    }
+
+    /// A scenario file, read as `rled --config FILE` reads it (paths relative to the file).
+    #[staticmethod]
+    fn from_file(path: &str) -> PyResult<Self> {
+        let s = Sc::from_file(std::path::Path::new(path)).map_err(py_err)?;
+        s.validate().map_err(py_err)?;
+        Ok(Self { inner: s })
+    }
+
+    /// A scenario from TOML text (relative paths in it are taken from the working
+    /// directory).
+    #[staticmethod]
+    fn from_toml_text(text: &str) -> PyResult<Self> {
+        let s = Sc::from_toml_resolved(text).map_err(py_err)?;
+        s.validate().map_err(py_err)?;
+        Ok(Self { inner: s })
+    }
+
+    /// The scenario as TOML (`rled verify --config` reads it back).
+    fn to_toml(&self) -> PyResult<String> {
+        toml::to_string(&self.inner).map_err(|e| py_err(e.into()))
+    }
+
+    /// The scenario as JSON (what reports embed).
+    fn to_json(&self) -> PyResult<String> {
+        serde_json::to_string(&self.inner).map_err(|e| py_err(e.into()))
+    }
+
+    /// A copy with fields changed: `changes` is a JSON object from dotted TOML paths
+    /// (`"gains.gamma"`) to values (`null` removes an optional key). The result is
+    /// parsed and validated exactly as a scenario file is.
+    fn with_changes(&self, changes: &str) -> PyResult<Self> {
+        let changes: serde_json::Map<String, serde_json::Value> =
+            serde_json::from_str(changes).map_err(|e| py_err(e.into()))?;
+        let base = toml::Table::try_from(&self.inner).map_err(|e| py_err(e.into()))?;
+        let mut table = base.clone();
+        for (path, value) in &changes {
+            set_path(&mut table, path, value).map_err(py_err)?;
+            // Each change alone first, so that a bad one is named by its own path.
+            let mut one = base.clone();
+            set_path(&mut one, path, value).map_err(py_err)?;
+            if let Err(e) = toml::to_string(&one)
+                .map_err(anyhow::Error::from)
+                .and_then(|t| toml::from_str::<Sc>(&t).map_err(anyhow::Error::from))
+            {
+                let reason = match e.downcast_ref::<toml::de::Error>() {
+                    Some(d) => d.message().trim().to_string(),
+                    None => format!("{e:#}"),
+                };
+                return Err(PyValueError::new_err(format!("{path} = {value}: {reason}")));
+            }
+        }
+        let text = toml::to_string(&table).map_err(|e| py_err(e.into()))?;
+        let s = Sc::from_toml_resolved(&text).map_err(py_err)?;
+        s.validate().map_err(py_err)?;
+        Ok(Self { inner: s })
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Scenario(controller={:?}, gamma={}, ts={}, arm={:?})",
+            self.inner.controller.kind.name(),
+            self.inner.gains.gamma,
+            self.inner.simulation.ts,
+            self.inner.arm.model
+        )
+    }
+}
+
+/// Set `a.b.c` in a TOML table to a JSON value (`null`: remove it).
+fn set_path(t: &mut toml::Table, path: &str, value: &serde_json::Value) -> anyhow::Result<()> {
+    let keys: Vec<&str> = path.split('.').collect();
+    if keys.iter().any(|k| k.is_empty()) {
+        anyhow::bail!("{path}: not a dotted key path such as gains.gamma");
+    }
+    let (last, parents) = keys.split_last().expect("non-empty");
+    let mut cur = t;
+    for k in parents {
+        let entry = cur
+            .entry((*k).to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = match entry {
+            toml::Value::Table(t) => t,
+            _ => anyhow::bail!("{path}: {k} is a value, not a table"),
+        };
+    }
+    if value.is_null() {
+        cur.remove(*last);
+    } else {
+        let v = toml::Value::try_from(value)
+            .map_err(|e| anyhow::anyhow!("{path} = {value}: cannot be written as TOML: {e}"))?;
+        cur.insert((*last).to_string(), v);
+    }
+    Ok(())
+}
+
+/// What the worker thread reports and the calling thread reads.
+#[derive(Debug, Default)]
+struct Watch {
+    phase: Mutex<String>,
+    total: AtomicU64,
+    done: AtomicU64,
+    cancel: AtomicBool,
+}
+
+/// The payload a cancelled run unwinds with (no panic message: `resume_unwind`).
+struct Cancelled;
+
+impl Watch {
+    fn stop_if_cancelled(&self) {
+        if self.cancel.load(Ordering::Relaxed) {
+            resume_unwind(Box::new(Cancelled));
+        }
+    }
+}
+
+impl Progress for Watch {
+    fn phase(&self, name: &str, total: u64) {
+        self.stop_if_cancelled();
+        *self.phase.lock().unwrap_or_else(|p| p.into_inner()) = name.to_string();
+        self.done.store(0, Ordering::Relaxed);
+        self.total.store(total, Ordering::Relaxed);
+    }
+    fn inc(&self, n: u64) {
+        self.stop_if_cancelled();
+        self.done.fetch_add(n, Ordering::Relaxed);
+    }
+    fn checkpoint(&self) {
+        self.stop_if_cancelled();
+    }
+}
+
+/// Run `f` on a worker thread with the GIL released. The calling thread checks for
+/// signals every 50 ms (Ctrl-C: the worker stops at its next sample and
+/// `KeyboardInterrupt` is raised) and, with `show`, writes a progress line to
+/// `sys.stderr` once a second.
+fn run<T: Send>(
+    py: Python<'_>,
+    show: bool,
+    threads: Option<usize>,
+    f: impl FnOnce(&Watch) -> anyhow::Result<T> + Send,
+) -> PyResult<T> {
+    if threads == Some(0) {
+        return Err(PyValueError::new_err(
+            "threads = 0: must be a whole number >= 1 (worker threads)",
+        ));
+    }
+    let watch = Watch::default();
+    let (joined, interrupt) = py.detach(|| {
+        std::thread::scope(|scope| {
+            let worker = scope.spawn(|| {
+                catch_unwind(AssertUnwindSafe(|| {
+                    rled::app::with_threads(threads, || f(&watch))
+                }))
+            });
+            let mut interrupt: Option<PyErr> = None;
+            let mut shown = false;
+            let mut last = Instant::now();
+            while !worker.is_finished() {
+                std::thread::sleep(Duration::from_millis(50));
+                let step = Python::attach(|py| -> PyResult<()> {
+                    py.check_signals()?;
+                    if show && last.elapsed() >= Duration::from_secs(1) {
+                        last = Instant::now();
+                        let phase = watch
+                            .phase
+                            .lock()
+                            .unwrap_or_else(|p| p.into_inner())
+                            .clone();
+                        let (d, t) = (
+                            watch.done.load(Ordering::Relaxed),
+                            watch.total.load(Ordering::Relaxed),
+                        );
+                        let line = if t > 0 {
+                            format!(
+                                "\rrled: {phase}: {d}/{t} ({:.0} %)   ",
+                                100.0 * d as f64 / t as f64
+                            )
+                        } else {
+                            format!("\rrled: {phase}   ")
+                        };
+                        let err = py.import("sys")?.getattr("stderr")?;
+                        err.call_method1("write", (line,))?;
+                        err.call_method0("flush")?;
+                        shown = true;
+                    }
+                    Ok(())
+                });
+                if let Err(e) = step {
+                    if interrupt.is_none() {
+                        watch.cancel.store(true, Ordering::Relaxed);
+                        interrupt = Some(e);
+                    }
+                }
+            }
+            if shown {
+                let _ = Python::attach(|py| -> PyResult<()> {
+                    py.import("sys")?
+                        .getattr("stderr")?
+                        .call_method1("write", ("\n",))?;
+                    Ok(())
+                });
+            }
+            (worker.join(), interrupt)
+        })
+    });
+    // The worker's own result; a panic inside it is caught by `catch_unwind`, so `join`
+    // only fails if the thread could not be joined at all.
+    let result = joined.map_err(|_| PyValueError::new_err("rled: the worker thread failed"))?;
+    match (result, interrupt) {
+        (_, Some(e)) if e.is_instance_of::<PyKeyboardInterrupt>(py) => Err(e),
+        (Err(payload), _) if payload.is::<Cancelled>() => {
+            Err(PyKeyboardInterrupt::new_err("rled: interrupted"))
+        }
+        (Err(payload), _) => resume_unwind(payload),
+        (Ok(r), Some(e)) => {
+            // Another exception from a signal handler: raise it, the result is complete.
+            drop(r);
+            Err(e)
+        }
+        (Ok(r), None) => r.map_err(py_err),
+    }
+}
+
+/// One closed-loop run (`rled simulate`): `(summary.json text, trace columns, trace rows
+/// as little-endian f64 bytes, row-major)`; without a trace, no columns and no bytes.
+#[pyfunction]
+#[pyo3(signature = (scenario, trace = true, dissipation = false, force_large = false))]
+fn simulate<'py>(
+    py: Python<'py>,
+    scenario: &Scenario,
+    trace: bool,
+    dissipation: bool,
+    force_large: bool,
+) -> PyResult<(String, Vec<String>, Bound<'py, PyBytes>)> {
+    let mut s = scenario.inner.clone();
+    let (summary, columns, data) = run(py, false, None, |_| {
+        if let Some(path) = s.controller.bounds.clone() {
+            rled::constants::apply_bounds_file_for(&path, s.controller.kind, &mut s.gains)?;
+        }
+        s.validate()?;
+        let mut budget = Budget::new("simulate", force_large);
+        rled::budget::simulation(&mut budget, &s, trace)?;
+        budget.finish("simulation")?;
+        let (summary, t) = rled::app::run_scenario(&s, RunOptions { trace, dissipation })?;
+        let (columns, data) = match t {
+            Some(t) => {
+                let mut data = Vec::with_capacity(8 * t.rows.len() * t.columns.len());
+                for row in &t.rows {
+                    for x in row {
+                        data.extend_from_slice(&x.to_le_bytes());
+                    }
+                }
+                (t.columns, data)
+            }
+            None => (Vec::new(), Vec::new()),
+        };
+        Ok((String::from_utf8(json_bytes(&summary)?)?, columns, data))
+    })?;
+    Ok((summary, columns, PyBytes::new(py, &data)))
+}
+
+/// ζ, ξ and λmax from the model (`rled bounds`): `bounds.json` as text.
+#[pyfunction]
+#[pyo3(signature = (scenario, threads = None, progress = true, force_large = false))]
+fn bounds(
+    py: Python<'_>,
+    scenario: &Scenario,
+    threads: Option<usize>,
+    progress: bool,
+    force_large: bool,
+) -> PyResult<String> {
+    let s = scenario.inner.clone();
+    run(py, progress, threads, |_| {
+        s.validate()?;
+        let mut budget = Budget::new("bounds", force_large);
+        budget.threads(threads)?;
+        rled::budget::bounds(&mut budget, &s)?;
+        budget.finish("bounds")?;
+        Ok(String::from_utf8(json_bytes(&rled::constants::compute(
+            &s,
+        )?)?)?)
+    })
+}
+
+/// Monte-Carlo and worst-case tests (`rled verify`): the report (`verify.json`) as text.
+#[pyfunction]
+#[pyo3(signature = (scenario, threads = None, progress = true, force_large = false))]
+fn verify(
+    py: Python<'_>,
+    scenario: &Scenario,
+    threads: Option<usize>,
+    progress: bool,
+    force_large: bool,
+) -> PyResult<String> {
+    let s = scenario.inner.clone();
+    run(py, progress, threads, |watch| {
+        rled::app::validate(&s)?;
+        let mut budget = Budget::new("verify", force_large);
+        budget.threads(threads)?;
+        rled::budget::verification(&mut budget, &s, None, true)?;
+        budget.finish("verify")?;
+        let report = rled::app::verify(&s, watch)?;
+        Ok(String::from_utf8(json_bytes(&report)?)?)
+    })
+}
+
+/// `tune.json`'s text and every file `rled tune --out` writes, by name.
+type TuneOut<'py> = (String, Vec<(String, Bound<'py, PyBytes>)>);
+
+/// Tune the free gains (`rled tune`): `(tune.json text, [(file name, bytes)])` with every
+/// file `rled tune --out` writes; with `out_dir`, they are also written there.
+#[pyfunction]
+#[pyo3(signature = (scenario, controllers = None, gammas = None, quick = false, out_dir = None, threads = None, progress = true, force_large = false))]
+#[allow(clippy::too_many_arguments)]
+fn tune<'py>(
+    py: Python<'py>,
+    scenario: &Scenario,
+    controllers: Option<Vec<String>>,
+    gammas: Option<Vec<f64>>,
+    quick: bool,
+    out_dir: Option<String>,
+    threads: Option<usize>,
+    progress: bool,
+    force_large: bool,
+) -> PyResult<TuneOut<'py>> {
+    let mut s = scenario.inner.clone();
+    let (text, files) = run(py, progress, threads, |watch| {
+        let controllers = controllers
+            .map(|c| {
+                c.iter()
+                    .enumerate()
+                    .map(|(i, name)| match name.as_str() {
+                        "rb" => Ok(rled_synth::ControllerKind::Rb),
+                        "rbl" => Ok(rled_synth::ControllerKind::Rbl),
+                        "ral" => Ok(rled_synth::ControllerKind::Ral),
+                        other => Err(anyhow::anyhow!(
+                            "controllers[{i}] = {other:?}: not rb, rbl or ral"
+                        )),
+                    })
+                    .collect::<anyhow::Result<Vec<_>>>()
+            })
+            .transpose()?;
+        if quick {
+            rled::tuning::quick(&mut s);
+        }
+        let plan = rled::tuning::TunePlan::new(s, controllers, gammas, false, None, "")?;
+        if let Some(dir) = &out_dir {
+            rled::output::check_dir("out_dir", std::path::Path::new(dir))?;
+        }
+        let mut budget = Budget::new("tune", force_large);
+        budget.threads(threads)?;
+        rled::budget::tuning(&mut budget, &plan.designs(), &plan.scenario.tune)?;
+        budget.finish("tune.rounds")?;
+        let r = rled::tuning::run(&plan, watch, &|_| {})?;
+        if let Some(dir) = &out_dir {
+            let refs: Vec<(&str, Vec<u8>)> = r
+                .files
+                .iter()
+                .map(|(n, b)| (n.as_str(), b.clone()))
+                .collect();
+            rled::output::write_all_atomic(std::path::Path::new(dir), &refs)?;
+        }
+        Ok((String::from_utf8(json_bytes(&r.report)?)?, r.files))
+    })?;
+    Ok((
+        text,
+        files
+            .into_iter()
+            .map(|(n, b)| (n, PyBytes::new(py, &b)))
+            .collect(),
+    ))
+}
+
+/// The HTML report of a verify report given as JSON text (`rled report`): writes
+/// `index.html`, `report.json`, `figures/` and `traces/` into `out_dir` together and
+/// returns the path of `index.html`.
+#[pyfunction]
+#[pyo3(signature = (report_json, out_dir, threads = None))]
+fn report(
+    py: Python<'_>,
+    report_json: &str,
+    out_dir: &str,
+    threads: Option<usize>,
+) -> PyResult<String> {
+    run(py, false, threads, |_| {
+        let out = std::path::Path::new(out_dir);
+        rled::output::check_dir("out_dir", out)?;
+        let label = std::path::Path::new("<verify result>");
+        let r = rled::pages::parse_report(label, report_json)?;
+        let s = rled::pages::report_scenario(label, &r)?;
+        rled::pages::check_replays("verify result", &s, &r)?;
+        let page = rled::pages::verify_page("rled.verify", &s, &r)?;
+        let files: Vec<(std::path::PathBuf, Vec<u8>)> = page
+            .files
+            .into_iter()
+            .map(|(n, b)| (out.join(n), b))
+            .collect();
+        rled::output::write_set(&files)?;
+        Ok(out.join("index.html").display().to_string())
+    })
+}
+
+/// The `rled` version this module was built from.
+#[pyfunction]
+fn version() -> &'static str {
+    env!("CARGO_PKG_VERSION")
+}
+
+#[pymodule]
+fn _rled(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Scenario>()?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(bounds, m)?)?;
+    m.add_function(wrap_pyfunction!(verify, m)?)?;
+    m.add_function(wrap_pyfunction!(tune, m)?)?;
+    m.add_function(wrap_pyfunction!(report, m)?)?;
+    m.add_function(wrap_pyfunction!(version, m)?)?;
+    Ok(())
+}
