@@ -158,9 +158,17 @@ impl Lane for f64 {
 #[repr(C, align(64))]
 pub struct Lanes<const W: usize>(pub [f64; W]);
 
-/// A mask over `W` lanes.
+/// A mask over `W` lanes: all ones (set) or all zeros per lane, the layout of a SIMD
+/// compare's result, so that comparisons, `&`/`|` and [`Lane::select`] (a bitwise blend)
+/// vectorise instead of becoming one branch or byte blend per lane.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Mask<const W: usize>(pub [bool; W]);
+pub struct Mask<const W: usize>(pub [u64; W]);
+
+/// A lane of a [`Mask`].
+#[inline(always)]
+const fn bits(b: bool) -> u64 {
+    if b { u64::MAX } else { 0 }
+}
 
 macro_rules! lanewise {
     ($($tr:ident $f:ident $op:tt),*) => {$(
@@ -210,9 +218,9 @@ impl<const W: usize> Lanes<W> {
 
     #[inline(always)]
     fn cmp(self, o: Lanes<W>, f: impl Fn(f64, f64) -> bool) -> Mask<W> {
-        let mut r = [false; W];
+        let mut r = [0; W];
         for i in 0..W {
-            r[i] = f(self.0[i], o.0[i]);
+            r[i] = bits(f(self.0[i], o.0[i]));
         }
         Mask(r)
     }
@@ -224,7 +232,7 @@ macro_rules! maskwise {
             type Output = Mask<W>;
             #[inline(always)]
             fn $f(self, o: Mask<W>) -> Mask<W> {
-                let mut r = [false; W];
+                let mut r = [0; W];
                 for i in 0..W {
                     r[i] = self.0[i] $op o.0[i];
                 }
@@ -239,7 +247,7 @@ impl<const W: usize> Not for Mask<W> {
     type Output = Mask<W>;
     #[inline(always)]
     fn not(self) -> Mask<W> {
-        let mut r = [false; W];
+        let mut r = [0; W];
         for i in 0..W {
             r[i] = !self.0[i];
         }
@@ -250,23 +258,31 @@ impl<const W: usize> Not for Mask<W> {
 impl<const W: usize> LaneMask for Mask<W> {
     #[inline(always)]
     fn splat(b: bool) -> Mask<W> {
-        Mask([b; W])
+        Mask([bits(b); W])
     }
     #[inline(always)]
     fn test(self, i: usize) -> bool {
-        self.0[i]
+        self.0[i] != 0
     }
     #[inline(always)]
     fn any(self) -> bool {
-        self.0.iter().any(|&b| b)
+        let mut a = 0;
+        for i in 0..W {
+            a |= self.0[i];
+        }
+        a != 0
     }
     #[inline(always)]
     fn all(self) -> bool {
-        self.0.iter().all(|&b| b)
+        let mut a = u64::MAX;
+        for i in 0..W {
+            a &= self.0[i];
+        }
+        a != 0
     }
     #[inline(always)]
     fn set(&mut self, i: usize, b: bool) {
-        self.0[i] = b;
+        self.0[i] = bits(b);
     }
 }
 
@@ -321,7 +337,8 @@ impl<const W: usize> Lane for Lanes<W> {
     fn select(m: Mask<W>, a: Lanes<W>, b: Lanes<W>) -> Lanes<W> {
         let mut r = [0.0; W];
         for i in 0..W {
-            r[i] = if m.0[i] { a.0[i] } else { b.0[i] };
+            // A bitwise blend: the bits of `a` or of `b`, exactly.
+            r[i] = f64::from_bits((a.0[i].to_bits() & m.0[i]) | (b.0[i].to_bits() & !m.0[i]));
         }
         Lanes(r)
     }
@@ -659,13 +676,13 @@ mod tests {
             let (x, y) = (a.0[i], b.0[i]);
             assert_eq!((a / b).0[i].to_bits(), (x / y).to_bits());
             assert_eq!(a.max(b).0[i].to_bits(), x.max(y).to_bits());
-            assert_eq!(a.gt(b).0[i], x > y);
+            assert_eq!(a.gt(b).test(i), x > y);
             assert_eq!(
                 a.clamp(-1.0, 1.0).0[i].to_bits(),
                 x.clamp(-1.0, 1.0).to_bits()
             );
         }
-        let m = Mask([true, false, true, false]);
+        let m = Mask([u64::MAX, 0, u64::MAX, 0]);
         assert_eq!(Lanes::select(m, a, b).0[1].to_bits(), 0.0f64.to_bits());
         assert!(m.any() && !m.all() && (!m).any());
     }
