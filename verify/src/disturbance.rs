@@ -3,8 +3,53 @@
 
 use rled_synth::Vector;
 use rled_synth::error::{SynthError, finite, length, non_negative};
-use rled_synth::trajectory::rotations;
+use rled_synth::lanes::{Lanes, sin_cos};
 use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// How many sines (terms, or grid points of a chirp) one pass evaluates side by side.
+/// Lane `l` of a [`Lanes`] computation is bit for bit the `f64` computation of lane `l`,
+/// so the values do not depend on this grouping: it only lets the compiler use SIMD
+/// registers for the project's own [`sin_cos`], the routine every disturbance uses.
+const GROUP: usize = 8;
+
+/// `a_k sin(θ_k + j·δ_k)` for `j = 0 … n−1` and every term `k`, given to `add(j, k, ·)`
+/// term by term in index order for each `j`: `(sin, cos)` of `θ_k` and `δ_k` by [`sin_cos`], then the angle-addition
+/// recurrence (≤ 2·substeps points, re-anchored at every call), [`GROUP`] terms at once.
+/// `terms(k)` gives `(a_k, θ_k, δ_k)`.
+#[inline(always)]
+fn sines_on_grid(
+    count: usize,
+    terms: impl Fn(usize) -> (f64, f64, f64),
+    n: usize,
+    mut add: impl FnMut(usize, usize, f64),
+) {
+    let mut start = 0;
+    while start < count {
+        let m = (count - start).min(GROUP);
+        let (mut a, mut th, mut de) = ([0.0; GROUP], [0.0; GROUP], [0.0; GROUP]);
+        for l in 0..m {
+            (a[l], th[l], de[l]) = terms(start + l);
+        }
+        let (mut s, mut c) = sin_cos(Lanes(th));
+        let (sd, cd) = sin_cos(Lanes(de));
+        for j in 0..n {
+            for l in 0..m {
+                add(j, start + l, a[l] * s.0[l]);
+            }
+            let s1 = s * cd + c * sd;
+            c = c * cd - s * sd;
+            s = s1;
+        }
+        start += m;
+    }
+}
+
+/// `sin` of the project's [`sin_cos`] (the disturbances' only trigonometry).
+#[inline]
+fn sin(x: f64) -> f64 {
+    sin_cos(x).0
+}
 
 /// A torque disturbance, a pure function of time.
 pub trait Disturbance<const N: usize>: Send + Sync + std::fmt::Debug {
@@ -71,33 +116,32 @@ impl<const N: usize> Disturbance<N> for Sinusoid<N> {
         let n = out.len();
         if self.shared {
             let a = self.amplitude;
-            rotations(
-                self.omega[0] * t0 + self.phase[0],
-                self.omega[0] * dt,
+            let th = self.omega[0] * t0 + self.phase[0];
+            sines_on_grid(
+                1,
+                |_| (1.0, th, self.omega[0] * dt),
                 n,
-                |j, s, _| out[j] = a * s,
+                |j, _, s| out[j] = a * s,
             );
         } else {
-            for i in 0..N {
-                let a = self.amplitude[i];
-                rotations(
+            let term = |i: usize| {
+                (
+                    self.amplitude[i],
                     self.omega[i] * t0 + self.phase[i],
                     self.omega[i] * dt,
-                    n,
-                    |j, s, _| out[j][i] = a * s,
-                );
-            }
+                )
+            };
+            // Term i is joint i's sine.
+            sines_on_grid(N, term, n, |j, i, v| out[j][i] = v);
         }
     }
 
     #[inline]
     fn torque(&self, t: f64) -> Vector<N> {
         if self.shared {
-            self.amplitude * (self.omega[0] * t + self.phase[0]).sin()
+            self.amplitude * sin(self.omega[0] * t + self.phase[0])
         } else {
-            Vector::<N>::from_fn(|i, _| {
-                self.amplitude[i] * (self.omega[i] * t + self.phase[i]).sin()
-            })
+            Vector::<N>::from_fn(|i, _| self.amplitude[i] * sin(self.omega[i] * t + self.phase[i]))
         }
     }
 }
@@ -262,8 +306,7 @@ impl Signal {
             } => {
                 let mut s = 0.0;
                 for k in 0..amplitude.len() {
-                    s += amplitude[k]
-                        * (2.0 * std::f64::consts::PI * frequency_hz[k] * t + phase[k]).sin();
+                    s += amplitude[k] * sin(TAU * frequency_hz[k] * t + phase[k]);
                 }
                 s
             }
@@ -271,16 +314,7 @@ impl Signal {
                 let k = times.partition_point(|&s| s <= t);
                 if k == 0 { 0.0 } else { levels[k - 1] }
             }
-            Signal::Chirp {
-                amplitude,
-                f0_hz,
-                f1_hz,
-                sweep,
-                phase,
-            } => {
-                let arg = f0_hz * t + (f1_hz - f0_hz) * t * t / (2.0 * sweep);
-                amplitude * (2.0 * std::f64::consts::PI * arg + phase).sin()
-            }
+            Signal::Chirp { amplitude, .. } => amplitude * sin(self.chirp_angle(t)),
             Signal::PiecewiseConstant { segment, values } => {
                 if t < 0.0 {
                     return 0.0;
@@ -292,6 +326,39 @@ impl Signal {
                     0.0
                 }
             }
+        }
+    }
+
+    /// Which piece of a piecewise-constant signal `t` falls in, non-decreasing in `t`
+    /// (`Signal::value` is a function of it); `None` for other signals.
+    #[inline(always)]
+    fn piece(&self, t: f64) -> Option<f64> {
+        match self {
+            Signal::Steps { times, .. } => Some(times.partition_point(|&s| s <= t) as f64),
+            Signal::PiecewiseConstant { segment, values } => Some(if t < 0.0 {
+                -1.0
+            } else {
+                (t / segment).floor().min(values.len() as f64)
+            }),
+            _ => None,
+        }
+    }
+
+    /// A chirp's angle `2π (f0 t + (f1 − f0) t² / (2 T)) + φ` at `t` (0 for other signals).
+    #[inline(always)]
+    fn chirp_angle(&self, t: f64) -> f64 {
+        match self {
+            Signal::Chirp {
+                f0_hz,
+                f1_hz,
+                sweep,
+                phase,
+                ..
+            } => {
+                let arg = f0_hz * t + (f1_hz - f0_hz) * t * t / (2.0 * sweep);
+                TAU * arg + phase
+            }
+            _ => 0.0,
         }
     }
 
@@ -391,10 +458,40 @@ impl<const N: usize> Disturbance<N> for PerJoint<N> {
     }
 
     fn torque_grid(&self, t0: f64, dt: f64, out: &mut [Vector<N>]) {
+        // The grid is most of a Monte-Carlo sample's scalar work (16-term noise, chirps):
+        // compiled for the SIMD level of the batches.
+        crate::lanes::dispatch(Grid {
+            d: self,
+            t0,
+            dt,
+            out,
+        })
+    }
+}
+
+/// [`PerJoint::torque_grid`]'s arguments, for [`crate::lanes::dispatch`].
+struct Grid<'a, const N: usize> {
+    d: &'a PerJoint<N>,
+    t0: f64,
+    dt: f64,
+    out: &'a mut [Vector<N>],
+}
+
+impl<const N: usize> pulp::WithSimd for Grid<'_, N> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.d.grid(self.t0, self.dt, self.out)
+    }
+}
+
+impl<const N: usize> PerJoint<N> {
+    #[inline(always)]
+    fn grid(&self, t0: f64, dt: f64, out: &mut [Vector<N>]) {
         let n = out.len();
         for i in 0..N {
             match &self.signals[i] {
-                // Sines on the stage grid by rotation (one sin/cos per term and period).
+                // Sines on the stage grid by rotation (one sin_cos per term and period).
                 Signal::Sines {
                     amplitude,
                     frequency_hz,
@@ -403,10 +500,37 @@ impl<const N: usize> Disturbance<N> for PerJoint<N> {
                     for o in out.iter_mut() {
                         o[i] = 0.0;
                     }
-                    for k in 0..amplitude.len() {
-                        let om = 2.0 * std::f64::consts::PI * frequency_hz[k];
-                        let a = amplitude[k];
-                        rotations(om * t0 + phase[k], om * dt, n, |j, s, _| out[j][i] += a * s);
+                    let term = |k: usize| {
+                        let om = TAU * frequency_hz[k];
+                        (amplitude[k], om * t0 + phase[k], om * dt)
+                    };
+                    sines_on_grid(amplitude.len(), term, n, |j, _, v| out[j][i] += v);
+                }
+                // A chirp point by point (its angle is quadratic in t), GROUP points at a
+                // time: the values of `Signal::value`, bit for bit.
+                sig @ Signal::Chirp { amplitude, .. } => {
+                    let mut j0 = 0;
+                    while j0 < n {
+                        let m = (n - j0).min(GROUP);
+                        let mut x = [0.0; GROUP];
+                        for l in 0..m {
+                            x[l] = sig.chirp_angle(t0 + (j0 + l) as f64 * dt);
+                        }
+                        let s = sin_cos(Lanes(x)).0;
+                        for l in 0..m {
+                            out[j0 + l][i] = amplitude * s.0[l];
+                        }
+                        j0 += m;
+                    }
+                }
+                // Piecewise constant: the grid's times increase, and so does the piece a
+                // time falls in, so one piece at both ends is one value throughout.
+                sig @ (Signal::Steps { .. } | Signal::PiecewiseConstant { .. })
+                    if n > 0 && sig.piece(t0) == sig.piece(t0 + (n - 1) as f64 * dt) =>
+                {
+                    let v = sig.value(t0);
+                    for o in out.iter_mut() {
+                        o[i] = v;
                     }
                 }
                 sig => {
@@ -419,6 +543,122 @@ impl<const N: usize> Disturbance<N> for PerJoint<N> {
         for (j, o) in out.iter_mut().enumerate() {
             if t0 + j as f64 * dt >= self.until {
                 *o = Vector::<N>::zeros();
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sines(k: usize) -> Signal {
+        Signal::Sines {
+            amplitude: (0..k).map(|i| 0.3 + 0.1 * i as f64).collect(),
+            frequency_hz: (0..k).map(|i| 0.2 + 1.7 * i as f64).collect(),
+            phase: (0..k).map(|i| 0.9 * i as f64 - 1.0).collect(),
+        }
+    }
+
+    #[test]
+    fn grids_match_pointwise_values() {
+        // Sines by rotation agree with the direct `sin` to rounding (the recurrence adds
+        // about n·ε per term); a chirp's grid is `Signal::value` bit for bit.
+        let chirp = Signal::Chirp {
+            amplitude: 0.7,
+            f0_hz: 0.5,
+            f1_hz: 9.0,
+            sweep: 4.0,
+            phase: 0.3,
+        };
+        for k in [1, 3, 4, 5, 16] {
+            let d = PerJoint::<2>::new(&[sines(k), chirp.clone()], None).unwrap();
+            for t0 in [0.0, 0.731, 7.999] {
+                let mut g = vec![Vector::<2>::zeros(); 21];
+                d.torque_grid(t0, 5e-5, &mut g);
+                for (j, w) in g.iter().enumerate() {
+                    let t = t0 + j as f64 * 5e-5;
+                    let direct = d.torque(t);
+                    assert!((w[0] - direct[0]).abs() <= 1e-13, "{k} terms at {t}");
+                    assert_eq!(w[1].to_bits(), direct[1].to_bits(), "chirp at {t}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn piecewise_constant_grids_are_the_pointwise_values() {
+        // Grids inside one piece, across a switch, before the first and after the last.
+        let steps = Signal::Steps {
+            times: vec![0.5, 0.5003, 2.0],
+            levels: vec![1.0, -2.0, 0.25],
+        };
+        let pwc = Signal::PiecewiseConstant {
+            segment: 0.25,
+            values: vec![0.1, -0.7, 0.3, 0.9],
+        };
+        let d = PerJoint::<2>::new(&[steps, pwc], Some(1.9)).unwrap();
+        for t0 in [0.0, 0.2, 0.4995, 0.5001, 0.7499, 0.9996, 1.8999, 2.5] {
+            let mut g = vec![Vector::<2>::zeros(); 21];
+            d.torque_grid(t0, 5e-5, &mut g);
+            for (j, w) in g.iter().enumerate() {
+                let direct = d.torque(t0 + j as f64 * 5e-5);
+                assert_eq!(
+                    (w[0].to_bits(), w[1].to_bits()),
+                    (direct[0].to_bits(), direct[1].to_bits()),
+                    "t0 = {t0}, point {j}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn terms_do_not_depend_on_their_grouping() {
+        // Term k's values are the same whether it is evaluated with others (as term 5 of
+        // 6, in the second group) or alone: the grid of the sum is the sum, in order, of
+        // the one-term grids.
+        let all = sines(6);
+        let Signal::Sines {
+            amplitude,
+            frequency_hz,
+            phase,
+        } = &all
+        else {
+            unreachable!()
+        };
+        let d = PerJoint::<1>::new(std::slice::from_ref(&all), None).unwrap();
+        let mut g = vec![Vector::<1>::zeros(); 21];
+        d.torque_grid(1.25, 5e-5, &mut g);
+        let mut sum = vec![0.0; 21];
+        for k in 0..6 {
+            let one = Signal::Sines {
+                amplitude: vec![amplitude[k]],
+                frequency_hz: vec![frequency_hz[k]],
+                phase: vec![phase[k]],
+            };
+            let mut gk = vec![Vector::<1>::zeros(); 21];
+            PerJoint::<1>::new(&[one], None)
+                .unwrap()
+                .torque_grid(1.25, 5e-5, &mut gk);
+            for j in 0..21 {
+                sum[j] += gk[j][0];
+            }
+        }
+        for j in 0..21 {
+            assert_eq!(g[j][0].to_bits(), sum[j].to_bits(), "point {j}");
+        }
+    }
+
+    #[test]
+    fn the_paper_sinusoid_on_the_grid() {
+        let s = Sinusoid::<2>::new(&[1.0, 0.1], &[0.75, 0.75], &[0.0, 0.0]).unwrap();
+        let u = Sinusoid::<2>::new(&[1.0, 0.1], &[0.75, 1.5], &[0.0, 0.2]).unwrap();
+        for d in [s, u] {
+            let mut g = vec![Vector::<2>::zeros(); 21];
+            d.torque_grid(3.3, 5e-5, &mut g);
+            for (j, w) in g.iter().enumerate() {
+                let direct = d.torque(3.3 + j as f64 * 5e-5);
+                assert!((w - direct).amax() <= 1e-14, "point {j}: {w} vs {direct}");
             }
         }
     }

@@ -1,9 +1,8 @@
 //! Batched runs: how many samples share one pass of the simulator's inner loop (the lane
 //! width) and which instruction set that pass is compiled for (chosen at run time).
 //!
-//! [`Exec::widest`] is the widest the CPU supports: 8 lanes with AVX-512, 4 with AVX2,
-//! 2 otherwise ([`Exec::detect`], the default, still runs one lane: see there). The
-//! results never depend on either choice: lane arithmetic is per-lane
+//! [`Exec::detect`] (the default) is the widest the CPU supports: 8 lanes with AVX-512,
+//! 4 with AVX2, 2 otherwise. The results never depend on either choice: lane arithmetic is per-lane
 //! IEEE arithmetic without fused multiply-adds and the one transcendental function is
 //! written out ([`rled_synth::lanes`]), so every width and every dispatch level gives the
 //! bits of the one-sample run (tests check it). `unsafe` stays out of this workspace:
@@ -65,6 +64,39 @@ impl Isa {
     }
 }
 
+/// The level of this process: the best the CPU supports, capped by `RLED_SIMD` (read
+/// once).
+pub fn level() -> Isa {
+    static LEVEL: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
+    *LEVEL.get_or_init(|| {
+        let best = Isa::detected();
+        Isa::from_env().map_or(best, |cap| cap.min(best))
+    })
+}
+
+/// `op` compiled for [`level`]: for code outside a batch that is worth SIMD registers
+/// (the disturbances' grids). Its results must not depend on the level, like a batch's.
+#[inline(always)]
+pub(crate) fn dispatch<Op: pulp::WithSimd>(op: Op) -> Op::Output {
+    #[cfg(target_arch = "x86_64")]
+    {
+        match level() {
+            Isa::Avx512 => {
+                if let Some(simd) = pulp::x86::V4::try_new() {
+                    return pulp::Simd::vectorize(simd, op);
+                }
+            }
+            Isa::Avx2 => {
+                if let Some(simd) = pulp::x86::V3::try_new() {
+                    return pulp::Simd::vectorize(simd, op);
+                }
+            }
+            Isa::Baseline => {}
+        }
+    }
+    op.with_simd(pulp::Scalar::new())
+}
+
 /// How batches of runs execute. The results do not depend on it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Exec {
@@ -78,14 +110,10 @@ pub struct Exec {
 pub const WIDTHS: [usize; 4] = [1, 2, 4, 8];
 
 impl Exec {
-    /// The best level the CPU supports, capped by `RLED_SIMD`, with one lane: batching is
-    /// opt-in (`--lanes`) for now, because as written the batch is not yet faster than the
-    /// scalar loop (LLVM keeps much of the lane arithmetic scalar; README, Performance).
+    /// The default: [`Exec::widest`] (README, Performance: the batch runs 2–2.5× the
+    /// trajectories per core of the one-sample loop).
     pub fn detect() -> Exec {
-        Exec {
-            lanes: 1,
-            ..Exec::widest()
-        }
+        Exec::widest()
     }
 
     /// The widest width at the best level the CPU supports, capped by `RLED_SIMD`.
