@@ -562,8 +562,10 @@ mod tests {
 
     #[test]
     fn grids_match_pointwise_values() {
-        // Sines by rotation agree with the direct `sin` to rounding (the recurrence adds
-        // about n·ε per term); a chirp's grid is `Signal::value` bit for bit.
+        // Sines by rotation agree with the direct `sin` to rounding: the recurrence adds
+        // about n·ε per term, and the angles differ by their own rounding, up to
+        // ulp(2π·25.7 Hz·8 s ≈ 1.3e3) ≈ 2.3e-13 per term here (16 terms of |a| ≤ 1.8:
+        // 1e-11 is a few times that). A chirp's grid is `Signal::value` bit for bit.
         let chirp = Signal::Chirp {
             amplitude: 0.7,
             f0_hz: 0.5,
@@ -579,7 +581,8 @@ mod tests {
                 for (j, w) in g.iter().enumerate() {
                     let t = t0 + j as f64 * 5e-5;
                     let direct = d.torque(t);
-                    assert!((w[0] - direct[0]).abs() <= 1e-13, "{k} terms at {t}");
+                    let err = (w[0] - direct[0]).abs();
+                    assert!(err <= 1e-11, "{k} terms at {t}: {err:e}");
                     assert_eq!(w[1].to_bits(), direct[1].to_bits(), "chirp at {t}");
                 }
             }
