@@ -632,7 +632,7 @@ mod tests {
         let d = PerJoint::<1>::new(std::slice::from_ref(&all), None).unwrap();
         let mut g = vec![Vector::<1>::zeros(); 21];
         d.torque_grid(1.25, 5e-5, &mut g);
-        let mut sum = vec![0.0; 21];
+        let mut sum = [0.0; 21];
         for k in 0..6 {
             let one = Signal::Sines {
                 amplitude: vec![amplitude[k]],
