@@ -77,7 +77,7 @@ pub struct VerifyArgs {
     /// depend on it.
     #[arg(long, value_name = "N", value_parser = super::parse_threads, allow_hyphen_values = true)]
     pub threads: Option<usize>,
-    /// Monte-Carlo samples simulated together in SIMD lanes: 1, 2, 4 or 8 (default 1); the
+    /// Monte-Carlo samples simulated together in SIMD lanes: 1, 2, 4 or 8 (default: the widest the CPU runs: 8 with AVX-512, 4 with AVX2, else 2); the
     /// report does not depend on it.
     #[arg(long, value_name = "N", value_parser = parse_lanes, allow_hyphen_values = true)]
     pub lanes: Option<usize>,
