@@ -48,6 +48,9 @@ pub enum Mark {
     Points,
     /// A solid line with a marker at every point.
     LinePoints,
+    /// A × at every point; a point with `y = +∞` is drawn at the top edge of the plot
+    /// area (a value off the scale, e.g. a run that diverged and has none).
+    Crosses,
 }
 
 /// One curve.
@@ -61,6 +64,8 @@ pub struct Series {
     pub y: Vec<f64>,
     /// How it is drawn.
     pub mark: Mark,
+    /// The palette slot of its colour; `None`: its index among the series.
+    pub colour: Option<usize>,
 }
 
 impl Series {
@@ -71,6 +76,7 @@ impl Series {
             x,
             y,
             mark: Mark::Line,
+            colour: None,
         }
     }
 
@@ -95,6 +101,22 @@ impl Series {
         Self {
             mark: Mark::Dashed,
             ..Self::line(label, x, y)
+        }
+    }
+
+    /// A × at every point (`y = +∞`: at the top edge of the plot area).
+    pub fn crosses(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>) -> Self {
+        Self {
+            mark: Mark::Crosses,
+            ..Self::line(label, x, y)
+        }
+    }
+
+    /// Drawn in the colour of another series (its index among the series).
+    pub fn coloured_as(self, series: usize) -> Self {
+        Self {
+            colour: Some(series),
+            ..self
         }
     }
 }
@@ -223,6 +245,7 @@ enum Swatch {
     Line(Rgb, bool, f64),
     Points(Rgb),
     LinePoints(Rgb),
+    Cross(Rgb),
     Bar(Rgb),
 }
 
@@ -240,6 +263,12 @@ enum Item {
     Points {
         pts: Vec<(f64, f64)>,
         color: Rgb,
+    },
+    /// × marks; `y = +∞` at the top edge, row `row` (one row per series of crosses).
+    Crosses {
+        pts: Vec<(f64, f64)>,
+        color: Rgb,
+        row: usize,
     },
     Bar {
         x0: f64,
@@ -355,7 +384,24 @@ impl Layout {
     fn py(&self, y: f64) -> f64 {
         self.bottom - self.ys.frac(y) * (self.bottom - self.top)
     }
+    /// Where a × goes: at its point, or for `y = +∞` at the top edge, in row `row`.
+    fn cross_at(&self, x: f64, y: f64, row: usize) -> Option<(f64, f64)> {
+        if !self.xs.accepts(x) {
+            return None;
+        }
+        if y == f64::INFINITY {
+            Some((self.px(x), self.top + CROSS_TOP + CROSS_ROW * row as f64))
+        } else {
+            self.ys.accepts(y).then(|| (self.px(x), self.py(y)))
+        }
+    }
 }
+
+/// The first row of top-edge × marks, px below the plot's top, and the rows' spacing.
+const CROSS_TOP: f64 = 11.0;
+const CROSS_ROW: f64 = 15.0;
+/// Half the size of a × mark, px.
+const CROSS_R: f64 = 5.0;
 
 /// Everything a figure is made of, before layout.
 struct Plan {
@@ -460,6 +506,13 @@ impl Plan {
                         if l.xs.accepts(x) && l.ys.accepts(y) {
                             let (a, b) = (l.px(x), l.py(y));
                             boxes.push((a - MARKER_R, a + MARKER_R, b - MARKER_R, b + MARKER_R));
+                        }
+                    }
+                }
+                Item::Crosses { pts, row, .. } => {
+                    for &(x, y) in pts {
+                        if let Some((a, b)) = l.cross_at(x, y, *row) {
+                            boxes.push((a - CROSS_R, a + CROSS_R, b - CROSS_R, b + CROSS_R));
                         }
                     }
                 }
@@ -812,6 +865,13 @@ impl Plan {
                         }
                     }
                 }
+                Item::Crosses { pts, color, row } => {
+                    for &(x, y) in pts {
+                        if let Some((a, b)) = l.cross_at(x, y, *row) {
+                            cross(&mut s, Role::Data, a, b, *color);
+                        }
+                    }
+                }
                 Item::Bar { x0, x1, y, color } => {
                     s.push(
                         Role::Data,
@@ -968,6 +1028,19 @@ fn text(x: f64, y: f64, t: &str, size: f64, anchor: Anchor) -> Prim {
     }
 }
 
+/// A × of half-size [`CROSS_R`] centred at `(x, y)`.
+fn cross(s: &mut Scene, role: Role, x: f64, y: f64, color: Rgb) {
+    let r = CROSS_R;
+    s.push(
+        role,
+        path(vec![(x - r, y - r), (x + r, y + r)], color, 2.5, None),
+    );
+    s.push(
+        role,
+        path(vec![(x - r, y + r), (x + r, y - r)], color, 2.5, None),
+    );
+}
+
 fn legend_entry(s: &mut Scene, x: f64, cy: f64, e: &Entry) {
     let (a, b) = (x, x + SWATCH_W);
     match e.swatch {
@@ -998,6 +1071,7 @@ fn legend_entry(s: &mut Scene, x: f64, cy: f64, e: &Entry) {
                 },
             );
         }
+        Swatch::Cross(c) => cross(s, Role::Legend, (a + b) / 2.0, cy, c),
         Swatch::Bar(c) => s.push(
             Role::Legend,
             Prim::Rect {
@@ -1053,15 +1127,23 @@ impl LinePlot {
         };
         let mut xv: Vec<f64> = Vec::new();
         let mut yv: Vec<f64> = Vec::new();
+        // Abscissae of × marks at the top edge (their y is off the scale).
+        let mut x_top: Vec<f64> = Vec::new();
+        let mut top_rows = 0;
         for s in &self.series {
+            let mut on_top = false;
             for (&x, &y) in s.x.iter().zip(&s.y) {
                 if ok(x, y) {
                     xv.push(x);
                     yv.push(y);
+                } else if s.mark == Mark::Crosses && y == f64::INFINITY && ok(x, 1.0) {
+                    x_top.push(x);
+                    on_top = true;
                 }
             }
+            top_rows += usize::from(on_top);
         }
-        if xv.is_empty() {
+        if xv.is_empty() && x_top.is_empty() {
             return None;
         }
         xv.extend(self.vlines.iter().map(|v| v.0));
@@ -1072,12 +1154,30 @@ impl LinePlot {
                 yv.push(n.y);
             }
         }
+        xv.extend(&x_top);
+        let mut log_y = log_y;
+        if yv.is_empty() {
+            // Only marks off the scale: a bare linear unit axis under them.
+            yv = vec![0.0, 1.0];
+            log_y = false;
+        }
         let xs = Scale::from_values(&xv, self.log_x, if self.log_x { 0.04 } else { 0.0 })?;
-        let ys = Scale::from_values(&yv, log_y, 0.06)?;
+        let mut ys = Scale::from_values(&yv, log_y, 0.06)?;
+        if top_rows > 0 {
+            // Head-room for the rows of top-edge marks: the data keep the lower part of
+            // the plot height (about 420 px at the figure's size).
+            let f = ((CROSS_TOP + CROSS_ROW * top_rows as f64) / 420.0).min(0.5);
+            ys.hi = if ys.log {
+                ys.lo * (ys.hi / ys.lo).powf(1.0 / (1.0 - f))
+            } else {
+                ys.lo + (ys.hi - ys.lo) / (1.0 - f)
+            };
+        }
         let mut items = Vec::new();
         let mut entries = Vec::new();
+        let mut cross_row = 0;
         for (i, s) in self.series.iter().enumerate() {
-            let (color, cname) = PALETTE[i % PALETTE.len()];
+            let (color, cname) = PALETTE[s.colour.unwrap_or(i) % PALETTE.len()];
             let pts: Vec<(f64, f64)> = s.x.iter().copied().zip(s.y.iter().copied()).collect();
             let (swatch, describe) = match s.mark {
                 Mark::Line => (
@@ -1093,7 +1193,23 @@ impl LinePlot {
                     Swatch::LinePoints(color),
                     format!("solid {cname} line with a dot per point"),
                 ),
+                Mark::Crosses => (
+                    Swatch::Cross(color),
+                    if s.y.contains(&f64::INFINITY) {
+                        format!("{cname} × at the top edge (no value to draw)")
+                    } else {
+                        format!("{cname} ×")
+                    },
+                ),
             };
+            if s.mark == Mark::Crosses {
+                items.push(Item::Crosses {
+                    pts: pts.clone(),
+                    color,
+                    row: cross_row,
+                });
+                cross_row += usize::from(s.y.contains(&f64::INFINITY));
+            }
             if matches!(s.mark, Mark::Line | Mark::Dashed | Mark::LinePoints) {
                 items.push(Item::Path {
                     pts: pts.clone(),

@@ -604,10 +604,36 @@ pub fn sweep_figures(rbl: &[RunSummary], ral: &[RunSummary], ts: f64) -> Vec<Nam
     let left_out = if diverged.is_empty() {
         "no run diverged".to_string()
     } else {
-        format!("diverged, so not drawn: {}", diverged.join(", "))
+        format!(
+            "diverged, so no value at T = 10 s (a × at the top edge of the plot): {}",
+            diverged.join(", ")
+        )
+    };
+    // The diverged designs of each controller: a × at the top edge, in its line's colour.
+    let stops = |runs: &[RunSummary]| -> (Vec<f64>, Vec<f64>) {
+        runs.iter()
+            .filter(|r| r.outcome != Outcome::Completed)
+            .filter_map(|r| Some((r.gamma?, f64::INFINITY)))
+            .unzip()
+    };
+    let (d1, t1) = stops(rbl);
+    let (d2, t2) = stops(ral);
+    let with_stops = |mut series: Vec<Series>| {
+        for (i, (name, x, y)) in [("RBL", &d1, &t1), ("RAL", &d2, &t2)]
+            .into_iter()
+            .enumerate()
+        {
+            if !x.is_empty() {
+                series.push(
+                    Series::crosses(format!("{name} diverged"), x.clone(), y.clone())
+                        .coloured_as(i),
+                );
+            }
+        }
+        series
     };
     let plot = |title: String, y_label: &str, series: Vec<Series>| {
-        let mut p = LinePlot::new(title, "design γ [-]", y_label, series);
+        let mut p = LinePlot::new(title, "design γ [-]", y_label, with_stops(series));
         p.log_x = true;
         Figure::Line(p)
     };

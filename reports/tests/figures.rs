@@ -600,3 +600,80 @@ fn a_legend_with_many_entries_goes_below_and_keeps_the_plot() {
     };
     assert!(h > 270.0, "plot height {h}");
 }
+
+#[test]
+fn diverged_designs_of_a_sweep_are_crosses_at_the_top_edge() {
+    // Two controllers over γ; RBL has no value at γ = 0.05 and 0.1, RAL none at 0.05.
+    let g = vec![0.05, 0.1, 0.3, 1.0, 3.0];
+    let rbl = Series::line_points("RBL", g[2..].to_vec(), vec![0.2, 0.1, 0.08]);
+    let ral = Series::line_points("RAL", g[1..].to_vec(), vec![0.5, 0.15, 0.06, 0.05]);
+    let inf = f64::INFINITY;
+    let mut p = LinePlot::new(
+        "sweep",
+        "design γ [-]",
+        "ratio [-]",
+        vec![
+            rbl,
+            ral,
+            Series::dashed("ratio = γ", g.clone(), g.clone()),
+            Series::crosses("RBL diverged", vec![0.05, 0.1], vec![inf, inf]).coloured_as(0),
+            Series::crosses("RAL diverged", vec![0.05], vec![inf]).coloured_as(1),
+        ],
+    );
+    p.log_x = true;
+    let f = Figure::Line(p);
+    let svg = f.to_svg().unwrap();
+    assert_eq!(check_svg(&svg), Vec::<String>::new());
+    let legend = texts(&svg, "legend");
+    assert!(legend.contains(&"RBL diverged".to_string()), "{legend:?}");
+    assert!(legend.contains(&"RAL diverged".to_string()), "{legend:?}");
+    // A × is two 2-point strokes of equal |dx| = |dy|; three marks, six strokes.
+    let data = polylines(&svg, "data");
+    let is_stroke = |l: &Vec<(f64, f64)>| {
+        l.len() == 2 && {
+            let (dx, dy) = (l[1].0 - l[0].0, l[1].1 - l[0].1);
+            dx.abs() > 5.0 && (dx.abs() - dy.abs()).abs() < 1e-6
+        }
+    };
+    let strokes: Vec<&Vec<(f64, f64)>> = data.iter().filter(|l| is_stroke(l)).collect();
+    assert_eq!(strokes.len(), 6, "{data:?}");
+    // Above every vertex of the lines: the marks sit in head-room of their own.
+    let lowest_mark = strokes
+        .iter()
+        .flat_map(|l| l.iter().map(|p| p.1))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let highest_data = data
+        .iter()
+        .filter(|l| !is_stroke(l))
+        .flat_map(|l| l.iter().map(|p| p.1))
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        lowest_mark < highest_data,
+        "{lowest_mark} vs {highest_data}"
+    );
+    // Two rows: RBL's and RAL's marks at γ = 0.05 do not coincide.
+    let ys: std::collections::BTreeSet<i64> = strokes
+        .iter()
+        .map(|l| ((l[0].1 + l[1].1) / 2.0).round() as i64)
+        .collect();
+    assert_eq!(ys.len(), 2, "{ys:?}");
+    assert!(
+        f.key().unwrap().contains("× at the top edge"),
+        "{}",
+        f.key().unwrap()
+    );
+    // Every design diverged: only the marks, still a figure.
+    let mut q = LinePlot::new(
+        "all diverged",
+        "design γ [-]",
+        "ratio [-]",
+        vec![Series::crosses(
+            "RBL diverged",
+            vec![0.1, 1.0],
+            vec![inf, inf],
+        )],
+    );
+    q.log_x = true;
+    let svg = Figure::Line(q).to_svg().unwrap();
+    assert_eq!(check_svg(&svg), Vec::<String>::new());
+}
