@@ -37,13 +37,14 @@ pub const MAX_INPUT_BYTES: u64 = 1 << 30;
 pub const ANNOUNCE_SECONDS: f64 = 10.0;
 
 /// Rough single-core cost of one RK4 stage, s, for an arm with `joints` joints (the
-/// paper's closed-form arm, or a serial chain). From the user CPU time of `rled simulate`
-/// on the development machine (shared, 2 cores): the paper's arm 4·10⁶ stages in 0.11 s,
-/// the 6-joint `examples/arm6.toml` 4·10⁷ stages in 4.3 s. An estimate, not a promise.
+/// paper's closed-form arm, or a serial chain). From the user CPU time of `rled simulate
+/// --ts 1e-4 --horizon 20` (8·10⁶ stages) on the development machine (shared, 2 cores):
+/// the paper's arm 0.25 s, `examples/arm3.toml` 3.0 s, `examples/arm6.toml` 7.9 s. An
+/// estimate, not a promise.
 pub fn seconds_per_stage(joints: usize, chain: bool) -> f64 {
     if chain {
         // Forward dynamics of a chain (CRBA, Newton–Euler, Cholesky), about quadratic in N.
-        2.0e-8 + 2.5e-9 * (joints * joints) as f64
+        1.7e-7 + 2.3e-8 * (joints * joints) as f64
     } else {
         3.0e-8
     }
@@ -560,6 +561,49 @@ pub fn verification(
         at(b, t.ts_min, "verify.sensitivity.ts_min", steps * probes)?;
     }
     Ok(())
+}
+
+/// One batch of `rled reproduce`'s closed-loop runs: `count` runs of the scenario's
+/// horizon and substeps at sampling period `ts`, traced at every sample instant if
+/// `traced` (the traces of all batches are held together until the figures are drawn).
+#[derive(Debug, Clone, Copy)]
+pub struct Batch {
+    /// Sampling period, s.
+    pub ts: f64,
+    /// Runs.
+    pub count: usize,
+    /// A trace row per sample instant.
+    pub traced: bool,
+}
+
+/// `rled reproduce` of a validated scenario: `bounds`, the closed-loop `batches` (§5 and the
+/// γ sweep), and a whole `verify` pass with the scenario's (already reduced) settings.
+pub fn reproduction(
+    b: &mut Budget,
+    s: &crate::scenario::Scenario,
+    batches: &[Batch],
+) -> anyhow::Result<()> {
+    bounds(b, s)?;
+    let (joints, chain) = arm_size(s);
+    let mut rows = 0.0;
+    for batch in batches {
+        let run = RunShape {
+            ts: (batch.ts, "the reproduction's ts"),
+            ..scenario_run(s)
+        };
+        b.runs(&run, batch.count as f64, joints, chain)?;
+        if batch.traced {
+            rows += batch.count as f64 * (run.periods() + 1.0);
+        }
+    }
+    // t, e, ė, I, η, v, w per joint, and RAL's estimate, as for `simulate`.
+    let columns = 1 + 6 * joints + if chain { 11 * joints } else { 7 };
+    b.trace(
+        "simulation.horizon (the traces of the §5 runs: a row per sample instant)",
+        rows,
+        columns,
+    )?;
+    verification(b, s, Some(s.verify.sample_count()), true)
 }
 
 /// `rled tune` for the design scenarios `designs` (one per sampling period, controller and

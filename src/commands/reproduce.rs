@@ -44,6 +44,9 @@ pub struct ReproduceArgs {
     /// depend on it.
     #[arg(long, value_name = "N", value_parser = super::parse_threads, allow_hyphen_values = true)]
     pub threads: Option<usize>,
+    /// Run even if the resource estimate exceeds the documented limits (README, "Limits").
+    #[arg(long)]
+    pub force_large: bool,
 }
 
 /// The sampling periods of the reproduction: the paper's, and one near the continuous-time
@@ -305,6 +308,162 @@ fn verify_budget(s: &mut Scenario, quick: bool) {
     }
 }
 
+/// Single-core seconds (estimated by `crate::budget`) the verify pass may take before its
+/// budget is scaled down for the arm. The built-in scenario's passes are estimated at
+/// about 8 s (`--quick`) and 190 s (default), so they always run as [`verify_budget`]
+/// sets them; a serial chain's run costs 10–30× the paper's arm's per RK4 stage, and its
+/// scenario may sample ten times faster.
+const VERIFY_SECONDS_QUICK: f64 = 120.0;
+const VERIFY_SECONDS_DEFAULT: f64 = 1200.0;
+
+/// The verify pass's estimated single-core seconds.
+fn verify_seconds(s: &Scenario) -> anyhow::Result<f64> {
+    // Forced: only the estimate is wanted here; the limits are checked on the whole
+    // reproduction afterwards.
+    let mut b = crate::budget::Budget::new("reproduce", true);
+    crate::budget::verification(&mut b, s, Some(s.verify.sample_count()), true)?;
+    Ok(b.seconds())
+}
+
+/// The settings of `v` at reduction step `k` (each step about halves the work): fewer
+/// samples, validations, search starts, energy levels, segment counts and runs per stage,
+/// fewer sensitivity periods, probes, bisection steps and re-run samples; never below one
+/// sample, one CMA-ES generation of 4 on the coarsest segments, one sensitivity period.
+fn reduced(v: &rled_verify::VerifySettings, k: u32) -> rled_verify::VerifySettings {
+    let half = |n: usize, min: usize| (n >> k).max(min).min(n.max(min));
+    let mut r = v.clone();
+    r.samples = (v.samples >> k).max(2).min(v.samples);
+    r.validate = half(v.validate, 1);
+    let s = &mut r.search;
+    s.starts = half(v.search.starts, 1);
+    s.energy_levels
+        .truncate(half(v.search.energy_levels.len(), 1));
+    s.segments.truncate(half(v.search.segments.len(), 1));
+    s.population = v.search.population.min(4).max(2);
+    s.evaluations_per_stage = half(v.search.evaluations_per_stage, s.population);
+    let t = &mut r.sensitivity;
+    t.ts.truncate(half(v.sensitivity.ts.len(), 1));
+    t.probes = half(v.sensitivity.probes, 1);
+    t.bisection_steps = v.sensitivity.bisection_steps.saturating_sub(k as usize);
+    t.samples = v.sensitivity.samples >> k;
+    r
+}
+
+/// How the verify budget was scaled for the arm: the estimates before and after, and
+/// each setting that changed, `field: before → after`.
+#[derive(Debug, Clone, serde::Serialize)]
+struct Scaled {
+    #[serde(skip)]
+    quick: bool,
+    estimated_seconds_before: f64,
+    estimated_seconds: f64,
+    changed: Vec<String>,
+}
+
+impl Scaled {
+    fn sentence(&self) -> String {
+        format!(
+            "The verify budget is scaled for this arm: its runs cost more than the built-in arm's, and the pass as `rled reproduce{}` sets it was estimated at {} of one core, so it ran with {} ({} estimated). The verdicts, counts and figures below are of what ran.",
+            if self.quick { " --quick" } else { "" },
+            crate::budget::human_seconds(self.estimated_seconds_before),
+            self.changed.join(", "),
+            crate::budget::human_seconds(self.estimated_seconds)
+        )
+    }
+}
+
+/// Scale `s.verify` down, step by step, until its estimate fits the target of the mode.
+fn scale_verify(s: &mut Scenario, quick: bool) -> anyhow::Result<Option<Scaled>> {
+    let target = if quick {
+        VERIFY_SECONDS_QUICK
+    } else {
+        VERIFY_SECONDS_DEFAULT
+    };
+    let before = s.verify.clone();
+    let t0 = verify_seconds(s)?;
+    if t0 <= target {
+        return Ok(None);
+    }
+    let mut t = t0;
+    for k in 1..=12 {
+        let next = reduced(&before, k);
+        if next == s.verify {
+            break;
+        }
+        s.verify = next;
+        t = verify_seconds(s)?;
+        if t <= target {
+            break;
+        }
+    }
+    let (a, b) = (&before, &s.verify);
+    let mut changed = Vec::new();
+    let mut diff = |field: &str, x: String, y: String| {
+        if x != y {
+            changed.push(format!("{field} {x} → {y}"));
+        }
+    };
+    diff(
+        "verify.samples",
+        a.samples.to_string(),
+        b.samples.to_string(),
+    );
+    diff(
+        "verify.validate",
+        a.validate.to_string(),
+        b.validate.to_string(),
+    );
+    let (p, q) = (&a.search, &b.search);
+    diff("search.starts", p.starts.to_string(), q.starts.to_string());
+    diff(
+        "search.energy_levels",
+        format!("{:?}", p.energy_levels),
+        format!("{:?}", q.energy_levels),
+    );
+    diff(
+        "search.segments",
+        format!("{:?}", p.segments),
+        format!("{:?}", q.segments),
+    );
+    diff(
+        "search.population",
+        p.population.to_string(),
+        q.population.to_string(),
+    );
+    diff(
+        "search.evaluations_per_stage",
+        p.evaluations_per_stage.to_string(),
+        q.evaluations_per_stage.to_string(),
+    );
+    let (p, q) = (&a.sensitivity, &b.sensitivity);
+    diff(
+        "sensitivity.ts",
+        format!("{:?}", p.ts),
+        format!("{:?}", q.ts),
+    );
+    diff(
+        "sensitivity.probes",
+        p.probes.to_string(),
+        q.probes.to_string(),
+    );
+    diff(
+        "sensitivity.bisection_steps",
+        p.bisection_steps.to_string(),
+        q.bisection_steps.to_string(),
+    );
+    diff(
+        "sensitivity.samples",
+        p.samples.to_string(),
+        q.samples.to_string(),
+    );
+    Ok(Some(Scaled {
+        quick,
+        estimated_seconds_before: t0,
+        estimated_seconds: t,
+        changed,
+    }))
+}
+
 #[derive(serde::Serialize)]
 struct RunRecord<'a> {
     id: &'a str,
@@ -328,6 +487,9 @@ struct Summary<'a> {
     tool: String,
     what: &'static str,
     budget: &'static str,
+    /// How the verify budget was scaled for the arm (absent: as `--quick`/default set it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    verify_scaled: Option<&'a Scaled>,
     scenario: &'a Scenario,
     steady_state_error: &'static str,
     periods: Vec<PeriodRecord<'a>>,
@@ -339,20 +501,41 @@ struct Summary<'a> {
 
 /// `rled reproduce`.
 pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
-    // The built-in scenario's budget is fixed; only the threads are the user's.
-    crate::budget::Budget::new("reproduce", false).threads(args.threads)?;
-    super::with_threads(args.threads, || run_on_pool(args))
+    let mut budget = crate::budget::Budget::new("reproduce", args.force_large);
+    budget.threads(args.threads)?;
+    super::with_threads(args.threads, || run_on_pool(args, budget))
 }
 
-fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
+fn run_on_pool(
+    args: &ReproduceArgs,
+    mut budget: crate::budget::Budget,
+) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
     crate::output::check_dir("--out", &args.out)?;
     let mut s = super::load_scenario(args.config.as_deref())?;
     verify_budget(&mut s, args.quick);
     s.validate()?;
     crate::app::validate(&s)?;
-    let (a_true, param_names) = true_params(&s)?;
+    let scaled = scale_verify(&mut s, args.quick)?;
     let gammas = paper::GAMMAS.to_vec();
+    let extra: &[f64] = if args.quick { &SWEEP_QUICK } else { &SWEEP };
+    // The whole reproduction's estimate, checked against the limits before any work.
+    let mut batches = Vec::new();
+    for &ts in &PERIODS {
+        batches.push(crate::budget::Batch {
+            ts,
+            count: section_jobs(ts, &gammas).len(),
+            traced: true,
+        });
+        batches.push(crate::budget::Batch {
+            ts,
+            count: 2 * extra.len(),
+            traced: false,
+        });
+    }
+    crate::budget::reproduction(&mut budget, &s, &batches)?;
+    budget.finish("reproduce")?;
+    let (a_true, param_names) = true_params(&s)?;
     let mut stages = Vec::new();
 
     // 1. Bounds.
@@ -372,7 +555,6 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     }
 
     // 3. The γ sweep (the paper's γ values are the §5 runs).
-    let extra: &[f64] = if args.quick { &SWEEP_QUICK } else { &SWEEP };
     let st = Stage::new("γ sweep", 0);
     let mut sweep_jobs = Vec::new();
     for &ts in &PERIODS {
@@ -514,6 +696,7 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
         tool: format!("rled {}", env!("CARGO_PKG_VERSION")),
         what: "rled reproduce: the paper's §5 (Ishii, Shen and Qu) regenerated from the built-in scenario",
         budget: if args.quick { "quick" } else { "default" },
+        verify_scaled: scaled.as_ref(),
         scenario: &s,
         steady_state_error: SS_DEFINITION,
         periods,
@@ -533,6 +716,7 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
         &listed,
         args.quick,
         args.config.as_deref(),
+        scaled.as_ref(),
     )?;
     let html_len = html.len();
 
@@ -565,6 +749,12 @@ fn run_on_pool(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
     print!("{}", claims_text(&PERIODS, &claim_sets));
     println!("{SS_DEFINITION}");
     println!("verify (ts = {} ms):", fmt_g(s.simulation.ts * 1e3));
+    if let Some(sc) = &scaled {
+        println!(
+            "  verify budget scaled for this arm: {}",
+            sc.changed.join(", ")
+        );
+    }
     print!("{}", crate::verify_output::human(&verify_report));
     let times: Vec<String> = stages
         .iter()
@@ -600,6 +790,7 @@ fn page(
     listed: &[String],
     quick: bool,
     config: Option<&std::path::Path>,
+    scaled: Option<&Scaled>,
 ) -> anyhow::Result<String> {
     let budget = if quick {
         " --quick (reduced verify budget)"
@@ -656,6 +847,9 @@ fn page(
         "Verification at ts = {} ms",
         fmt_g(s.simulation.ts * 1e3)
     )));
+    if let Some(sc) = scaled {
+        b.push(Block::Paragraph(sc.sentence()));
+    }
     b.extend(verify_blocks);
     b.push(Block::Heading("Files".into()));
     b.push(links(listed));
@@ -664,4 +858,45 @@ fn page(
         "rled reproduce: §5 of Ishii, Shen and Qu, regenerated",
         &b,
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(config: Option<&str>, quick: bool) -> Scenario {
+        let path = config.map(|c| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(c));
+        let mut s = super::super::load_scenario(path.as_deref()).unwrap();
+        verify_budget(&mut s, quick);
+        s
+    }
+
+    #[test]
+    fn the_built_in_scenario_runs_its_verify_budget_unscaled() {
+        for quick in [true, false] {
+            let mut s = scenario(None, quick);
+            let before = s.verify.clone();
+            let t = verify_seconds(&s).unwrap();
+            eprintln!("built-in, quick = {quick}: {t:.1} s");
+            assert!(scale_verify(&mut s, quick).unwrap().is_none());
+            assert_eq!(s.verify, before);
+        }
+    }
+
+    #[test]
+    fn a_chain_is_scaled_until_it_fits_and_says_what_changed() {
+        for quick in [true, false] {
+            let mut s = scenario(Some("examples/arm3.toml"), quick);
+            let before = s.verify.clone();
+            let t0 = verify_seconds(&s).unwrap();
+            let sc = scale_verify(&mut s, quick).unwrap().expect("scaled");
+            eprintln!("arm3, quick = {quick}: {t0:.1} s → {sc:?}");
+            assert_eq!(sc.estimated_seconds_before, t0);
+            assert!(sc.estimated_seconds < t0);
+            assert!(s.verify.samples < before.samples);
+            assert!(sc.changed.iter().any(|c| c.starts_with("verify.samples ")));
+            // The scaled settings are valid settings.
+            s.validate().unwrap();
+        }
+    }
 }
