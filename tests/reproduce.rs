@@ -242,6 +242,43 @@ fn assert_checked(dir: &Path, min: usize) {
     );
 }
 
+/// Every `href` and `src` of a page names a file beside it.
+fn assert_links_resolve(dir: &Path, html: &str) -> usize {
+    let mut n = 0;
+    for attr in ["href=\"", "src=\""] {
+        for part in html.split(attr).skip(1) {
+            let target = &part[..part.find('"').unwrap()];
+            assert!(dir.join(target).exists(), "link to missing {target}");
+            n += 1;
+        }
+    }
+    n
+}
+
+/// A copy of `examples/{example}` in a fresh directory beside a copy of its URDF, with
+/// each `(from, to)` of `replace` applied and `extra` TOML appended.
+fn example_variant(
+    name: &str,
+    example: &str,
+    urdf: &str,
+    replace: &[(&str, &str)],
+    extra: &str,
+) -> PathBuf {
+    let dir = tmpdir(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+    std::fs::copy(examples.join(urdf), dir.join(urdf)).unwrap();
+    let mut text = std::fs::read_to_string(examples.join(example)).unwrap();
+    for (from, to) in replace {
+        assert!(text.contains(from), "{example} lacks {from:?}");
+        text = text.replacen(from, to, 1);
+    }
+    text.push_str(extra);
+    let path = dir.join(example);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 #[test]
 fn every_reproduce_figure_passes_the_checker() {
     let (dir, stdout) = quick();
@@ -520,4 +557,155 @@ fn bad_input_exits_2_and_writes_nothing() {
     let o = rled(&["reproduce", "--budget", "3"]);
     assert_eq!(o.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn reproduce_on_a_chain_arm_passes_the_checker_and_states_its_budget() {
+    // examples/arm3.toml (3 joints, ts = 0.1 ms) with the verify distribution shortened to
+    // 2 s of w and a 0.5 s tail, so that CI can afford it; the §5 runs are the file's 10 s.
+    let cfg = example_variant(
+        "arm3",
+        "arm3.toml",
+        "arm3.urdf",
+        &[],
+        "\n[verify.distribution]\nhorizon = 2.0\ntail = 0.5\n",
+    );
+    let out = cfg.parent().unwrap().join("out");
+    let o = rled(&[
+        "reproduce",
+        "--quick",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "reproduce failed: {}", stderr(&o));
+    assert_checked(&out.join("figures"), 60);
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    check_well_formed(&html).unwrap_or_else(|e| panic!("index.html: {e}"));
+    assert!(assert_links_resolve(&out, &html) > 100);
+    let figures = std::fs::read_dir(out.join("figures"))
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "svg")
+        })
+        .count();
+    assert_eq!(html.matches("<figure>").count(), figures);
+    // What the verify pass ran is what the page and report.json say it ran.
+    let report = json(&out.join("report.json"));
+    let verify = json(&out.join("verify.json"));
+    let samples = verify["samples"].as_u64().unwrap();
+    assert!(html.contains(&format!("N = {samples} Monte-Carlo samples per design")));
+    match report.get("verify_scaled") {
+        Some(sc) => {
+            let changed = sc["changed"].as_array().unwrap();
+            assert!(!changed.is_empty());
+            for c in changed {
+                assert!(html.contains(c.as_str().unwrap()), "page lacks {c}");
+            }
+            if let Some(c) = changed
+                .iter()
+                .filter_map(|c| c.as_str()?.strip_prefix("verify.samples "))
+                .next()
+            {
+                assert!(c.ends_with(&format!("→ {samples}")), "{c} vs N = {samples}");
+            }
+        }
+        None => assert!(!html.contains("verify budget is scaled")),
+    }
+    // The γ sweeps mark each diverged design on the figure.
+    let sweep = &report["periods"][0]["sweep"];
+    let diverged = sweep
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["outcome"] != "completed")
+        .count();
+    let svg = svg_text(&std::fs::read_to_string(out.join("figures/sweep-1ms-ratio.svg")).unwrap());
+    assert_eq!(
+        svg.contains(" diverged</text>"),
+        diverged > 0,
+        "{diverged} diverged"
+    );
+    let _ = std::fs::remove_dir_all(cfg.parent().unwrap());
+}
+
+#[test]
+fn report_of_the_six_joint_example_passes_the_checker() {
+    // examples/arm6.toml with a 2.5 s run (one period of the reference) and a verify of
+    // three designs, 3 samples of 2 s + 0.5 s each, a search of one CMA-ES generation and
+    // one sensitivity period, so that CI can afford it.
+    let cfg = example_variant(
+        "arm6",
+        "arm6.toml",
+        "arm6.urdf",
+        &[(
+            "[simulation]\nts = 0.0001",
+            "[simulation]\nts = 0.0001\nhorizon = 2.5",
+        )],
+        r#"
+[verify]
+controllers = ["rb", "rbl", "ral"]
+gammas = [0.3]
+samples = 3
+validate = 1
+dissipation = false
+
+[verify.distribution]
+horizon = 2.0
+tail = 0.5
+
+[verify.search]
+energy_levels = [1.0]
+segments = [4]
+evaluations_per_stage = 4
+population = 4
+starts = 1
+
+[verify.sensitivity]
+ts = [1e-3]
+ts_min = 5e-4
+ts_max = 2e-3
+bisection_steps = 0
+probes = 1
+samples = 0
+"#,
+    );
+    let dir = cfg.parent().unwrap();
+    let v = dir.join("verify.json");
+    let o = rled(&[
+        "verify",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        v.to_str().unwrap(),
+    ]);
+    // 0: nothing falsified, 1: something falsified; either way a report.
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
+    let out = dir.join("report");
+    let o = rled(&[
+        "report",
+        v.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // A histogram per design, a sensitivity figure per γ design, the witnesses' figures.
+    assert_checked(&out.join("figures"), 5);
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    check_well_formed(&html).unwrap_or_else(|e| panic!("index.html: {e}"));
+    assert_links_resolve(&out, &html);
+    for stem in [
+        "hist-rb",
+        "hist-rbl-0.3",
+        "hist-ral-0.3",
+        "sensitivity-rbl-0.3",
+    ] {
+        assert!(out.join(format!("figures/{stem}.svg")).exists(), "{stem}");
+    }
+    let _ = std::fs::remove_dir_all(dir);
 }
