@@ -553,6 +553,28 @@ fn bad_input_exits_2_and_writes_nothing() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("/nonexistent/s.toml"), "{}", stderr(&o));
     assert!(!out2.exists());
+    // A run past the limits: refused before any work, naming the field, nothing written.
+    let huge = d.join("huge.toml");
+    std::fs::write(&huge, "[simulation]\nhorizon = 1e7\n").unwrap();
+    let out3 = d.join("out3");
+    let o = rled(&[
+        "reproduce",
+        "--quick",
+        "--config",
+        huge.to_str().unwrap(),
+        "--out",
+        out3.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    // 10⁷ s / 1 ms (the first §5 period) × 10 substeps × 4 stages.
+    assert!(
+        stderr(&o)
+            .starts_with("error: simulation.horizon = 10000000: one run needs 4.00e11 RK4 stages")
+            && stderr(&o).lines().count() == 1,
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out3.exists());
     // Unknown flag.
     let o = rled(&["reproduce", "--budget", "3"]);
     assert_eq!(o.status.code(), Some(2));
@@ -580,6 +602,12 @@ fn reproduce_on_a_chain_arm_passes_the_checker_and_states_its_budget() {
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "reproduce failed: {}", stderr(&o));
+    // A job this long announces its estimate first.
+    assert!(
+        stderr(&o).starts_with("rled reproduce: estimated run time about "),
+        "{}",
+        stderr(&o)
+    );
     assert_checked(&out.join("figures"), 60);
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     check_well_formed(&html).unwrap_or_else(|e| panic!("index.html: {e}"));
