@@ -410,6 +410,9 @@ struct Plan {
     y_label: String,
     xs: Scale,
     ys: Scale,
+    /// The top of the data when the y axis has head-room above it (for marks off the
+    /// scale): ticks and grid stop there, so nothing reads a value off the head-room.
+    y_data_top: Option<f64>,
     items: Vec<Item>,
     entries: Vec<Entry>,
 }
@@ -692,7 +695,14 @@ impl Plan {
             l.bottom -= height + 6.0;
             set_left(&mut l);
         }
-        let yt = y_ticks(&l);
+        let mut yt = y_ticks(&l);
+        if let Some(top) = self.y_data_top {
+            let below = |v: f64| v <= top + 1e-9 * top.abs();
+            if yt.major.iter().filter(|(v, _)| below(*v)).count() >= 2 {
+                yt.major.retain(|(v, _)| below(*v));
+                yt.minor.retain(|v| below(*v));
+            }
+        }
         let xt = x_ticks(&l);
 
         let mut s = Scene {
@@ -1163,6 +1173,7 @@ impl LinePlot {
         }
         let xs = Scale::from_values(&xv, self.log_x, if self.log_x { 0.04 } else { 0.0 })?;
         let mut ys = Scale::from_values(&yv, log_y, 0.06)?;
+        let y_data_top = (top_rows > 0).then_some(ys.hi);
         if top_rows > 0 {
             // Head-room for the rows of top-edge marks: the data keep the lower part of
             // the plot height (about 420 px at the figure's size).
@@ -1264,6 +1275,7 @@ impl LinePlot {
             y_label: self.y_label.clone(),
             xs,
             ys,
+            y_data_top,
             items,
             entries,
         })
@@ -1411,6 +1423,7 @@ impl Histogram {
             y_label: "samples per bin".into(),
             xs,
             ys,
+            y_data_top: None,
             items,
             entries,
         })

@@ -657,6 +657,23 @@ fn diverged_designs_of_a_sweep_are_crosses_at_the_top_edge() {
         .map(|l| ((l[0].1 + l[1].1) / 2.0).round() as i64)
         .collect();
     assert_eq!(ys.len(), 2, "{ys:?}");
+    // No tick label in the head-room: none reads a value off the marks' rows.
+    let tick_ys: Vec<f64> = svg
+        .split("<g class=\"ytick-label\">")
+        .nth(1)
+        .unwrap()
+        .split("</g>")
+        .next()
+        .unwrap()
+        .split(" y=\"")
+        .skip(1)
+        .map(|p| p[..p.find('"').unwrap()].parse().unwrap())
+        .collect();
+    assert!(tick_ys.len() >= 2, "{tick_ys:?}");
+    assert!(
+        tick_ys.iter().all(|&y| y - 13.0 > lowest_mark),
+        "{tick_ys:?} vs {lowest_mark}"
+    );
     assert!(
         f.key().unwrap().contains("× at the top edge"),
         "{}",
