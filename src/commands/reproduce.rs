@@ -339,7 +339,7 @@ fn reduced(v: &rled_verify::VerifySettings, k: u32) -> rled_verify::VerifySettin
     s.energy_levels
         .truncate(half(v.search.energy_levels.len(), 1));
     s.segments.truncate(half(v.search.segments.len(), 1));
-    s.population = v.search.population.min(4).max(2);
+    s.population = v.search.population.clamp(2, 4);
     s.evaluations_per_stage = half(v.search.evaluations_per_stage, s.population);
     let t = &mut r.sensitivity;
     t.ts.truncate(half(v.sensitivity.ts.len(), 1));
