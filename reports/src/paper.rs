@@ -85,6 +85,50 @@ pub struct Section5 {
     pub a_min: Vec<f64>,
     /// RAL's projection box, upper end.
     pub a_max: Vec<f64>,
+    /// What every run shares, for the page's words.
+    pub setting: Setting,
+}
+
+/// What the §5 runs share, as the page names it: the run length, where the steady state
+/// starts, the plant's payload and the disturbance. The built-in scenario's is
+/// [`Setting::paper`]; `rled reproduce --config` describes its own file's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Setting {
+    /// Run length T, s.
+    pub horizon: f64,
+    /// Start of the steady-state window, s.
+    pub steady_from: f64,
+    /// The plant's payload, kg (its true parameters are `a(payload)`).
+    pub payload: f64,
+    /// The disturbance, as a name: "paper's w" or "the scenario's w".
+    pub w: String,
+}
+
+impl Setting {
+    /// The paper's §5: 10 s, steady state from 5 s, 250 g, the paper's w.
+    pub fn paper() -> Self {
+        Self {
+            horizon: 10.0,
+            steady_from: 5.0,
+            payload: 0.25,
+            w: "paper's w".into(),
+        }
+    }
+
+    /// `a(250 g)`: the plant's true parameters.
+    pub fn a_true(&self) -> String {
+        format!("a({} g)", fmt_g(self.payload * 1e3))
+    }
+
+    /// `e_ss`, as every table and claim uses it.
+    pub fn steady_state_definition(&self) -> String {
+        format!(
+            "e_ss(X) = max_i max_{{t ≥ {} s}} |e_i(t)| of run X at the sample instants ({}, {} s); a diverged run has e_ss = ∞",
+            fmt_g(self.steady_from),
+            self.w,
+            fmt_g(self.horizon)
+        )
+    }
 }
 
 /// A sampling period as text for titles and file names: `1 ms`, `0.1 ms`.
@@ -124,9 +168,6 @@ pub struct Claim {
     /// Whether the inequality holds.
     pub holds: bool,
 }
-
-/// `e_ss(X)`: the steady-state position error of run X, as used in the inequalities.
-pub const SS_DEFINITION: &str = "e_ss(X) = max_i max_{t ≥ 5 s} |e_i(t)| of run X at the sample instants (paper's w, 10 s); a diverged run has e_ss = ∞";
 
 /// Factor for "near zero": the w = 0 error is at most this fraction of RB's under w.
 pub const NEAR_ZERO: f64 = 0.1;
@@ -301,7 +342,7 @@ pub fn claims(s: &Section5) -> Vec<Claim> {
             ),
             decided_by: r.id.clone(),
             numbers: format!(
-                "{}ε0 required {}, γ_eff {:.4}, ‖z‖/‖w‖ at 10 s {}, peak |v| {:.1} V",
+                "{}ε0 required {}, γ_eff {:.4}, ‖z‖/‖w‖ at {} s {}, peak |v| {:.1} V",
                 if r.diverged() {
                     format!("{}; ", r.ss_text())
                 } else {
@@ -309,6 +350,7 @@ pub fn claims(s: &Section5) -> Vec<Claim> {
                 },
                 l.eps0_required.map_or("n/a".into(), |x| format!("{x:.4}")),
                 l.gamma_eff,
+                fmt_g(s.setting.horizon),
                 l.ratio.map_or("n/a".into(), |x| format!("{x:.4}")),
                 r.summary.peak_voltage.iter().copied().fold(0.0, f64::max)
             ),
@@ -362,17 +404,19 @@ fn estimate_claim(s: &Section5, lo: usize) -> Claim {
             gamma_name(s.gammas[lo])
         ),
         inequality: format!(
-            "a_min ≤ â(t) ≤ a_max at every recorded t, and max_i |â_i(T) − a_i(250 g)| / a_i(250 g) ≥ {}",
-            fmt_g(NOT_CONVERGED)
+            "a_min ≤ â(t) ≤ a_max at every recorded t, and max_i |â_i(T) − {a}_i| / {a}_i ≥ {}",
+            fmt_g(NOT_CONVERGED),
+            a = s.setting.a_true()
         ),
         decided_by: r.id.clone(),
         numbers: format!(
-            "{}; â(T)/a(250 g) = [{}], largest relative distance {}",
+            "{}; â(T)/{} = [{}], largest relative distance {}",
             if in_box {
                 "in the box".to_string()
             } else {
                 format!("LEAVES the box (by {worst_out:.3e})")
             },
+            s.setting.a_true(),
             rel.join(", "),
             if dist.is_finite() {
                 format!("{:.1} %", 100.0 * dist)
@@ -536,14 +580,21 @@ pub fn gamma_comparison(runs: &[&Run], controller: &str, ts: f64) -> NamedFigure
 }
 
 /// RAL's estimates relative to the true parameters (Figure 12).
-pub fn estimate_figure(r: &Run, a_true: &[f64], names: &[&str], ts: f64) -> Option<NamedFigure> {
+pub fn estimate_figure(
+    r: &Run,
+    a_true: &[f64],
+    names: &[&str],
+    ts: f64,
+    setting: &Setting,
+) -> Option<NamedFigure> {
+    let grams = fmt_g(setting.payload * 1e3);
     let t = col(&r.trace, "t");
     let mut series = Vec::new();
     for (i, a) in a_true.iter().enumerate() {
         let c = r.trace.column(&format!("a_hat{}", i + 1))?;
         let name = names.get(i).copied().unwrap_or("a");
         series.push(Series::line(
-            format!("â{} / {name}(250 g)", i + 1),
+            format!("â{} / {name}({grams} g)", i + 1),
             t.clone(),
             c.iter().map(|v| v / a).collect(),
         ));
@@ -551,19 +602,20 @@ pub fn estimate_figure(r: &Run, a_true: &[f64], names: &[&str], ts: f64) -> Opti
     Some(NamedFigure {
         stem: format!("{}-{}-estimates", ts_id(ts), r.id),
         caption: format!(
-            "Estimated parameters of {} at ts = {}, each divided by its real value a(250 g) (counterpart of Figure 12); 1 is the real value.",
+            "Estimated parameters of {} at ts = {}, each divided by its real value {} (counterpart of Figure 12); 1 is the real value.",
             r.name,
-            ts_label(ts)
+            ts_label(ts),
+            setting.a_true()
         ),
         figure: {
             let notes = stop_notes(&series, r.summary.diverged_at, "");
             let mut p = LinePlot::new(
                 format!("Estimated parameters: {} (ts = {})", r.name, ts_label(ts)),
                 "time t [s]",
-                "â_i / a_i(250 g) [-]",
+                format!("â_i / a_i({grams} g) [-]"),
                 series,
             );
-            p.hlines = vec![(1.0, "real value a(250 g)".into())];
+            p.hlines = vec![(1.0, format!("real value {}", setting.a_true()))];
             p.notes = notes;
             Figure::Line(p)
         },
@@ -571,7 +623,13 @@ pub fn estimate_figure(r: &Run, a_true: &[f64], names: &[&str], ts: f64) -> Opti
 }
 
 /// The γ trade-off (Remark 2): achieved ratio and peak voltage against γ.
-pub fn sweep_figures(rbl: &[RunSummary], ral: &[RunSummary], ts: f64) -> Vec<NamedFigure> {
+pub fn sweep_figures(
+    rbl: &[RunSummary],
+    ral: &[RunSummary],
+    ts: f64,
+    setting: &Setting,
+) -> Vec<NamedFigure> {
+    let (horizon, w) = (fmt_g(setting.horizon), &setting.w);
     let pts =
         |runs: &[RunSummary], f: &dyn Fn(&RunSummary) -> Option<f64>| -> (Vec<f64>, Vec<f64>) {
             runs.iter()
@@ -605,7 +663,7 @@ pub fn sweep_figures(rbl: &[RunSummary], ral: &[RunSummary], ts: f64) -> Vec<Nam
         "no run diverged".to_string()
     } else {
         format!(
-            "diverged, so no value at T = 10 s (a × at the top edge of the plot): {}",
+            "diverged, so no value at T = {horizon} s (a × at the top edge of the plot): {}",
             diverged.join(", ")
         )
     };
@@ -641,7 +699,7 @@ pub fn sweep_figures(rbl: &[RunSummary], ral: &[RunSummary], ts: f64) -> Vec<Nam
         NamedFigure {
             stem: format!("sweep-{}-ratio", ts_id(ts)),
             caption: format!(
-                "Achieved ‖z‖_T/‖w‖_T at T = 10 s against the design γ, paper's w, ts = {tl}; {left_out}."
+                "Achieved ‖z‖_T/‖w‖_T at T = {horizon} s against the design γ, {w}, ts = {tl}; {left_out}."
             ),
             figure: plot(
                 format!("γ trade-off: achieved ratio against γ (ts = {tl})"),
@@ -656,7 +714,7 @@ pub fn sweep_figures(rbl: &[RunSummary], ral: &[RunSummary], ts: f64) -> Vec<Nam
         NamedFigure {
             stem: format!("sweep-{}-voltage", ts_id(ts)),
             caption: format!(
-                "Peak input voltage max_i max_t |v_i| against the design γ, paper's w, ts = {tl}; {left_out}."
+                "Peak input voltage max_i max_t |v_i| against the design γ, {w}, ts = {tl}; {left_out}."
             ),
             figure: plot(
                 format!("γ trade-off: peak voltage against γ (ts = {tl})"),
@@ -687,7 +745,7 @@ pub fn section_figures(s: &Section5, param_names: &[&str]) -> Vec<NamedFigure> {
     ral.extend(&s.ral);
     out.push(gamma_comparison(&ral, "RAL", s.ts));
     if let Some(r) = s.ral.last() {
-        out.extend(estimate_figure(r, &s.a_true, param_names, s.ts));
+        out.extend(estimate_figure(r, &s.a_true, param_names, s.ts, &s.setting));
     }
     out
 }

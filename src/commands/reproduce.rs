@@ -16,8 +16,7 @@ use rled_reports::page::{
     Rendered, bounds_table, bounds_warnings, claims_markdown, claims_table, claims_text,
 };
 use rled_reports::paper::{
-    Claim, Run, SS_DEFINITION, Section5, claims, fmt_g, section_figures, sweep_figures, ts_id,
-    ts_label,
+    Claim, Run, Section5, Setting, claims, fmt_g, section_figures, sweep_figures, ts_id, ts_label,
 };
 use rled_synth::{ControllerKind, paper};
 use rled_verify::{DisturbanceSpec, Progress, RowsKept, RunOptions, RunSummary};
@@ -272,6 +271,22 @@ fn section(s: &Scenario, ts: f64, gammas: &[f64], runs: Vec<Run>, a_true: &[f64]
         a_true: a_true.to_vec(),
         a_min: s.gains.param_min.clone(),
         a_max: s.gains.param_max.clone(),
+        setting: setting(s),
+    }
+}
+
+/// What the page says every run shares: the built-in scenario gives the paper's words
+/// (10 s, t ≥ 5 s, 250 g, the paper's w); a `--config` file its own.
+fn setting(s: &Scenario) -> Setting {
+    Setting {
+        horizon: s.simulation.horizon,
+        steady_from: s.simulation.steady_from(),
+        payload: s.arm.payload,
+        w: if s.disturbance == DisturbanceSpec::paper() {
+            "paper's w".into()
+        } else {
+            "the scenario's w".into()
+        },
     }
 }
 
@@ -485,13 +500,13 @@ struct PeriodRecord<'a> {
 struct Summary<'a> {
     schema_version: u32,
     tool: String,
-    what: &'static str,
+    what: String,
     budget: &'static str,
     /// How the verify budget was scaled for the arm (absent: as `--quick`/default set it).
     #[serde(skip_serializing_if = "Option::is_none")]
     verify_scaled: Option<&'a Scaled>,
     scenario: &'a Scenario,
-    steady_state_error: &'static str,
+    steady_state_error: String,
     periods: Vec<PeriodRecord<'a>>,
     bounds: &'static str,
     verify: &'static str,
@@ -621,7 +636,7 @@ fn run_on_pool(
     let mut figs = Vec::new();
     for (sec, (rbl, ral)) in sections.iter().zip(&sweeps) {
         figs.extend(section_figures(sec, &names));
-        figs.extend(sweep_figures(rbl, ral, sec.ts));
+        figs.extend(sweep_figures(rbl, ral, sec.ts, &sec.setting));
     }
     st.phase("figures", figs.len() as u64);
     let rendered = render_all(&figs)?;
@@ -694,11 +709,17 @@ fn run_on_pool(
     let summary = Summary {
         schema_version: 1,
         tool: format!("rled {}", env!("CARGO_PKG_VERSION")),
-        what: "rled reproduce: the paper's §5 (Ishii, Shen and Qu) regenerated from the built-in scenario",
+        what: match &args.config {
+            None => "rled reproduce: the paper's §5 (Ishii, Shen and Qu) regenerated from the built-in scenario".into(),
+            Some(p) => format!(
+                "rled reproduce: the runs of the paper's §5 (Ishii, Shen and Qu) on the scenario {}",
+                p.display()
+            ),
+        },
         budget: if args.quick { "quick" } else { "default" },
         verify_scaled: scaled.as_ref(),
         scenario: &s,
-        steady_state_error: SS_DEFINITION,
+        steady_state_error: setting(&s).steady_state_definition(),
         periods,
         bounds: "bounds.json",
         verify: "verify.json",
@@ -747,7 +768,7 @@ fn run_on_pool(
         if args.quick { "quick" } else { "default" }
     );
     print!("{}", claims_text(&PERIODS, &claim_sets));
-    println!("{SS_DEFINITION}");
+    println!("{}", setting(&s).steady_state_definition());
     println!("verify (ts = {} ms):", fmt_g(s.simulation.ts * 1e3));
     if let Some(sc) = &scaled {
         println!(
@@ -808,7 +829,8 @@ fn page(
     })];
     b.push(Block::Heading("Claims of §5".into()));
     b.push(Block::Paragraph(format!(
-        "Each claim as a computed inequality, with the numbers that decide it and the run(s) that decide it, at both sampling periods. {SS_DEFINITION}. Nothing is tuned to pass."
+        "Each claim as a computed inequality, with the numbers that decide it and the run(s) that decide it, at both sampling periods. {}. Nothing is tuned to pass.",
+        setting(s).steady_state_definition()
     )));
     b.push(claims_table(&PERIODS, claim_sets));
     b.push(Block::Heading("Bounds beside the paper's values".into()));
@@ -863,6 +885,30 @@ fn page(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_page_words_follow_the_scenario() {
+        // The built-in scenario is the paper's §5: the page keeps the paper's words.
+        let paper = setting(&Scenario::default());
+        assert_eq!(paper, Setting::paper());
+        assert_eq!(
+            paper.steady_state_definition(),
+            "e_ss(X) = max_i max_{t ≥ 5 s} |e_i(t)| of run X at the sample instants (paper's w, 10 s); a diverged run has e_ss = ∞"
+        );
+        assert_eq!(paper.a_true(), "a(250 g)");
+        // Another horizon, payload and disturbance are named as they are.
+        let mut s = Scenario::default();
+        s.simulation.horizon = 6.0;
+        s.arm.payload = 0.1;
+        s.disturbance = DisturbanceSpec::Zero;
+        let other = setting(&s);
+        assert_eq!(other.a_true(), "a(100 g)");
+        let d = other.steady_state_definition();
+        assert!(
+            d.contains("t ≥ 3 s") && d.contains("the scenario's w, 6 s"),
+            "{d}"
+        );
+    }
 
     fn scenario(config: Option<&str>, quick: bool) -> Scenario {
         let path = config.map(|c| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(c));
