@@ -166,6 +166,9 @@ def test_scenario_round_trips_through_toml():
 def test_ctrl_c_interrupts_a_long_verify():
     # A verify of the default scenario runs for minutes; SIGINT after a second must stop
     # it with KeyboardInterrupt (checked between samples), not after it finishes.
+    # Python's own Ctrl-C handler, whatever the parent left: a process started in the
+    # background of a non-interactive shell inherits SIGINT ignored.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
     try:
@@ -173,6 +176,7 @@ def test_ctrl_c_interrupts_a_long_verify():
             rled.verify(rled.Scenario.default(), progress=False)
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     # The library is usable afterwards (rayon's pool survived the unwinding).
     assert rled.simulate(rled.Scenario.default().with_(horizon=3.0), trace=False).summary
 
