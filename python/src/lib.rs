@@ -84,22 +84,30 @@ impl Scenario {
         let mut table = base.clone();
         for (path, value) in &changes {
             set_path(&mut table, path, value).map_err(py_err)?;
-            // Each change alone first, so that a bad one is named by its own path.
-            let mut one = base.clone();
-            set_path(&mut one, path, value).map_err(py_err)?;
-            if let Err(e) = toml::to_string(&one)
-                .map_err(anyhow::Error::from)
-                .and_then(|t| toml::from_str::<Sc>(&t).map_err(anyhow::Error::from))
-            {
-                let reason = match e.downcast_ref::<toml::de::Error>() {
-                    Some(d) => d.message().trim().to_string(),
-                    None => format!("{e:#}"),
-                };
-                return Err(PyValueError::new_err(format!("{path} = {value}: {reason}")));
-            }
         }
         let text = toml::to_string(&table).map_err(|e| py_err(e.into()))?;
-        let s = Sc::from_toml_resolved(&text).map_err(py_err)?;
+        let s = match Sc::from_toml_resolved(&text) {
+            Ok(s) => s,
+            Err(e) => {
+                // Name the change that fails on its own, by its path, rather than a line
+                // of the generated text.
+                for (path, value) in &changes {
+                    let mut one = base.clone();
+                    set_path(&mut one, path, value).map_err(py_err)?;
+                    let parsed = toml::to_string(&one)
+                        .map_err(anyhow::Error::from)
+                        .and_then(|t| toml::from_str::<Sc>(&t).map_err(anyhow::Error::from));
+                    if let Err(e) = parsed {
+                        let reason = match e.downcast_ref::<toml::de::Error>() {
+                            Some(d) => d.message().trim().to_string(),
+                            None => format!("{e:#}"),
+                        };
+                        return Err(PyValueError::new_err(format!("{path} = {value}: {reason}")));
+                    }
+                }
+                return Err(py_err(e));
+            }
+        };
         s.validate().map_err(py_err)?;
         Ok(Self { inner: s })
     }
