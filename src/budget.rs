@@ -30,9 +30,6 @@ pub const MAX_BYTES: f64 = 4.0 * 1024.0 * 1024.0 * 1024.0;
 pub const MAX_THREADS_PER_CORE: usize = 4;
 /// Sampling periods of one run that can be counted exactly (never lifted).
 pub const MAX_PERIODS: f64 = 9.007_199_254_740_992e15; // 2^53
-/// Largest input file read (scenario, URDF, bounds.json, verify reports): 1 GiB. Reading
-/// stops there, so `--config /dev/zero` is refused instead of filling the memory.
-pub const MAX_INPUT_BYTES: u64 = 1 << 30;
 /// Jobs estimated to take longer than this print their estimate on stderr, s.
 pub const ANNOUNCE_SECONDS: f64 = 10.0;
 
@@ -117,22 +114,6 @@ fn sci(x: f64) -> String {
     } else {
         format!("{x:.2e}")
     }
-}
-
-/// Read a whole input file as text, at most [`MAX_INPUT_BYTES`]; the errors name the file.
-pub fn read_input(path: &std::path::Path) -> std::io::Result<String> {
-    use std::io::Read;
-    let mut text = String::new();
-    std::fs::File::open(path)?
-        .take(MAX_INPUT_BYTES + 1)
-        .read_to_string(&mut text)?;
-    if text.len() as u64 > MAX_INPUT_BYTES {
-        return Err(std::io::Error::other(format!(
-            "larger than {} GiB (the limit for an input file)",
-            MAX_INPUT_BYTES >> 30
-        )));
-    }
-    Ok(text)
 }
 
 /// Cores available to this process.
@@ -307,8 +288,8 @@ impl Budget {
         self.seconds / self.threads.min(cores()).max(1) as f64
     }
 
-    /// Check the totals; print the estimate of a long job on stderr.
-    pub fn finish(&self, field: &str) -> anyhow::Result<()> {
+    /// Check the totals; the line that announces a long job's estimate, if it is long.
+    pub fn check(&self, field: &str) -> anyhow::Result<Option<String>> {
         self.limit(
             field,
             &format!("RK4 stages in all for `rled {}`", self.command),
@@ -316,14 +297,21 @@ impl Budget {
             MAX_STAGES_TOTAL,
         )?;
         let t = self.seconds();
-        if t > ANNOUNCE_SECONDS {
-            eprintln!(
+        Ok((t > ANNOUNCE_SECONDS).then(|| {
+            format!(
                 "rled {}: estimated run time {} ({} RK4 stages on {} threads)",
                 self.command,
                 human_seconds(t),
                 sci(self.stages),
                 self.threads.min(cores()).max(1)
-            );
+            )
+        }))
+    }
+
+    /// [`Budget::check`], printing the announcement on stderr (the command line's way).
+    pub fn finish(&self, field: &str) -> anyhow::Result<()> {
+        if let Some(line) = self.check(field)? {
+            eprintln!("{line}");
         }
         Ok(())
     }
@@ -616,7 +604,7 @@ pub fn reproduction(
 pub fn tuning(
     b: &mut Budget,
     designs: &[crate::scenario::Scenario],
-    t: &crate::tuning::TuneSettings,
+    t: &crate::tune_settings::TuneSettings,
 ) -> anyhow::Result<()> {
     let Some(first) = designs.first() else {
         return Ok(());

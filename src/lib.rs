@@ -10,8 +10,11 @@ pub mod init;
 pub mod output;
 pub mod pages;
 pub mod progress;
+pub mod reproduction;
 pub mod scenario;
+pub mod tune_settings;
 pub mod tuning;
+pub mod verification;
 pub mod verify_output;
 
 pub use scenario::Scenario;

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 
 /// Read and check a verify report.
 pub fn load_report(path: &Path) -> anyhow::Result<Report> {
-    let text = crate::budget::read_input(path)
+    let text = crate::output::read_input(path)
         .with_context(|| format!("cannot read report {}", path.display()))?;
     parse_report(path, &text)
 }
@@ -172,12 +172,6 @@ pub fn figure_files(r: &[Rendered]) -> Vec<(String, Vec<u8>)> {
     out
 }
 
-/// Write `(name, bytes)` files into `dir` together (see `output::write_set`).
-pub fn write_files(dir: &Path, files: &[(String, Vec<u8>)]) -> anyhow::Result<()> {
-    let refs: Vec<(&str, Vec<u8>)> = files.iter().map(|(n, b)| (n.as_str(), b.clone())).collect();
-    crate::output::write_all_atomic(dir, &refs)
-}
-
 /// The verify part of a page: verdict table, dissipation notes, histograms, witnesses,
 /// sensitivity; and the rendered figures and witness traces to write.
 #[derive(Debug)]
@@ -261,8 +255,9 @@ pub fn links(files: &[String]) -> Block {
     Block::Links(files.iter().map(|f| (f.clone(), f.clone())).collect())
 }
 
-/// Refuse a report whose witness replays exceed the limits (`label` names the report).
-pub fn check_replays(label: &str, s: &Scenario, report: &Report) -> anyhow::Result<()> {
+/// Refuse a report whose witness replays exceed the limits (`label` names the report);
+/// the estimate of a long replay is the returned line.
+pub fn check_replays(label: &str, s: &Scenario, report: &Report) -> anyhow::Result<Option<String>> {
     let mut budget = crate::budget::Budget::new("report", false);
     let runs: Vec<(f64, f64, usize)> = witness_choices(report)
         .iter()
@@ -276,13 +271,24 @@ pub fn check_replays(label: &str, s: &Scenario, report: &Report) -> anyhow::Resu
         })
         .collect();
     crate::budget::replays(&mut budget, s, &runs).map_err(|e| anyhow::anyhow!("{label}: {e}"))?;
-    budget.finish("report")
+    budget.check("report")
 }
 
-/// A verify report's page, ready to write: `index.html`, `report.json`, `figures/`,
-/// `traces/`, as paths relative to the output directory.
+/// What a page shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PageKind {
+    /// A verify report's page.
+    Verify,
+    /// A `tune.json`'s page.
+    Tune,
+}
+
+/// A report's page, ready to write: `index.html`, the report (`report.json` or
+/// `tune.json`), `figures/`, `traces/`, as paths relative to the output directory.
 #[derive(Debug)]
-pub struct VerifyPage {
+pub struct Page {
+    /// What the page shows.
+    pub kind: PageKind,
     /// `(relative path, bytes)`, written together.
     pub files: Vec<(PathBuf, Vec<u8>)>,
     /// Bytes of `index.html`.
@@ -295,7 +301,7 @@ pub struct VerifyPage {
 
 /// The page of a verify report (`rled report`): verdicts first, the files, the scenario
 /// collapsed at the end. `label` is the report's name in the title.
-pub fn verify_page(label: &str, s: &Scenario, report: &Report) -> anyhow::Result<VerifyPage> {
+pub fn verify_page(label: &str, s: &Scenario, report: &Report) -> anyhow::Result<Page> {
     let sec = verify_section(s, report)?;
     let mut listed: Vec<String> = vec!["report.json".into()];
     listed.extend(sec.traces.iter().map(|(n, _)| format!("traces/{n}")));
@@ -321,10 +327,286 @@ pub fn verify_page(label: &str, s: &Scenario, report: &Report) -> anyhow::Result
     files.push(("report.json".into(), crate::output::json_bytes(report)?));
     let html_len = html.len();
     files.push(("index.html".into(), html.into_bytes()));
-    Ok(VerifyPage {
+    Ok(Page {
+        kind: PageKind::Verify,
         files,
         html_len,
         figures: sec.figures.len(),
         traces: sec.traces.len(),
+    })
+}
+
+/// The page of a report given as JSON text, a verify report (`rled verify`, `rled merge`,
+/// `verify.json` of `rled reproduce`) or a `tune.json` (`rled tune`); `label` names it in
+/// errors and the title. The verify report's worst cases are replayed first and must
+/// reproduce what it states; `note` gets the estimate of a long replay before it runs.
+pub fn report_page(label: &str, text: &str, note: &dyn Fn(&str)) -> anyhow::Result<Page> {
+    let path = Path::new(label);
+    let value: serde_json::Value =
+        serde_json::from_str(text).with_context(|| format!("{label}: not a JSON document"))?;
+    if value.get("kind").and_then(|k| k.as_str()) == Some("tune") {
+        return tune_page(label, &value, text);
+    }
+    let report = parse_report(path, text)?;
+    let s = report_scenario(path, &report)?;
+    if let Some(line) = check_replays(label, &s, &report)? {
+        note(&line);
+    }
+    verify_page(label, &s, &report)
+}
+
+fn field<'a>(
+    v: &'a serde_json::Value,
+    path: &str,
+    what: &str,
+) -> anyhow::Result<&'a serde_json::Value> {
+    v.pointer(path)
+        .with_context(|| format!("tune.json: {what}: missing {path}"))
+}
+
+fn gamma_effs(v: &serde_json::Value) -> Vec<f64> {
+    v.pointer("/designs/0/rows")
+        .and_then(|r| r.as_array())
+        .map(|rows| {
+            rows.iter()
+                .filter_map(|r| r.get("gamma_eff").and_then(|g| g.as_f64()))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+fn verdict_cell(v: &serde_json::Value) -> (String, String) {
+    let d = v.pointer("/designs/0/verdict");
+    let get = |k: &str| d.and_then(|d| d.get(k));
+    let status = get("status").and_then(|s| s.as_str()).unwrap_or("?");
+    let text = format!(
+        "{status}: N = {}, k = {}, rate ≤ {}, search {} runs, gain ≥ {}",
+        get("samples").map_or("?".into(), |x| x.to_string()),
+        get("violations").map_or("?".into(), |x| x.to_string()),
+        get("violation_rate_upper")
+            .and_then(|x| x.as_f64())
+            .map_or("n/a".into(), |x| format!("{x:.3}")),
+        get("search_evaluations").map_or("?".into(), |x| x.to_string()),
+        get("gain_lower_bound")
+            .and_then(|x| x.as_f64())
+            .map_or("?".into(), |x| format!("{x:.3}")),
+    );
+    let class = if status == "not-falsified" {
+        "pass"
+    } else {
+        "fail"
+    };
+    (text, class.into())
+}
+
+/// The page of a `tune.json` (`rled report tune.json --out DIR`): the objective per round,
+/// the γ_eff distributions of the given and tuned gains, the scenario's own run with both
+/// (replayed here), the frontier, and a table. `text` is the document as given: the page's
+/// `tune.json` is that text, unchanged.
+pub fn tune_page(label: &str, v: &serde_json::Value, text: &str) -> anyhow::Result<Page> {
+    use rled_reports::tuning::{FrontierPoint, TunedDesign, design_figures, frontier_figure};
+    let s = Scenario::from_json(field(v, "/scenario", "scenario")?.clone())
+        .with_context(|| format!("{label}: scenario"))?;
+    let designs = field(v, "/designs", "designs")?
+        .as_array()
+        .context("tune.json: designs is not a list")?;
+    let mut figs = Vec::new();
+    let mut rows = Vec::new();
+    let mut listed = vec!["tune.json".to_string()];
+    for (i, d) in designs.iter().enumerate() {
+        let what = format!("designs[{i}]");
+        let num = |p: &str| -> anyhow::Result<f64> {
+            field(d, p, &what)?
+                .as_f64()
+                .with_context(|| format!("tune.json: {what}{p}: not a number"))
+        };
+        let ts = num("/ts")?;
+        let gamma = num("/gamma")?;
+        let controller: rled_synth::ControllerKind =
+            serde_json::from_value(field(d, "/controller", &what)?.clone())?;
+        let gains = |p: &str| -> anyhow::Result<rled_synth::Gains> {
+            Ok(serde_json::from_value(field(d, p, &what)?.clone())?)
+        };
+        let mut base = crate::tuning::design_scenario(&s, controller, gamma);
+        base.simulation.ts = ts;
+        base.simulation.trace_every = 1;
+        let run = |g: rled_synth::Gains| -> anyhow::Result<rled_verify::Trace> {
+            let mut sc = base.clone();
+            sc.gains = g;
+            crate::app::run_scenario(
+                &sc,
+                RunOptions {
+                    trace: true,
+                    dissipation: false,
+                },
+            )?
+            .1
+            .context("no trace")
+        };
+        let (run_start, run_tuned) = (run(gains("/gains_start")?)?, run(gains("/gains_tuned")?)?);
+        let objective: Vec<(usize, f64)> = field(d, "/rounds", &what)?
+            .as_array()
+            .map(|r| {
+                r.iter()
+                    .filter_map(|r| {
+                        Some((
+                            r.get("round")?.as_u64()? as usize,
+                            r.pointer("/score/objective")?.as_f64()?,
+                        ))
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        let (start_v, final_v) = (
+            field(d, "/start_verify", &what)?,
+            field(d, "/final_verify", &what)?,
+        );
+        let id = field(d, "/tuned_file", &what)?
+            .as_str()
+            .unwrap_or("tuned")
+            .trim_start_matches("tuned-")
+            .trim_end_matches(".toml")
+            .to_string();
+        let name = format!(
+            "{}, γ = {gamma}, ts = {}",
+            controller.name().to_uppercase(),
+            rled_reports::paper::ts_label(ts)
+        );
+        figs.extend(design_figures(&TunedDesign {
+            id: id.clone(),
+            name: name.clone(),
+            gamma,
+            objective,
+            gamma_eff_start: gamma_effs(start_v),
+            gamma_eff_tuned: gamma_effs(final_v),
+            run_start: &run_start,
+            run_tuned: &run_tuned,
+        }));
+        let peaks = |p: &str| {
+            d.pointer(p)
+                .and_then(|x| x.as_array())
+                .map(|a| {
+                    a.iter()
+                        .filter_map(|x| x.as_f64())
+                        .map(|x| format!("{x:.1}"))
+                        .collect::<Vec<_>>()
+                        .join(" / ")
+                })
+                .unwrap_or_default()
+        };
+        let (sv, sc) = verdict_cell(start_v);
+        let (tv, tc) = verdict_cell(final_v);
+        rows.push(vec![
+            (name, String::new()),
+            (
+                field(d, "/ending", &what)?
+                    .as_str()
+                    .unwrap_or("?")
+                    .to_string(),
+                String::new(),
+            ),
+            (sv, sc),
+            (tv, tc),
+            (
+                format!(
+                    "{} → {}",
+                    peaks("/nominal_run/start/peak_voltage"),
+                    peaks("/nominal_run/tuned/peak_voltage")
+                ),
+                String::new(),
+            ),
+        ]);
+        for key in ["/tuned_file", "/verify_file"] {
+            if let Some(f) = d.pointer(key).and_then(|x| x.as_str()) {
+                listed.push(f.to_string());
+            }
+        }
+    }
+    let frontier: Vec<FrontierPoint> = v
+        .get("frontier")
+        .and_then(|f| f.as_array())
+        .map(|rows| {
+            rows.iter()
+                .filter_map(|r| {
+                    Some(FrontierPoint {
+                        ts: r.get("ts")?.as_f64()?,
+                        controller: r.get("controller")?.as_str()?.to_string(),
+                        start_gamma: r.get("start_gamma").and_then(|g| g.as_f64()),
+                        tuned_gamma: r.get("tuned_gamma").and_then(|g| g.as_f64()),
+                    })
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    figs.extend(frontier_figure(&frontier));
+    let figures = render_all(&figs)?;
+    for f in &figures {
+        listed.push(format!("figures/{}.png", f.stem));
+        listed.push(format!("figures/{}.svg", f.stem));
+    }
+    let mut blocks = vec![
+        Block::Paragraph(
+            v.get("evidence")
+                .and_then(|e| e.as_str())
+                .unwrap_or("")
+                .to_string(),
+        ),
+        Block::Cells {
+            id: "tuned".into(),
+            header: vec![
+                "design".into(),
+                "ending".into(),
+                "given gains".into(),
+                "tuned gains".into(),
+                "peak |v| on the scenario's w, V (given → tuned)".into(),
+            ],
+            rows,
+        },
+    ];
+    if !frontier.is_empty() {
+        let g = |x: Option<f64>| x.map_or("none".to_string(), |g| g.to_string());
+        blocks.push(Block::Heading("γ frontier".into()));
+        blocks.push(Block::Table {
+            id: "frontier".into(),
+            header: vec![
+                "ts".into(),
+                "controller".into(),
+                "smallest γ not falsified, given gains".into(),
+                "tuned gains".into(),
+            ],
+            rows: frontier
+                .iter()
+                .map(|f| {
+                    (
+                        vec![
+                            rled_reports::paper::ts_label(f.ts),
+                            f.controller.clone(),
+                            g(f.start_gamma),
+                            g(f.tuned_gamma),
+                        ],
+                        String::new(),
+                    )
+                })
+                .collect(),
+        });
+    }
+    blocks.push(Block::Heading("Figures".into()));
+    blocks.extend(figures.iter().map(Rendered::block));
+    blocks.push(Block::Heading("Files".into()));
+    blocks.push(links(&listed));
+    let html = document(&format!("rled tune report ({label})"), &blocks);
+    let mut files: Vec<(PathBuf, Vec<u8>)> = figure_files(&figures)
+        .into_iter()
+        .map(|(n, b)| (Path::new("figures").join(n), b))
+        .collect();
+    files.push(("tune.json".into(), text.as_bytes().to_vec()));
+    let html_len = html.len();
+    files.push(("index.html".into(), html.into_bytes()));
+    Ok(Page {
+        kind: PageKind::Tune,
+        files,
+        html_len,
+        figures: figures.len(),
+        traces: 0,
     })
 }

@@ -6,30 +6,9 @@ use crate::app::replay_scenario;
 use crate::output::{json_bytes, write_set};
 use crate::scenario::Scenario;
 use anyhow::Context;
-use rled_synth::error::SynthError;
 use rled_verify::report::{Candidate, DesignReport, Report, Status};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-
-/// Parse `K/N` (1 ≤ K ≤ N).
-pub fn parse_shard(text: &str) -> Result<(u64, u64), SynthError> {
-    let bad = |why: &str| SynthError::new("--shard", text, why.to_string());
-    let (k, n) = text
-        .split_once('/')
-        .ok_or_else(|| bad("must be K/N, e.g. 2/4"))?;
-    let k: u64 = k
-        .trim()
-        .parse()
-        .map_err(|_| bad("K must be a whole number"))?;
-    let n: u64 = n
-        .trim()
-        .parse()
-        .map_err(|_| bad("N must be a whole number"))?;
-    if n == 0 || k == 0 || k > n {
-        return Err(bad("K must lie between 1 and N"));
-    }
-    Ok((k, n))
-}
 
 /// Write the report, JUnit and witnesses; print; the exit code from the verdicts.
 pub fn emit(

@@ -1,13 +1,12 @@
 //! `rled verify`: Monte-Carlo and worst-case tests of `‖z‖_T ≤ γ‖w‖_T + ε0` per
 //! controller and `γ`, a JSON report, JUnit XML, exit 1 if any design is falsified.
 
-use crate::app::{complete, header, validate, with_systems};
 use crate::progress::Bar;
 use crate::scenario::Scenario;
-use crate::verify_output::{emit, parse_shard};
+use crate::verification::VerifyPlan;
+use crate::verify_output::emit;
 use clap::Args;
-use rled_verify::report::{DesignReport, Row};
-use rled_verify::{Progress, RowsKept, TestSystem};
+use rled_verify::RowsKept;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -142,78 +141,36 @@ pub fn run(args: &VerifyArgs) -> anyhow::Result<ExitCode> {
 fn run_on_pool(args: &VerifyArgs, mut budget: crate::budget::Budget) -> anyhow::Result<ExitCode> {
     let mut s = super::load_scenario(args.config.as_deref())?;
     apply_overrides(&mut s, args);
-    validate(&s)?;
-    let shard = args.shard.as_deref().map(parse_shard).transpose()?;
-    let n = s.verify.sample_count();
-    let in_shard = match shard {
-        Some((k, m)) => n / m + u64::from(n % m >= k),
-        None => n,
-    };
+    let plan = VerifyPlan::new(s, args.shard.as_deref(), "--shard")?;
     crate::output::check_outputs(
         args.out.as_deref(),
         args.junit.as_deref(),
         args.witness_dir.as_deref(),
     )?;
     // A shard runs only the Monte-Carlo phase; the rest is `rled merge`'s.
-    crate::budget::verification(&mut budget, &s, Some(in_shard), shard.is_none())?;
+    crate::budget::verification(
+        &mut budget,
+        &plan.scenario,
+        Some(plan.samples()),
+        plan.finishes(),
+    )?;
     budget.finish("verify")?;
-    let indices: Vec<u64> = match shard {
-        Some((k, m)) => (0..n).filter(|i| i % m == k - 1).collect(),
-        None => (0..n).collect(),
-    };
     let bar = Bar::new(args.json);
-    bar.phase("monte carlo", indices.len() as u64);
-    let rows = with_systems(&s, |sys| {
-        let exec = rled_verify::Exec::detect().with_lanes(args.lanes);
-        Ok(rled_verify::run_samples_with(
-            sys, &s.verify, &indices, &bar, &exec,
-        ))
-    })?;
-    let report = match shard {
-        Some((k, m)) => {
-            let designs = with_systems(&s, |sys| {
-                Ok(sys
-                    .iter()
-                    .zip(rows)
-                    .map(|(d, rows)| shard_design(*d, rows))
-                    .collect())
-            })?;
-            header(&s, Some(format!("{k}/{m}")), designs)?
-        }
-        None => complete(&s, rows, &bar)?,
-    };
+    let report = plan.run(args.lanes, &bar)?;
     bar.finish();
+    let s = &plan.scenario;
     let code = emit(
-        &s,
+        s,
         &report,
         args.out.as_deref(),
         args.junit.as_deref(),
         args.witness_dir.as_deref(),
         args.json,
     )?;
-    if !args.json && shard.is_none() {
-        if let Some(t) = crate::app::lti_summary(&s, &report) {
+    if !args.json && plan.finishes() {
+        if let Some(t) = crate::app::lti_summary(s, &report) {
             print!("{t}");
         }
     }
     Ok(code)
-}
-
-fn shard_design(d: &dyn TestSystem, rows: Vec<Row>) -> DesignReport {
-    let (ts, substeps) = d.sampling();
-    DesignReport {
-        controller: d.controller(),
-        gamma: d.gamma(),
-        eps0: d.eps0(),
-        ts,
-        substeps,
-        rows,
-        monte_carlo: None,
-        dissipation: None,
-        search: None,
-        candidates: Vec::new(),
-        gain_lower_bound: None,
-        sensitivity: None,
-        verdict: None,
-    }
 }
