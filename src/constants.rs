@@ -47,7 +47,7 @@ fn compute_arm<A: Arm<N, P>, const N: usize, const P: usize>(
 /// `selected` constants (λmax: the certified bound over RAL's box). The file must have been
 /// computed at the same `γ` (the constants depend on it through `k_y`).
 pub fn apply_bounds_file(path: &Path, gains: &mut Gains) -> anyhow::Result<()> {
-    let text = crate::budget::read_input(path)
+    let text = crate::output::read_input(path)
         .with_context(|| format!("cannot read bounds file {}", path.display()))?;
     let value: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a JSON document", path.display()))?;
@@ -73,7 +73,7 @@ pub fn apply_bounds_file_for(
     kind: ControllerKind,
     gains: &mut Gains,
 ) -> anyhow::Result<()> {
-    let text = crate::budget::read_input(path)
+    let text = crate::output::read_input(path)
         .with_context(|| format!("cannot read bounds file {}", path.display()))?;
     let report: BoundsReport = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a complete bounds.json", path.display()))?;

@@ -1,4 +1,5 @@
-//! Writing results. Every output path is checked before any work ([`check_file`],
+//! Files in and out. Inputs are read whole up to a size limit ([`read_input`]). Writing
+//! results: every output path is checked before any work ([`check_file`],
 //! [`check_dir`]); at the end, all files of one command are written to temporary names
 //! beside their targets and renamed into place only when all have been written
 //! ([`write_set`]), so a failed or interrupted run leaves no file, and never half of a
@@ -215,4 +216,24 @@ pub fn json_bytes<T: serde::Serialize>(value: &T) -> anyhow::Result<Vec<u8>> {
     let mut v = serde_json::to_vec_pretty(value)?;
     v.push(b'\n');
     Ok(v)
+}
+
+/// Largest input file read (scenario, URDF, bounds.json, verify reports): 1 GiB. Reading
+/// stops there, so `--config /dev/zero` is refused instead of filling the memory.
+pub const MAX_INPUT_BYTES: u64 = 1 << 30;
+
+/// Read a whole input file as text, at most [`MAX_INPUT_BYTES`]; the errors name the file.
+pub fn read_input(path: &std::path::Path) -> std::io::Result<String> {
+    use std::io::Read;
+    let mut text = String::new();
+    std::fs::File::open(path)?
+        .take(MAX_INPUT_BYTES + 1)
+        .read_to_string(&mut text)?;
+    if text.len() as u64 > MAX_INPUT_BYTES {
+        return Err(std::io::Error::other(format!(
+            "larger than {} GiB (the limit for an input file)",
+            MAX_INPUT_BYTES >> 30
+        )));
+    }
+    Ok(text)
 }

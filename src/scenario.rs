@@ -307,7 +307,7 @@ pub struct Scenario {
     /// How `rled verify` tests the L2 spec.
     pub verify: VerifySettings,
     /// What `rled tune` may change, and its budget.
-    pub tune: crate::tuning::TuneSettings,
+    pub tune: crate::tune_settings::TuneSettings,
     /// A known-gain system tested instead of the arm (`[system] kind = "lti"`), for
     /// calibrating `rled verify`; absent: the arm.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -319,7 +319,7 @@ impl Scenario {
     /// `arm.urdf`) relative to the file, reading the URDF, and deriving the gains left
     /// as empty lists. Errors name the file, the line and the key.
     pub fn from_file(path: &Path) -> anyhow::Result<Self> {
-        let text = crate::budget::read_input(path)
+        let text = crate::output::read_input(path)
             .with_context(|| format!("cannot read scenario file {}", path.display()))?;
         let mut s =
             Self::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
@@ -439,7 +439,7 @@ impl Scenario {
             SynthError::new("arm.urdf", "<missing>", "is required with model = \"urdf\"")
         })?;
         a.reject_params("model = \"urdf\": the parameters come from the URDF")?;
-        let text = crate::budget::read_input(path)
+        let text = crate::output::read_input(path)
             .with_context(|| format!("arm.urdf: cannot read {}", path.display()))?;
         let urdf_err = |e: SynthError| anyhow::anyhow!("arm.urdf {}: {e}", path.display());
         for (field, given) in [
@@ -644,13 +644,13 @@ impl Scenario {
             }
         }
         self.motors_for::<N>()?;
-        let period = self.trajectory_for::<N>()?.period;
+        self.trajectory_for::<N>()?;
         self.trajectory_bounded()?;
         self.gains.validate(P)?;
         gamma_bounded("gains.gamma", self.gains.gamma)?;
         self.disturbance.build::<N>()?;
         disturbance_bounded(&self.disturbance)?;
-        self.simulation.validate(N, period)?;
+        self.simulation.validate(N)?;
         Ok(())
     }
 

@@ -1,8 +1,9 @@
-//! The module graph's one rule for the CLI: a command module (`src/commands/<name>.rs`)
+//! The module graph's rules. For the CLI: a command module (`src/commands/<name>.rs`)
 //! imports the library (`app`, `pages`, `tuning`, `verify_output`, `constants`, …) and the
 //! shared helpers of `commands/mod.rs`, never another command module. The Python front end
 //! (`python/`) depends on the same library, so whatever a second command needs from a first
-//! belongs one level down.
+//! belongs one level down. For the library: its modules (`src/*.rs` but the front end's
+//! `main.rs`, `lib.rs`, `cli.rs`) import each other without a cycle, and never a command.
 
 use std::path::Path;
 
@@ -83,4 +84,136 @@ fn the_check_sees_an_import() {
         assert!(!references(l, m).is_empty(), "missed: {l}");
     }
     assert!(references("use crate::pages::links;", "report").is_empty());
+}
+
+/// The library modules of `src/` that module `text` names as `crate::<m>` outside comments
+/// (`use crate::app;`, `crate::budget::cores()`, `use crate::{app, pages}`).
+fn crate_references(text: &str, modules: &[String]) -> Vec<String> {
+    let code: String = text
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("//"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    modules
+        .iter()
+        .filter(|m| {
+            let direct = [
+                format!("crate::{m}::"),
+                format!("crate::{m};"),
+                format!("crate::{m},"),
+                format!("crate::{m}}}"),
+            ];
+            let grouped = code.match_indices("crate::{").any(|(i, _)| {
+                let rest = &code[i + "crate::{".len()..];
+                let group = &rest[..rest.find('}').unwrap_or(rest.len())];
+                group
+                    .split(',')
+                    .any(|item| item.trim().split("::").next() == Some(m.as_str()))
+            });
+            grouped || direct.iter().any(|p| code.contains(p.as_str()))
+        })
+        .cloned()
+        .collect()
+}
+
+/// The one module a cycle of `graph` passes through first, with the cycle, if any.
+fn find_cycle(graph: &[(String, Vec<String>)]) -> Option<Vec<String>> {
+    fn visit(
+        n: &str,
+        graph: &[(String, Vec<String>)],
+        path: &mut Vec<String>,
+        done: &mut Vec<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(i) = path.iter().position(|p| p == n) {
+            let mut c = path[i..].to_vec();
+            c.push(n.to_string());
+            return Some(c);
+        }
+        if done.iter().any(|d| d == n) {
+            return None;
+        }
+        path.push(n.to_string());
+        let edges = graph.iter().find(|(m, _)| m == n).map(|(_, e)| e.clone());
+        for e in edges.unwrap_or_default() {
+            if let Some(c) = visit(&e, graph, path, done) {
+                return Some(c);
+            }
+        }
+        path.pop();
+        done.push(n.to_string());
+        None
+    }
+    let (mut path, mut done) = (Vec::new(), Vec::new());
+    graph
+        .iter()
+        .find_map(|(n, _)| visit(n, graph, &mut path, &mut done))
+}
+
+/// The library modules of `src/` (everything but `main.rs`, `lib.rs`, `cli.rs` and
+/// `commands/`, the front end) import each other without a cycle: whatever two modules
+/// share lives in a third one below both.
+#[test]
+fn the_library_modules_form_no_cycle() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    for e in std::fs::read_dir(&dir).expect("src") {
+        let p = e.expect("entry").path();
+        let name = p.file_stem().unwrap().to_string_lossy().into_owned();
+        if p.extension().is_some_and(|x| x == "rs")
+            && !["main", "lib", "cli"].contains(&name.as_str())
+        {
+            files.push((name, std::fs::read_to_string(&p).expect("read")));
+        }
+    }
+    files.sort();
+    let names: Vec<String> = files.iter().map(|f| f.0.clone()).collect();
+    assert!(names.len() >= 10, "expected the library modules: {names:?}");
+    let graph: Vec<(String, Vec<String>)> = files
+        .iter()
+        .map(|(n, t)| {
+            let deps = crate_references(t, &names)
+                .into_iter()
+                .filter(|d| d != n)
+                .collect();
+            (n.clone(), deps)
+        })
+        .collect();
+    assert!(
+        graph
+            .iter()
+            .all(|(_, d)| !d.iter().any(|m| m == "commands")),
+        "a library module imports the commands: {graph:?}"
+    );
+    if let Some(c) = find_cycle(&graph) {
+        panic!(
+            "the library modules import each other in a cycle: {}",
+            c.join(" → ")
+        );
+    }
+}
+
+#[test]
+fn the_cycle_check_sees_a_cycle() {
+    let names: Vec<String> = ["app", "budget", "pages"].map(String::from).to_vec();
+    assert_eq!(
+        crate_references(
+            "use crate::{app, pages::links};\nlet n = crate::budget::cores();",
+            &names
+        ),
+        names
+    );
+    assert!(crate_references("// crate::app::x\nuse rled_verify::app;", &names).is_empty());
+    let g = |e: &[(&str, &[&str])]| -> Vec<(String, Vec<String>)> {
+        e.iter()
+            .map(|(n, d)| (n.to_string(), d.iter().map(|s| s.to_string()).collect()))
+            .collect()
+    };
+    assert_eq!(
+        find_cycle(&g(&[("a", &["b"]), ("b", &["c"]), ("c", &["a"])])),
+        Some(vec!["a".into(), "b".into(), "c".into(), "a".into()])
+    );
+    assert_eq!(
+        find_cycle(&g(&[("a", &["b", "c"]), ("b", &["c"]), ("c", &[])])),
+        None
+    );
 }
