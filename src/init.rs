@@ -121,7 +121,7 @@ const DOCS: &[(&str, &str)] = &[
     ("simulation.substeps", "RK4 steps per sampling period"),
     (
         "simulation.horizon",
-        "s: simulated time, at least one period of the reference",
+        "s: simulated time (at least one sampling period; a verify witness may be shorter than a period of the reference)",
     ),
     (
         "simulation.trace_every",

@@ -269,8 +269,12 @@ fn bad_inductance() {
 
 #[test]
 fn bad_short_horizon() {
-    // One period of (64) is 2.5 s.
-    assert_bad(&["simulate", "--horizon", "1.0"], "simulation.horizon");
+    // Shorter than one sampling period (ts = 1 ms): nothing to simulate.
+    assert_bad(&["simulate", "--horizon", "5e-4"], "simulation.horizon");
+    // Shorter than a period of the reference (2.5 s) is a valid run: a verify witness
+    // often is one.
+    let o = rled(&["simulate", "--horizon", "1.0", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
 }
 
 #[test]

@@ -78,29 +78,44 @@ fn overclaimed_design_is_falsified_with_a_replayable_witness() {
     let d = tmpdir("falsified");
     let cfg = small(&d, "");
     let (rep, junit, wd) = (d.join("r.json"), d.join("j.xml"), d.join("w"));
-    let o = rled(&[
-        "verify",
-        "--config",
-        s(&cfg),
-        "--out",
-        s(&rep),
-        "--junit",
-        s(&junit),
-        "--witness-dir",
-        s(&wd),
-    ]);
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    let r = falsified_with_replayed_witness(&cfg, &rep, &wd, &["--junit", s(&junit)]);
     assert_eq!(r["schema_version"], 1);
-    let v = &r["designs"][0]["verdict"];
-    assert_eq!(v["status"], "falsified");
-    let w = &v["witness"];
-    assert_eq!(w["counter_example"], true);
+    assert_eq!(
+        r["designs"][0]["verdict"]["witness"]["counter_example"],
+        true
+    );
     assert!(
         std::fs::read_to_string(&junit)
             .unwrap()
             .contains("<failure")
     );
+}
+
+/// `rled verify` of `cfg` (plus `extra`) into `rep` and `wd`: exit 1, the design falsified,
+/// and its witness file replayed by `rled simulate` to the same violation, bit for bit.
+/// Returns the report.
+fn falsified_with_replayed_witness(
+    cfg: &Path,
+    rep: &Path,
+    wd: &Path,
+    extra: &[&str],
+) -> serde_json::Value {
+    let mut args = vec![
+        "verify",
+        "--config",
+        s(cfg),
+        "--out",
+        s(rep),
+        "--witness-dir",
+        s(wd),
+    ];
+    args.extend(extra);
+    let o = rled(&args);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(rep).unwrap()).unwrap();
+    let v = &r["designs"][0]["verdict"];
+    assert_eq!(v["status"], "falsified");
+    let w = &v["witness"];
     let wf = wd.join("witness-rbl-0.15.toml");
     let o = rled(&["simulate", "--config", s(&wf), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -108,6 +123,7 @@ fn overclaimed_design_is_falsified_with_a_replayable_witness() {
     assert_eq!(sim["spec_holds"], false);
     assert_eq!(sim["l2"]["eps0_required"], w["eps0_required"]);
     assert!(sim["l2"]["eps0_required"].as_f64().unwrap() > sim["l2"]["eps0"].as_f64().unwrap());
+    r
 }
 
 /// 1 thread vs 2 threads (through RAYON_NUM_THREADS and through `--threads N`, which
@@ -270,4 +286,23 @@ fn sensitivity_samples_option_overrides_the_file() {
         &["verify", "--sensitivity-samples", "many"],
         "--sensitivity-samples",
     );
+}
+
+/// A verify run may be shorter than a period of the reference (here 1.5 s against 2.5 s);
+/// its witness still replays through `rled simulate` to the same violation, and `rled
+/// report` draws the page (both refused such a horizon before).
+#[test]
+fn a_witness_shorter_than_a_reference_period_replays() {
+    let d = tmpdir("short");
+    let cfg = d.join("short.toml");
+    let short = SMALL.replace("horizon = 2.5\ntail = 0.5", "horizon = 1.0\ntail = 0.5");
+    assert_ne!(short, SMALL);
+    std::fs::write(&cfg, short).unwrap();
+    let (rep, wd) = (d.join("r.json"), d.join("w"));
+    let r = falsified_with_replayed_witness(&cfg, &rep, &wd, &[]);
+    let w = &r["designs"][0]["verdict"]["witness"];
+    assert!(w["horizon"].as_f64().unwrap() < 2.5, "{w}");
+    let o = rled(&["report", s(&rep), "--out", s(&d.join("page"))]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(d.join("page").join("index.html").exists());
 }

@@ -92,8 +92,9 @@ impl Default for SimSettings {
 }
 
 impl SimSettings {
-    /// Check the settings for an arm with `n` joints and a reference of period `period`.
-    pub fn validate(&self, n: usize, period: Option<f64>) -> Result<(), SynthError> {
+    /// Check the settings for an arm with `n` joints. The horizon may be shorter than a
+    /// period of the reference: a verify run (and so its witness's replay) often is.
+    pub fn validate(&self, n: usize) -> Result<(), SynthError> {
         positive("simulation.ts", self.ts)?;
         if self.substeps == 0 {
             return Err(SynthError::new("simulation.substeps", 0, "must be >= 1"));
@@ -105,15 +106,6 @@ impl SimSettings {
                 self.horizon,
                 format!("must be at least one sampling period (ts = {})", self.ts),
             ));
-        }
-        if let Some(p) = period {
-            if self.horizon < p * (1.0 - 1e-12) {
-                return Err(SynthError::new(
-                    "simulation.horizon",
-                    self.horizon,
-                    format!("must cover at least one period of the reference trajectory ({p} s)"),
-                ));
-            }
         }
         if let Some(from) = self.steady_from {
             finite("simulation.steady_from", from)?;

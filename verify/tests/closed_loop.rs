@@ -41,7 +41,7 @@ fn run(
         gains,
     )
     .unwrap();
-    s.validate(2, Some(2.5)).unwrap();
+    s.validate(2).unwrap();
     simulate(&plant(), &law, &paper::trajectory(), dist, s, opts)
 }
 
