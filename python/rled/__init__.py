@@ -38,10 +38,13 @@ __all__ = [
     "BoundsResult",
     "VerifyResult",
     "TuneResult",
+    "ReproduceResult",
     "simulate",
     "bounds",
     "verify",
+    "merge",
     "tune",
+    "reproduce",
     "report",
 ]
 
@@ -476,6 +479,8 @@ def verify(
     seed: Optional[int] = None,
     controllers: Optional[List[str]] = None,
     gammas: Optional[List[float]] = None,
+    shard: Optional[str] = None,
+    lanes: Optional[int] = None,
     threads: Optional[int] = None,
     progress: bool = True,
     force_large: bool = False,
@@ -483,7 +488,10 @@ def verify(
     """Monte-Carlo and worst-case tests of ‖z‖_T ≤ γ‖w‖_T + ε0 (``rled verify``).
 
     ``samples``, ``seed``, ``controllers`` and ``gammas`` override the scenario's
-    ``[verify]`` as the command's flags do; the report does not depend on ``threads``.
+    ``[verify]`` as the command's flags do. ``shard="K/N"`` runs only the K-th of N
+    disjoint slices of the samples (no verdicts; combine the N results with :func:`merge`).
+    The report does not depend on ``threads`` or ``lanes`` (samples per SIMD pass: 1, 2,
+    4 or 8; default the widest the CPU runs).
     """
     sc = scenario or Scenario.default()
     changes: Dict[str, Any] = {}
@@ -498,7 +506,28 @@ def verify(
         changes["verify.gammas"] = list(gammas)
     if changes:
         sc = sc.with_(changes)
-    return VerifyResult(_rled.verify(sc._s, threads, progress, force_large))
+    return VerifyResult(_rled.verify(sc._s, shard, lanes, threads, progress, force_large))
+
+
+def _report_text(result: Any) -> str:
+    if isinstance(result, (VerifyResult, TuneResult)):
+        return result.json
+    if isinstance(result, dict):
+        return _json.dumps(result)
+    with open(_os.fspath(result), encoding="utf-8") as f:
+        return f.read()
+
+
+def merge(
+    shards: List[Union[VerifyResult, Dict[str, Any], str, "_os.PathLike[str]"]],
+    threads: Optional[int] = None,
+    progress: bool = True,
+    force_large: bool = False,
+) -> VerifyResult:
+    """Combine the N shard results of ``verify(shard="K/N")`` (results, their dicts, or
+    report files) into the report one whole run makes, byte for byte (``rled merge``)."""
+    texts = [_report_text(s) for s in shards]
+    return VerifyResult(_rled.merge(texts, threads, progress, force_large))
 
 
 def tune(
@@ -520,19 +549,63 @@ def tune(
     return TuneResult(text, {name: bytes(b) for name, b in files})
 
 
+class ReproduceResult:
+    """``rled reproduce``: ``text`` is what the command prints (the claims of §5 per
+    sampling period, the verify verdicts); ``report`` the dict of ``report.json`` (every
+    run's summary, the claims, the sweep); ``verify`` and ``bounds`` the verify pass and
+    the bounds; ``files`` every file ``rled reproduce --out`` writes, by relative path."""
+
+    def __init__(self, text: str, files: Dict[str, bytes]):
+        self.text = text
+        self.files = files
+        self.report: Dict[str, Any] = _json.loads(files["report.json"])
+        self.verify = VerifyResult(files["verify.json"].decode("utf-8"))
+        self.bounds = BoundsResult(files["bounds.json"].decode("utf-8"))
+
+    def claims(self) -> List[Dict[str, Any]]:
+        """Every claim of §5, one dict per claim and sampling period (``ts`` added)."""
+        return [dict(c, ts=p["ts"]) for p in self.report["periods"] for c in p["claims"]]
+
+    def __repr__(self) -> str:
+        return "ReproduceResult(\n" + self.text + ")"
+
+    def _repr_html_(self) -> str:
+        head = ["ts, s", "claim", "§5 says", "inequality", "numbers", "holds"]
+        rows = [
+            (c["ts"], c["id"], c["paper"], c["inequality"], c["numbers"], c["holds"])
+            for c in self.claims()
+        ]
+        return _table(f"rled.reproduce ({self.report['budget']} budget)", rows, head)
+
+
+def reproduce(
+    scenario: Optional[Scenario] = None,
+    quick: bool = False,
+    out_dir: Optional[Union[str, "_os.PathLike[str]"]] = None,
+    source: Optional[str] = None,
+    threads: Optional[int] = None,
+    progress: bool = True,
+    force_large: bool = False,
+) -> ReproduceResult:
+    """The paper's §5 regenerated (``rled reproduce``): the bounds, the §5 runs at 1 ms and
+    0.1 ms, a γ sweep, a verify pass, the claims, figures and page. Without a scenario, the
+    built-in one (the paper's words on the page); ``source`` names another scenario on the
+    page. ``quick`` is the reduced budget. With ``out_dir``, writes every file there."""
+    sc = scenario or Scenario.default()
+    out = None if out_dir is None else _os.fspath(out_dir)
+    if scenario is not None and source is None:
+        source = "a Python scenario"
+    text, files = _rled.reproduce(sc._s, quick, source, out, threads, progress, force_large)
+    return ReproduceResult(text, {name: bytes(b) for name, b in files})
+
+
 def report(
-    result: Union[VerifyResult, Dict[str, Any], str, "_os.PathLike[str]"],
+    result: Union[VerifyResult, TuneResult, Dict[str, Any], str, "_os.PathLike[str]"],
     out_dir: Union[str, "_os.PathLike[str]"],
     threads: Optional[int] = None,
 ) -> str:
-    """The HTML report of a verify result (``rled report``): ``index.html``, ``report.json``,
-    ``figures/`` and ``traces/`` in ``out_dir``. Returns the path of ``index.html``.
-    ``result`` is a :class:`VerifyResult`, its ``report`` dict, or a report file's path."""
-    if isinstance(result, VerifyResult):
-        text = result.json
-    elif isinstance(result, dict):
-        text = _json.dumps(result)
-    else:
-        with open(_os.fspath(result), encoding="utf-8") as f:
-            text = f.read()
-    return _rled.report(text, _os.fspath(out_dir), threads)
+    """The HTML report of a verify or tune result (``rled report``): ``index.html``, the
+    report (``report.json`` or ``tune.json``), ``figures/`` and ``traces/`` in ``out_dir``.
+    Returns the path of ``index.html``. ``result`` is a :class:`VerifyResult` or
+    :class:`TuneResult`, its dict, or a report file's path."""
+    return _rled.report(_report_text(result), _os.fspath(out_dir), threads)

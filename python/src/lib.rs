@@ -1,5 +1,6 @@
 //! `rled._rled`: the Python extension module. A thin front end over the same library API
-//! the command line uses (`rled::app`, `rled::constants`, `rled::tuning`, `rled::pages`):
+//! the command line uses (`rled::app`, `rled::constants`, `rled::verification`, `rled::tuning`,
+//! `rled::reproduction`, `rled::pages`):
 //! each function checks its input and estimates its work as the matching command does,
 //! runs with the GIL released on a worker thread while the calling thread shows progress
 //! and watches for Ctrl-C, and returns what the command's JSON files hold, as text.
@@ -154,6 +155,8 @@ fn set_path(t: &mut toml::Table, path: &str, value: &serde_json::Value) -> anyho
 #[derive(Debug, Default)]
 struct Watch {
     phase: Mutex<String>,
+    /// Lines for `sys.stderr` (a long job's estimate), written by the calling thread.
+    notes: Mutex<Vec<String>>,
     total: AtomicU64,
     done: AtomicU64,
     cancel: AtomicBool,
@@ -163,6 +166,22 @@ struct Watch {
 struct Cancelled;
 
 impl Watch {
+    /// Check a budget's totals; its announcement of a long job goes to `sys.stderr`.
+    fn budget(&self, budget: &Budget, field: &str) -> anyhow::Result<()> {
+        if let Some(line) = budget.check(field)? {
+            self.note(&line);
+        }
+        Ok(())
+    }
+
+    /// A line for `sys.stderr`.
+    fn note(&self, line: &str) {
+        self.notes
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .push(line.to_string());
+    }
+
     fn stop_if_cancelled(&self) {
         if self.cancel.load(Ordering::Relaxed) {
             resume_unwind(Box::new(Cancelled));
@@ -216,6 +235,14 @@ fn run<T: Send>(
                 std::thread::sleep(Duration::from_millis(50));
                 let step = Python::attach(|py| -> PyResult<()> {
                     py.check_signals()?;
+                    let notes =
+                        std::mem::take(&mut *watch.notes.lock().unwrap_or_else(|p| p.into_inner()));
+                    if show && !notes.is_empty() {
+                        let err = py.import("sys")?.getattr("stderr")?;
+                        for line in notes {
+                            err.call_method1("write", (format!("{line}\n"),))?;
+                        }
+                    }
                     if show && last.elapsed() >= Duration::from_secs(1) {
                         last = Instant::now();
                         let phase = watch
@@ -235,10 +262,13 @@ fn run<T: Send>(
                         } else {
                             format!("\rrled: {phase}   ")
                         };
-                        let err = py.import("sys")?.getattr("stderr")?;
-                        err.call_method1("write", (line,))?;
-                        err.call_method0("flush")?;
-                        shown = true;
+                        // Nothing to show before the first phase (or for a job without any).
+                        if !phase.is_empty() {
+                            let err = py.import("sys")?.getattr("stderr")?;
+                            err.call_method1("write", (line,))?;
+                            err.call_method0("flush")?;
+                            shown = true;
+                        }
                     }
                     Ok(())
                 });
@@ -290,14 +320,14 @@ fn simulate<'py>(
     force_large: bool,
 ) -> PyResult<(String, Vec<String>, Bound<'py, PyBytes>)> {
     let mut s = scenario.inner.clone();
-    let (summary, columns, data) = run(py, false, None, |_| {
+    let (summary, columns, data) = run(py, false, None, |watch| {
         if let Some(path) = s.controller.bounds.clone() {
             rled::constants::apply_bounds_file_for(&path, s.controller.kind, &mut s.gains)?;
         }
         s.validate()?;
         let mut budget = Budget::new("simulate", force_large);
         rled::budget::simulation(&mut budget, &s, trace)?;
-        budget.finish("simulation")?;
+        watch.budget(&budget, "simulation")?;
         let (summary, t) = rled::app::run_scenario(&s, RunOptions { trace, dissipation })?;
         let (columns, data) = match t {
             Some(t) => {
@@ -327,42 +357,131 @@ fn bounds(
     force_large: bool,
 ) -> PyResult<String> {
     let s = scenario.inner.clone();
-    run(py, progress, threads, |_| {
+    run(py, progress, threads, |watch| {
         s.validate()?;
         let mut budget = Budget::new("bounds", force_large);
         budget.threads(threads)?;
         rled::budget::bounds(&mut budget, &s)?;
-        budget.finish("bounds")?;
+        watch.budget(&budget, "bounds")?;
         Ok(String::from_utf8(json_bytes(&rled::constants::compute(
             &s,
         )?)?)?)
     })
 }
 
-/// Monte-Carlo and worst-case tests (`rled verify`): the report (`verify.json`) as text.
+/// Monte-Carlo and worst-case tests (`rled verify`): the report (`verify.json`) as text;
+/// with `shard = "K/N"`, the shard's report for `merge`.
 #[pyfunction]
-#[pyo3(signature = (scenario, threads = None, progress = true, force_large = false))]
+#[pyo3(signature = (scenario, shard = None, lanes = None, threads = None, progress = true, force_large = false))]
 fn verify(
     py: Python<'_>,
     scenario: &Scenario,
+    shard: Option<String>,
+    lanes: Option<usize>,
     threads: Option<usize>,
     progress: bool,
     force_large: bool,
 ) -> PyResult<String> {
     let s = scenario.inner.clone();
     run(py, progress, threads, |watch| {
-        rled::app::validate(&s)?;
+        if let Some(n) = lanes {
+            if !rled_verify::lanes::WIDTHS.contains(&n) {
+                anyhow::bail!("lanes = {n}: must be 1, 2, 4 or 8 (samples per SIMD pass)");
+            }
+        }
+        let plan = rled::verification::VerifyPlan::new(s, shard.as_deref(), "shard")?;
         let mut budget = Budget::new("verify", force_large);
         budget.threads(threads)?;
-        rled::budget::verification(&mut budget, &s, None, true)?;
-        budget.finish("verify")?;
-        let report = rled::app::verify(&s, watch)?;
+        rled::budget::verification(
+            &mut budget,
+            &plan.scenario,
+            Some(plan.samples()),
+            plan.finishes(),
+        )?;
+        watch.budget(&budget, "verify")?;
+        let report = plan.run(lanes, watch)?;
         Ok(String::from_utf8(json_bytes(&report)?)?)
     })
 }
 
-/// `tune.json`'s text and every file `rled tune --out` writes, by name.
-type TuneOut<'py> = (String, Vec<(String, Bound<'py, PyBytes>)>);
+/// Merge the shard reports of `verify(shard = "K/N")`, given as JSON texts, into the
+/// report one whole run makes (`rled merge`).
+#[pyfunction]
+#[pyo3(signature = (reports, threads = None, progress = true, force_large = false))]
+fn merge(
+    py: Python<'_>,
+    reports: Vec<String>,
+    threads: Option<usize>,
+    progress: bool,
+    force_large: bool,
+) -> PyResult<String> {
+    run(py, progress, threads, |watch| {
+        let mut shards = Vec::new();
+        for (i, text) in reports.iter().enumerate() {
+            let label = format!("reports[{i}]");
+            let r: rled_verify::report::Report = serde_json::from_str(text)
+                .map_err(|e| anyhow::anyhow!("{label}: not an rled verify report: {e}"))?;
+            shards.push((label, r));
+        }
+        let plan = rled::verification::MergePlan::new(shards)?;
+        let mut budget = Budget::new("merge", force_large);
+        budget.threads(threads)?;
+        rled::budget::verification(&mut budget, &plan.scenario, None, true)?;
+        watch.budget(&budget, "merge")?;
+        Ok(String::from_utf8(json_bytes(&plan.run(watch)?)?)?)
+    })
+}
+
+/// Files by name, as Python bytes.
+type Files<'py> = Vec<(String, Bound<'py, PyBytes>)>;
+
+fn py_files(py: Python<'_>, files: Vec<(String, Vec<u8>)>) -> Files<'_> {
+    files
+        .into_iter()
+        .map(|(n, b)| (n, PyBytes::new(py, &b)))
+        .collect()
+}
+
+/// Write `(relative path, bytes)` files into `dir`, together or not at all.
+fn write_into(dir: &str, files: &[(String, Vec<u8>)]) -> anyhow::Result<()> {
+    let refs: Vec<(&str, Vec<u8>)> = files.iter().map(|(n, b)| (n.as_str(), b.clone())).collect();
+    rled::output::write_all_atomic(std::path::Path::new(dir), &refs)
+}
+
+/// The paper's §5 regenerated (`rled reproduce`): `(summary text, [(relative path, bytes)])`
+/// with every file `rled reproduce --out` writes; with `out_dir`, they are also written
+/// there. `source` names the scenario on the page (`None`: the built-in scenario's words).
+#[pyfunction]
+#[pyo3(signature = (scenario, quick = false, source = None, out_dir = None, threads = None, progress = true, force_large = false))]
+#[allow(clippy::too_many_arguments)]
+fn reproduce<'py>(
+    py: Python<'py>,
+    scenario: &Scenario,
+    quick: bool,
+    source: Option<String>,
+    out_dir: Option<String>,
+    threads: Option<usize>,
+    progress: bool,
+    force_large: bool,
+) -> PyResult<(String, Files<'py>)> {
+    let s = scenario.inner.clone();
+    let (text, files) = run(py, progress, threads, |watch| {
+        if let Some(dir) = &out_dir {
+            rled::output::check_dir("out_dir", std::path::Path::new(dir))?;
+        }
+        let plan = rled::reproduction::ReproducePlan::new(s, quick, source)?;
+        let mut budget = Budget::new("reproduce", force_large);
+        budget.threads(threads)?;
+        plan.estimate(&mut budget)?;
+        watch.budget(&budget, "reproduce")?;
+        let r = rled::reproduction::run(&plan, watch)?;
+        if let Some(dir) = &out_dir {
+            write_into(dir, &r.files)?;
+        }
+        Ok((r.text().to_string(), r.files))
+    })?;
+    Ok((text, py_files(py, files)))
+}
 
 /// Tune the free gains (`rled tune`): `(tune.json text, [(file name, bytes)])` with every
 /// file `rled tune --out` writes; with `out_dir`, they are also written there.
@@ -379,7 +498,7 @@ fn tune<'py>(
     threads: Option<usize>,
     progress: bool,
     force_large: bool,
-) -> PyResult<TuneOut<'py>> {
+) -> PyResult<(String, Files<'py>)> {
     let mut s = scenario.inner.clone();
     let (text, files) = run(py, progress, threads, |watch| {
         let controllers = controllers
@@ -407,29 +526,18 @@ fn tune<'py>(
         let mut budget = Budget::new("tune", force_large);
         budget.threads(threads)?;
         rled::budget::tuning(&mut budget, &plan.designs(), &plan.scenario.tune)?;
-        budget.finish("tune.rounds")?;
+        watch.budget(&budget, "tune.rounds")?;
         let r = rled::tuning::run(&plan, watch, &|_| {})?;
         if let Some(dir) = &out_dir {
-            let refs: Vec<(&str, Vec<u8>)> = r
-                .files
-                .iter()
-                .map(|(n, b)| (n.as_str(), b.clone()))
-                .collect();
-            rled::output::write_all_atomic(std::path::Path::new(dir), &refs)?;
+            write_into(dir, &r.files)?;
         }
         Ok((String::from_utf8(json_bytes(&r.report)?)?, r.files))
     })?;
-    Ok((
-        text,
-        files
-            .into_iter()
-            .map(|(n, b)| (n, PyBytes::new(py, &b)))
-            .collect(),
-    ))
+    Ok((text, py_files(py, files)))
 }
 
-/// The HTML report of a verify report given as JSON text (`rled report`): writes
-/// `index.html`, `report.json`, `figures/` and `traces/` into `out_dir` together and
+/// The HTML report of a verify report or a `tune.json` given as JSON text (`rled report`):
+/// writes `index.html`, the report, `figures/` and `traces/` into `out_dir` together and
 /// returns the path of `index.html`.
 #[pyfunction]
 #[pyo3(signature = (report_json, out_dir, threads = None))]
@@ -439,20 +547,16 @@ fn report(
     out_dir: &str,
     threads: Option<usize>,
 ) -> PyResult<String> {
-    run(py, false, threads, |_| {
+    run(py, true, threads, |watch| {
         let out = std::path::Path::new(out_dir);
         rled::output::check_dir("out_dir", out)?;
-        let label = std::path::Path::new("<verify result>");
-        let r = rled::pages::parse_report(label, report_json)?;
-        let s = rled::pages::report_scenario(label, &r)?;
-        rled::pages::check_replays("verify result", &s, &r)?;
-        let page = rled::pages::verify_page("rled.verify", &s, &r)?;
-        let files: Vec<(std::path::PathBuf, Vec<u8>)> = page
+        let page = rled::pages::report_page("result", report_json, &|l| watch.note(l))?;
+        let files: Vec<(String, Vec<u8>)> = page
             .files
             .into_iter()
-            .map(|(n, b)| (out.join(n), b))
+            .map(|(n, b)| (n.display().to_string(), b))
             .collect();
-        rled::output::write_set(&files)?;
+        write_into(out_dir, &files)?;
         Ok(out.join("index.html").display().to_string())
     })
 }
@@ -469,7 +573,9 @@ fn _rled(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(bounds, m)?)?;
     m.add_function(wrap_pyfunction!(verify, m)?)?;
+    m.add_function(wrap_pyfunction!(merge, m)?)?;
     m.add_function(wrap_pyfunction!(tune, m)?)?;
+    m.add_function(wrap_pyfunction!(reproduce, m)?)?;
     m.add_function(wrap_pyfunction!(report, m)?)?;
     m.add_function(wrap_pyfunction!(version, m)?)?;
     Ok(())

@@ -181,7 +181,7 @@ def test_ctrl_c_interrupts_a_long_verify():
     assert rled.simulate(rled.Scenario.default().with_(horizon=3.0), trace=False).summary
 
 
-def test_tune_returns_the_files_and_a_tuned_scenario():
+def test_tune_returns_the_files_and_a_tuned_scenario(tmp_path):
     sc = rled.Scenario.from_toml(SMALL).with_(
         {"tune.rounds": 2, "tune.pool_samples": 2, "tune.attack_every": 2, "tune.attack_samples": 6}
     )
@@ -193,3 +193,57 @@ def test_tune_returns_the_files_and_a_tuned_scenario():
     assert tuned.gamma == 1.0
     assert tuned["verify.distribution"] == sc["verify.distribution"]
     assert tuned["disturbance"] == sc["disturbance"]
+    # Its page, as `rled report tune.json` draws it.
+    page = Path(rled.report(t, tmp_path / "tune-page"))
+    assert "rled tune report" in page.read_text()
+    assert (page.parent / "tune.json").read_text() == t.json
+
+
+def test_shards_merge_into_the_whole_run():
+    sc = rled.Scenario.from_toml(SMALL)
+    whole = rled.verify(sc, seed=3, progress=False)
+    parts = [rled.verify(sc, seed=3, shard=f"{k}/3", progress=False) for k in (1, 2, 3)]
+    # A shard has rows and no verdict; the merge is the whole run, byte for byte.
+    assert all(d["verdict"] is None for p in parts for d in p.designs)
+    assert sorted(r["index"] for p in parts for r in p.designs[0]["rows"]) == list(range(6))
+    assert rled.merge(parts[::-1], progress=False).json == whole.json
+    with pytest.raises(ValueError, match=r"shard = 2/3: given 2 times"):
+        rled.merge([parts[0], parts[1], parts[1]], progress=False)
+    with pytest.raises(ValueError, match=r"^shard = 4/3"):
+        rled.verify(sc, shard="4/3")
+    with pytest.raises(ValueError, match=r"^lanes = 3"):
+        rled.verify(sc, lanes=3)
+
+
+def test_reproduce_writes_what_the_cli_writes(binary, tmp_path):
+    # The small scenario keeps both reproductions to seconds; `source` is what the page
+    # and report.json call the scenario, as the CLI's --config path.
+    cfg = tmp_path / "small.toml"
+    cfg.write_text(SMALL)
+    out = tmp_path / "cli"
+    r = cli("reproduce", "--quick", "--config", str(cfg), "--out", str(out), "--threads", "1")
+    assert r.returncode == 0, r.stderr
+    py = rled.reproduce(
+        rled.Scenario.from_toml(cfg), quick=True, source=str(cfg), out_dir=tmp_path / "py",
+        threads=2, progress=False,
+    )
+    written = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
+    assert sorted(py.files) == written
+    for name in written:
+        cli_bytes = (out / name).read_bytes()
+        assert (tmp_path / "py" / name).read_bytes() == py.files[name], name
+        timed = {"report.json": "stage_seconds", "bounds.json": "timing"}.get(name)
+        if timed:
+            # Only the timings (and the thread count beside them) may differ.
+            a, b = json.loads(cli_bytes), json.loads(py.files[name])
+            a.pop(timed), b.pop(timed)
+            assert a == b, name
+        else:
+            assert py.files[name] == cli_bytes, name
+    # The printed summary is the command's, up to its last line (the files and timings).
+    assert r.stdout.startswith(py.text)
+    assert py.verify.json == (out / "verify.json").read_text()
+    claims = py.claims()
+    assert claims and {c["ts"] for c in claims} == {1e-3, 1e-4}
+    assert all(isinstance(c["holds"], bool) for c in claims)
+    assert "<table>" in py._repr_html_()
