@@ -211,13 +211,25 @@ pub fn complete(
     rows: Vec<Vec<Row>>,
     progress: &dyn Progress,
 ) -> anyhow::Result<Report> {
+    complete_with(s, rows, progress, &rled_verify::Exec::detect())
+}
+
+/// [`complete`] with the lanes of the search, validation and sensitivity runs given
+/// (`--lanes`; the report does not depend on them).
+pub fn complete_with(
+    s: &Scenario,
+    rows: Vec<Vec<Row>>,
+    progress: &dyn Progress,
+    exec: &rled_verify::Exec,
+) -> anyhow::Result<Report> {
     let designs = with_systems(s, |sys| {
-        Ok(rled_verify::finish(
+        Ok(rled_verify::finish_with(
             sys,
             &s.verify,
             &nominal(s),
             rows,
             progress,
+            exec,
         ))
     })?;
     header(s, None, designs)

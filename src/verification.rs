@@ -76,8 +76,8 @@ impl VerifyPlan {
         let s = &self.scenario;
         let indices = self.indices();
         progress.phase("monte carlo", indices.len() as u64);
+        let exec = rled_verify::Exec::detect().with_lanes(lanes);
         let rows = with_systems(s, |sys| {
-            let exec = rled_verify::Exec::detect().with_lanes(lanes);
             Ok(rled_verify::run_samples_with(
                 sys, &s.verify, &indices, progress, &exec,
             ))
@@ -93,7 +93,7 @@ impl VerifyPlan {
                 })?;
                 header(s, Some(format!("{k}/{m}")), designs)
             }
-            None => complete(s, rows, progress),
+            None => crate::app::complete_with(s, rows, progress, &exec),
         }
     }
 }

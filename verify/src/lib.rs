@@ -21,7 +21,8 @@ pub use families::{Distribution, Family};
 pub use lanes::{Exec, Isa};
 pub use lti::{Lti, hinf_norm, window_optimum};
 pub use mc::{
-    Probe, Progress, RowsKept, Silent, VerifySettings, finish, run_samples, run_samples_with,
+    Probe, Progress, RowsKept, Silent, VerifySettings, finish, finish_with, run_samples,
+    run_samples_with,
 };
 pub use report::{Report, SCHEMA_VERSION, Status};
 pub use settings::{DivergenceSettings, MeasurementSettings, SimSettings, VelocityMeasurement};

@@ -443,24 +443,77 @@ pub struct Probe {
 /// Evaluate a candidate at `ts` and, if it violates, re-simulate with twice the
 /// substeps: a counter-example only if it still violates by more than the difference.
 pub fn validate_candidate(sys: &dyn TestSystem, p: &Probe, ts: f64, substeps: usize) -> Candidate {
-    let eps0 = sys.eps0();
     let e1 = sys.evaluate(&p.disturbance, p.payload, ts, substeps, p.horizon, false);
-    let m1 = e1.margin(eps0);
-    let violates = m1.is_some_and(|m| m > 0.0);
-    let (fine, m2) = if violates {
-        let e2 = sys.evaluate(
-            &p.disturbance,
-            p.payload,
-            ts,
-            2 * substeps,
-            p.horizon,
-            false,
-        );
-        let m2 = e2.margin(eps0);
-        (Some(e2), m2)
-    } else {
-        (None, None)
+    let fine = (e1.margin(sys.eps0()).is_some_and(|m| m > 0.0)).then(|| {
+        sys.evaluate(&p.disturbance, p.payload, ts, 2 * substeps, p.horizon, false)
+    });
+    candidate_of(sys, p, ts, substeps, e1, fine)
+}
+
+/// [`validate_candidate`] of each probe, in order, the runs batched as `exec` says
+/// ([`TestSystem::evaluate_batch`]): the same candidates bit for bit.
+pub fn validate_candidates(
+    sys: &dyn TestSystem,
+    probes: &[Probe],
+    ts: f64,
+    substeps: usize,
+    exec: &Exec,
+) -> Vec<Candidate> {
+    let batch = |sub: usize, ps: &[&Probe]| -> Vec<Eval> {
+        let inputs: Vec<EvalInput<'_>> = ps
+            .iter()
+            .map(|p| EvalInput {
+                w: &p.disturbance,
+                payload: p.payload,
+                ts,
+                substeps: sub,
+                horizon: p.horizon,
+                dissipation: false,
+            })
+            .collect();
+        inputs
+            .par_chunks(exec.lanes.max(1))
+            .map(|c| sys.evaluate_batch(c, exec))
+            .collect::<Vec<_>>()
+            .into_iter()
+            .flatten()
+            .collect()
     };
+    let all: Vec<&Probe> = probes.iter().collect();
+    let coarse = batch(substeps, &all);
+    let violating: Vec<&Probe> = probes
+        .iter()
+        .zip(&coarse)
+        .filter(|(_, e)| e.margin(sys.eps0()).is_some_and(|m| m > 0.0))
+        .map(|(p, _)| p)
+        .collect();
+    let mut fine = batch(2 * substeps, &violating).into_iter();
+    probes
+        .iter()
+        .zip(coarse)
+        .map(|(p, e1)| {
+            let f = if e1.margin(sys.eps0()).is_some_and(|m| m > 0.0) {
+                fine.next()
+            } else {
+                None
+            };
+            candidate_of(sys, p, ts, substeps, e1, f)
+        })
+        .collect()
+}
+
+/// The candidate from its run at `substeps` and, if that violates, at twice as many.
+fn candidate_of(
+    sys: &dyn TestSystem,
+    p: &Probe,
+    ts: f64,
+    substeps: usize,
+    e1: Eval,
+    fine: Option<Eval>,
+) -> Candidate {
+    let eps0 = sys.eps0();
+    let m1 = e1.margin(eps0);
+    let m2 = fine.as_ref().and_then(|e| e.margin(eps0));
     let difference = match (m1, m2) {
         (Some(a), Some(b)) if a.is_finite() && b.is_finite() => Some((a - b).abs()),
         (Some(a), Some(b)) if a.is_infinite() && b.is_infinite() => Some(0.0),
@@ -652,23 +705,31 @@ pub fn finish(
     rows: Vec<Vec<Row>>,
     progress: &dyn Progress,
 ) -> Vec<DesignReport> {
-    let stage_evals = vs
-        .search
-        .evaluations_per_stage
-        .div_ceil(vs.search.population)
-        * vs.search.population;
-    let per_design =
-        (vs.search.energy_levels.len() * vs.search.segments.len() * stage_evals) as u64;
-    let searching = if vs.search.enabled {
-        designs.iter().filter(|d| d.gamma().is_some()).count() as u64
-    } else {
-        0
-    };
-    progress.phase("worst-case search", searching * per_design);
+    finish_with(designs, vs, nominal, rows, progress, &Exec::detect())
+}
+
+/// [`finish`] with the batches of the search, validation and sensitivity given (the
+/// report does not depend on them).
+pub fn finish_with(
+    designs: &[&dyn TestSystem],
+    vs: &VerifySettings,
+    nominal: &Probe,
+    rows: Vec<Vec<Row>>,
+    progress: &dyn Progress,
+    exec: &Exec,
+) -> Vec<DesignReport> {
+    // The search's exact run count: it starts from the scenario's w and the worst rows.
+    let total: u64 = designs
+        .iter()
+        .zip(&rows)
+        .filter(|(d, _)| vs.search.enabled && d.gamma().is_some())
+        .map(|(d, r)| crate::worst::planned_runs(*d, vs, 1 + vs.search.starts.min(r.len())))
+        .sum();
+    progress.phase("worst-case search", total);
     designs
         .par_iter()
         .zip(rows.into_par_iter())
-        .map(|(sys, rows)| finish_design(*sys, vs, nominal, rows, progress))
+        .map(|(sys, rows)| finish_design(*sys, vs, nominal, rows, progress, exec))
         .collect()
 }
 
@@ -678,6 +739,7 @@ fn finish_design(
     nominal: &Probe,
     mut rows: Vec<Row>,
     progress: &dyn Progress,
+    exec: &Exec,
 ) -> DesignReport {
     let gamma = sys.gamma();
     let (ts, substeps) = sys.sampling();
@@ -699,7 +761,7 @@ fn finish_design(
         let starts: Vec<Probe> = std::iter::once(nominal.clone())
             .chain(worst_probes.iter().take(vs.search.starts).cloned())
             .collect();
-        crate::worst::search(sys, vs, &starts, progress)
+        crate::worst::search_in(sys, vs, &starts, progress, exec)
     });
 
     // Candidates: the scenario's disturbance, the worst Monte-Carlo violations, the
@@ -719,10 +781,7 @@ fn finish_design(
                     .map(|l| l.best_probe(vs.distribution.run_horizon())),
             );
         }
-        candidates = probes
-            .par_iter()
-            .map(|p| validate_candidate(sys, p, ts, substeps))
-            .collect();
+        candidates = validate_candidates(sys, &probes, ts, substeps, exec);
     }
     let witness = candidates
         .iter()
@@ -778,7 +837,7 @@ fn finish_design(
             );
         }
         probes.extend(worst_probes.iter().take(vs.sensitivity.probes).cloned());
-        crate::worst::sensitivity(sys, vs, &probes)
+        crate::worst::sensitivity_in(sys, vs, &probes, exec)
     });
 
     let verdict = match gamma {

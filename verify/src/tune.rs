@@ -33,7 +33,8 @@ use crate::families::{draw, rng_for};
 use crate::mc::{Probe, Progress, VerifySettings, finish, run_samples};
 use crate::report::{DesignReport, Status};
 use crate::sim::Outcome;
-use crate::system::{Eval, TestSystem};
+use crate::lanes::Exec;
+use crate::system::{Eval, EvalInput, TestSystem};
 use rayon::prelude::*;
 use rled_synth::error::SynthError;
 use serde::{Deserialize, Serialize};
@@ -361,21 +362,45 @@ impl Problem<'_> {
             .collect()
     }
 
-    /// Score every design of `xs` on the pool: `xs.len() × pool` runs, in parallel,
-    /// reduced in index order.
+    /// Score every design of `xs` on the pool: `xs.len() × pool` runs, in parallel tasks
+    /// of one design's consecutive pool runs batched in lanes
+    /// ([`TestSystem::evaluate_batch`]), reduced in index order.
     pub fn score_all(&self, xs: &[Vec<f64>], pool: &Pool) -> Vec<Score> {
         let systems: Vec<Option<Box<dyn TestSystem>>> =
             xs.iter().map(|x| self.factory.build(x).ok()).collect();
         let np = pool.probes.len();
-        let evals: Vec<Option<Eval>> = (0..xs.len() * np)
-            .into_par_iter()
-            .map(|k| {
-                let sys = systems[k / np].as_ref()?;
-                let p = &pool.probes[k % np];
-                let (ts, sub) = sys.sampling();
-                Some(sys.evaluate(&p.disturbance, p.payload, ts, sub, p.horizon, false))
+        // Tasks of `lanes` consecutive pool runs of one design, each one batch.
+        let exec = Exec::detect();
+        let lanes = exec.lanes.max(1);
+        let tasks: Vec<(usize, usize)> = (0..xs.len())
+            .filter(|&i| systems[i].is_some())
+            .flat_map(|i| (0..np).step_by(lanes).map(move |k| (i, k)))
+            .collect();
+        let done: Vec<Vec<Eval>> = tasks
+            .par_iter()
+            .map(|&(i, k)| {
+                let sys = systems[i].as_ref().expect("tasks are built designs");
+                let (ts, substeps) = sys.sampling();
+                let inputs: Vec<EvalInput<'_>> = pool.probes[k..(k + lanes).min(np)]
+                    .iter()
+                    .map(|p| EvalInput {
+                        w: &p.disturbance,
+                        payload: p.payload,
+                        ts,
+                        substeps,
+                        horizon: p.horizon,
+                        dissipation: false,
+                    })
+                    .collect();
+                sys.evaluate_batch(&inputs, &exec)
             })
             .collect();
+        let mut evals: Vec<Option<Eval>> = vec![None; xs.len() * np];
+        for (&(i, k), es) in tasks.iter().zip(done) {
+            for (j, e) in es.into_iter().enumerate() {
+                evals[i * np + k + j] = Some(e);
+            }
+        }
         (0..xs.len())
             .map(|i| match &systems[i] {
                 Some(sys) => {

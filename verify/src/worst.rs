@@ -4,10 +4,46 @@
 use crate::cmaes::Cmaes;
 use crate::disturbance::{DisturbanceSpec, Signal};
 use crate::families::{project, rng_for};
-use crate::mc::{Probe, Progress, VerifySettings, validate_candidate};
+use crate::lanes::Exec;
+use crate::mc::{Probe, Progress, VerifySettings, validate_candidates};
 use crate::report::{LevelReport, SearchReport, SensitivityReport, SensitivityRow};
-use crate::system::{Eval, TestSystem};
+use crate::system::{Eval, EvalInput, TestSystem};
 use rayon::prelude::*;
+
+/// Runs of `sys` at one sampling, each `(w, payload)`: tasks of `exec.lanes` consecutive
+/// runs in parallel, each one [`TestSystem::evaluate_batch`]; results in input order, bit
+/// for bit those of `evaluate` one at a time.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn evaluate_all(
+    sys: &dyn TestSystem,
+    runs: &[(DisturbanceSpec, f64)],
+    ts: f64,
+    substeps: usize,
+    horizon: f64,
+    exec: &Exec,
+    progress: &dyn Progress,
+) -> Vec<Eval> {
+    runs.par_chunks(exec.lanes.max(1))
+        .map(|chunk| {
+            progress.checkpoint();
+            let inputs: Vec<EvalInput<'_>> = chunk
+                .iter()
+                .map(|(w, m)| EvalInput {
+                    w,
+                    payload: *m,
+                    ts,
+                    substeps,
+                    horizon,
+                    dissipation: false,
+                })
+                .collect();
+            sys.evaluate_batch(&inputs, exec)
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .flatten()
+        .collect()
+}
 
 /// Decode a search point: `channels × segments` values (scaled to energy `energy` over
 /// `[0, horizon)`), then the payload coordinate in `[0, 1]`.
@@ -77,14 +113,27 @@ pub fn margin_objective(e: &Eval) -> f64 {
     e.margin_signed.unwrap_or(f64::NEG_INFINITY)
 }
 
-/// Search every energy level of `vs.search`, starting from `starts`.
+/// Search every energy level of `vs.search`, starting from `starts`, batched as
+/// [`Exec::detect`] says (the report does not depend on it).
 pub fn search(
     sys: &dyn TestSystem,
     vs: &VerifySettings,
     starts: &[Probe],
     progress: &dyn Progress,
 ) -> SearchReport {
-    search_with(sys, vs, starts, progress, objective)
+    search_in(sys, vs, starts, progress, &Exec::detect())
+}
+
+/// [`search`] with the batches given: each CMA-ES generation and the starting points run
+/// as tasks of `exec.lanes` runs through [`TestSystem::evaluate_batch`].
+pub fn search_in(
+    sys: &dyn TestSystem,
+    vs: &VerifySettings,
+    starts: &[Probe],
+    progress: &dyn Progress,
+    exec: &Exec,
+) -> SearchReport {
+    search_opts(sys, vs, starts, progress, exec, SearchOptions::default())
 }
 
 /// [`search`] with another objective (for measuring objectives against each other).
@@ -95,6 +144,47 @@ pub fn search_with(
     starts: &[Probe],
     progress: &dyn Progress,
     obj: fn(&Eval) -> f64,
+) -> SearchReport {
+    let o = SearchOptions {
+        objective: obj,
+        ..SearchOptions::default()
+    };
+    search_opts(sys, vs, starts, progress, &Exec::detect(), o)
+}
+
+/// The search's variants, for measuring them against each other (the defaults are what
+/// `rled verify` runs).
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy)]
+pub struct SearchOptions {
+    /// The objective maximised.
+    pub objective: fn(&Eval) -> f64,
+    /// CMA-ES with the active (negative) covariance update ([`Cmaes::set_active`]).
+    pub active: bool,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        Self {
+            objective,
+            active: ACTIVE_CMA,
+        }
+    }
+}
+
+/// Whether the search's CMA-ES uses the active covariance update (README, Calibrating
+/// the falsifier: measured on the calibration suite and the arm).
+pub const ACTIVE_CMA: bool = false;
+
+/// [`search`] with every option given.
+#[doc(hidden)]
+pub fn search_opts(
+    sys: &dyn TestSystem,
+    vs: &VerifySettings,
+    starts: &[Probe],
+    progress: &dyn Progress,
+    exec: &Exec,
+    opts: SearchOptions,
 ) -> SearchReport {
     let s = &vs.search;
     let levels: Vec<LevelReport> = s
@@ -109,18 +199,23 @@ pub fn search_with(
                 li as u64,
                 frac * vs.distribution.energy_max,
                 progress,
-                obj,
+                exec,
+                opts,
             )
         })
         .collect();
-    let power = if has_adjoint(sys) {
-        ", the finest stage by power iteration on the adjoint (2 runs per step)"
+    let power = if has_adjoint(sys) && s.segments.len() > 1 {
+        format!(
+            ", the finest stage by power iteration on the adjoint ({} steps of 3 runs: forward, adjoint, scored)",
+            stage_runs(s) / 2
+        )
     } else {
-        ""
+        String::new()
     };
     SearchReport {
         method: format!(
-            "CMA-ES (population {}, state carried across refinements) over piecewise-constant w per joint, segments {:?}, {} runs per stage{}, energies {:?} × energy_max{}; objective gamma_eff",
+            "CMA-ES{} (population {}, state carried across refinements) over piecewise-constant w per joint, segments {:?}, {} runs per stage{}, energies {:?} × energy_max{}; objective gamma_eff",
+            if opts.active { " with active covariance update" } else { "" },
             s.population,
             s.segments,
             stage_runs(s),
@@ -138,6 +233,36 @@ fn has_adjoint(sys: &dyn TestSystem) -> bool {
     let (ts, sub) = sys.sampling();
     sys.normal_map(&vec![1.0; sys.channels()], 1, ts, ts, sub, ts)
         .is_some()
+}
+
+/// The runs [`search`] does on `sys` from `starts` starting points (the scenario's `w`
+/// included): what it reports as `evaluations` and counts on its [`Progress`], so a
+/// front end can announce the exact total. Per energy level: each start scored on the
+/// coarsest and the finest basis, plus a constant; then each refinement stage (a power
+/// iteration step costs 3 runs).
+pub fn planned_runs(sys: &dyn TestSystem, vs: &VerifySettings, starts: usize) -> u64 {
+    let s = &vs.search;
+    let Some(&segs0) = s.segments.first() else {
+        return 0;
+    };
+    let finest = *s.segments.last().unwrap_or(&segs0);
+    let bases = if finest != segs0 { 2 } else { 1 };
+    let power = has_adjoint(sys) && s.segments.len() > 1;
+    let stages: usize = (0..s.segments.len())
+        .map(|si| {
+            if power && si + 1 == s.segments.len() {
+                power_steps(s) * 3
+            } else {
+                stage_runs(s)
+            }
+        })
+        .sum();
+    (s.energy_levels.len() * (starts * bases + 1 + stages)) as u64
+}
+
+/// Power-iteration steps of the finest stage (where the system has an adjoint).
+fn power_steps(s: &crate::mc::SearchSettings) -> usize {
+    stage_runs(s) / 2
 }
 
 /// Runs per refinement stage (whole CMA-ES generations).
@@ -191,8 +316,10 @@ fn level(
     li: u64,
     energy: f64,
     progress: &dyn Progress,
-    obj: fn(&Eval) -> f64,
+    exec: &Exec,
+    opts: SearchOptions,
 ) -> LevelReport {
+    let obj = opts.objective;
     let s = &vs.search;
     let d = &vs.distribution;
     let ch = sys.channels();
@@ -207,6 +334,17 @@ fn level(
         let (w, m) = decode(x, ch, segs, energy, h, pr, fixed);
         let e = sys.evaluate(&w, m, ts, sub, run_h, false);
         (obj(&e), e)
+    };
+    // Several points at once, in lanes: `(objective, evaluation)` in order.
+    let eval_all = |xs: &[(&[f64], usize)]| -> Vec<(f64, Eval)> {
+        let runs: Vec<(DisturbanceSpec, f64)> = xs
+            .iter()
+            .map(|(x, segs)| decode(x, ch, *segs, energy, h, pr, fixed))
+            .collect();
+        evaluate_all(sys, &runs, ts, sub, run_h, exec, progress)
+            .into_iter()
+            .map(|e| (obj(&e), e))
+            .collect()
     };
     let mut evaluations = 0u64;
     let segs0 = s.segments.first().copied().unwrap_or(4);
@@ -240,8 +378,13 @@ fn level(
         c.push(1.0);
     }
     x0s.push(("constant".into(), c, segs0));
-    let scored: Vec<(f64, Eval)> = x0s.par_iter().map(|(_, x, g)| eval(x, *g)).collect();
+    let scored = eval_all(
+        &x0s.iter()
+            .map(|(_, x, g)| (x.as_slice(), *g))
+            .collect::<Vec<_>>(),
+    );
     evaluations += x0s.len() as u64;
+    progress.inc(x0s.len() as u64);
     let bi = (0..scored.len())
         .max_by(|&a, &b| scored[a].0.total_cmp(&scored[b].0).then(b.cmp(&a)))
         .unwrap_or(0);
@@ -261,9 +404,11 @@ fn level(
     for (si, &segs) in s.segments.iter().enumerate() {
         let last = si + 1 == s.segments.len();
         if power && last && s.segments.len() > 1 {
-            // The finest stage by power iteration from the best point (linear systems).
-            let steps = runs / 2;
+            // The finest stage by power iteration from the best point (linear systems):
+            // per step the forward and adjoint runs of `normal_map`, then the scored run.
+            let steps = power_steps(s);
             let mut x = regrid(&best.x, ch, best.segs, segs);
+            let mut done = 0;
             for _ in 0..steps {
                 let vals = &x[..ch * segs];
                 let Some(y) = sys.normal_map(vals, segs, h, ts, sub, run_h) else {
@@ -279,9 +424,13 @@ fn level(
                     .for_each(|(a, b)| *a = b / rms);
                 let (f, e) = eval(&x, segs);
                 best.offer(f, &e, &x, segs);
+                done += 1;
+                progress.inc(3);
             }
-            evaluations += runs as u64;
-            progress.inc(runs as u64);
+            evaluations += 3 * done as u64;
+            // A step that stopped early (a diverged run, a vanishing input) leaves work
+            // undone: counted as done, so that the bar ends at the announced total.
+            progress.inc(3 * (steps - done) as u64);
             stages.push((segs, best.e.eps0_required.unwrap_or(0.0)));
             continue;
         }
@@ -293,14 +442,16 @@ fn level(
             Some(prev) => prev,
             None => {
                 let m = regrid(&best.x, ch, best.segs, segs);
-                Cmaes::new(m, 0.3, Some(s.population))
+                let mut es = Cmaes::new(m, 0.3, Some(s.population));
+                es.set_active(opts.active);
+                es
             }
         };
         es_segs = segs;
         cur.set_mean(&regrid(&best.x, ch, best.segs, segs));
         for _ in 0..gens {
             let xs = cur.ask(&mut rng);
-            let fs: Vec<(f64, Eval)> = xs.par_iter().map(|x| eval(x, segs)).collect();
+            let fs = eval_all(&xs.iter().map(|x| (x.as_slice(), segs)).collect::<Vec<_>>());
             evaluations += xs.len() as u64;
             progress.inc(xs.len() as u64);
             for (x, f) in xs.iter().zip(&fs) {
@@ -337,12 +488,15 @@ fn sys_stream(sys: &dyn TestSystem, level: u64) -> u64 {
     h ^ level.wrapping_mul(0x9e37_79b9_7f4a_7c15)
 }
 
-fn test_at(sys: &dyn TestSystem, probes: &[Probe], ts: f64, bisection: bool) -> SensitivityRow {
+fn test_at(
+    sys: &dyn TestSystem,
+    probes: &[Probe],
+    ts: f64,
+    bisection: bool,
+    exec: &Exec,
+) -> SensitivityRow {
     let sub = sys.sampling().1;
-    let cs: Vec<_> = probes
-        .par_iter()
-        .map(|p| validate_candidate(sys, p, ts, sub))
-        .collect();
+    let cs = validate_candidates(sys, probes, ts, sub, exec);
     let diverged = cs
         .iter()
         .any(|c| c.margin.is_none() && c.outcome == crate::sim::Outcome::Diverged);
@@ -368,29 +522,48 @@ fn test_at(sys: &dyn TestSystem, probes: &[Probe], ts: f64, bisection: bool) -> 
 
 /// Samples `0 … sensitivity.samples − 1` of the distribution at sampling period `ts`:
 /// `(N, k)` with `k` the runs that violate the spec (a diverged run violates).
-fn monte_carlo_at(sys: &dyn TestSystem, vs: &VerifySettings, ts: f64) -> (u64, u64) {
+fn monte_carlo_at(sys: &dyn TestSystem, vs: &VerifySettings, ts: f64, exec: &Exec) -> (u64, u64) {
     let d = &vs.distribution;
     let horizon = d.run_horizon();
     let sub = sys.sampling().1;
     let n = vs.sensitivity.samples;
-    let k = (0..n)
+    let samples: Vec<_> = (0..n)
         .into_par_iter()
-        .map(|i| {
-            let s = crate::families::draw(d, vs.seed, i, sys.channels());
-            let e = sys.evaluate(&s.disturbance, s.payload, ts, sub, horizon, false);
-            crate::mc::row_of(&s, &e, sys.eps0(), sys.gamma()).violation == Some(true)
+        .map(|i| crate::families::draw(d, vs.seed, i, sys.channels()))
+        .collect();
+    let runs: Vec<(DisturbanceSpec, f64)> = samples
+        .iter()
+        .map(|s| (s.disturbance.clone(), s.payload))
+        .collect();
+    let evals = evaluate_all(sys, &runs, ts, sub, horizon, exec, &crate::mc::Silent);
+    let k = samples
+        .iter()
+        .zip(&evals)
+        .filter(|(s, e)| {
+            crate::mc::row_of(s, e, sys.eps0(), sys.gamma()).violation == Some(true)
         })
-        .filter(|v| *v)
         .count() as u64;
     (n, k)
 }
 
 /// The probe set at each `ts` of the list, and the largest not-falsified `ts` in
 /// `[ts_min, ts_max]` by bisection in log `ts` (assuming falsification is monotone in `ts`).
+/// Batched as [`Exec::detect`] says (the report does not depend on it).
 pub fn sensitivity(
     sys: &dyn TestSystem,
     vs: &VerifySettings,
     probes: &[Probe],
+) -> SensitivityReport {
+    sensitivity_in(sys, vs, probes, &Exec::detect())
+}
+
+/// [`sensitivity`] with the batches given: the probes and the Monte-Carlo re-runs at
+/// each `ts` through [`TestSystem::evaluate_batch`], `exec.lanes` runs per task.
+pub fn sensitivity_in(
+    sys: &dyn TestSystem,
+    vs: &VerifySettings,
+    probes: &[Probe],
+    exec: &Exec,
 ) -> SensitivityReport {
     let t = &vs.sensitivity;
     let mut rows: Vec<SensitivityRow> = Vec::new();
@@ -398,7 +571,7 @@ pub fn sensitivity(
         if let Some(r) = rows.iter().find(|r| r.ts == ts) {
             return r.falsified;
         }
-        let r = test_at(sys, probes, ts, bis);
+        let r = test_at(sys, probes, ts, bis, exec);
         let f = r.falsified;
         rows.push(r);
         f
@@ -406,7 +579,7 @@ pub fn sensitivity(
     for &ts in &t.ts {
         at(ts, false, &mut rows);
         if t.samples > 0 && sys.gamma().is_some() {
-            let (n, k) = monte_carlo_at(sys, vs, ts);
+            let (n, k) = monte_carlo_at(sys, vs, ts, exec);
             if let Some(r) = rows.iter_mut().find(|r| r.ts == ts) {
                 r.mc_samples = Some(n);
                 r.mc_violations = Some(k);
