@@ -273,6 +273,22 @@ pub fn replay_scenario(
     Ok(r)
 }
 
+/// A `[system]` scenario's one run, as `rled simulate` replays it (validating it
+/// first): the system at `[controller] gamma` (which a witness file sets to the design's
+/// γ) with the scenario's `w`, sampling, horizon and `simulation.eps0`, through the code
+/// `rled verify` evaluates it with. `None` for an arm scenario.
+pub fn run_system(s: &Scenario) -> anyhow::Result<Option<rled_verify::LtiRun>> {
+    let Some(spec) = &s.system else {
+        return Ok(None);
+    };
+    s.validate()?;
+    let mut l = spec.build()?;
+    l.gamma = Some(s.gains.gamma);
+    l.eps0 = s.simulation.eps0.unwrap_or(0.0);
+    let sim = &s.simulation;
+    Ok(Some(l.replay(&nominal(s).disturbance, sim.ts, sim.substeps, sim.horizon)))
+}
+
 /// Run the scenario's closed loop once (validating it first).
 pub fn run_scenario(s: &Scenario, opts: RunOptions) -> anyhow::Result<(RunSummary, Option<Trace>)> {
     s.validate()?;

@@ -56,6 +56,15 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     let mut budget = crate::budget::Budget::new("simulate", args.force_large);
     crate::budget::simulation(&mut budget, &s, args.out.is_some())?;
     budget.finish("simulation")?;
+    if let Some(r) = crate::app::run_system(&s)? {
+        // A `[system]` scenario: its figures only (no trace).
+        if let Some(dir) = &args.out {
+            write_all_atomic(dir, &[("summary.json", json_bytes(&r)?)])?;
+        }
+        let text = if args.json { String::from_utf8(json_bytes(&r)?)? } else { r.human() };
+        print!("{text}");
+        return Ok(ExitCode::SUCCESS);
+    }
     let opts = RunOptions {
         trace: args.out.is_some(),
         dissipation: args.dissipation,

@@ -19,7 +19,7 @@ pub mod worst;
 pub use disturbance::{Disturbance, DisturbanceSpec, Signal};
 pub use families::{Distribution, Family};
 pub use lanes::{Exec, Isa};
-pub use lti::{Lti, hinf_norm, window_optimum};
+pub use lti::{Lti, LtiRun, hinf_norm, window_optimum};
 pub use mc::{
     Probe, Progress, RowsKept, Silent, VerifySettings, finish, finish_with, run_samples,
     run_samples_with,

@@ -144,11 +144,77 @@ impl Lti {
         substeps: usize,
         horizon: f64,
         record: Option<&mut Vec<f64>>,
-    ) -> Eval {
+    ) -> (Eval, f64) {
         let Ok(dist) = w.build::<M>() else {
-            return diverged();
+            return (diverged(), f64::NAN);
         };
         run_dyn(self, dist.as_ref(), ts, substeps, horizon, record)
+    }
+}
+
+/// One run of an [`Lti`] system ([`Lti::replay`]), as `rled simulate` reports it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LtiRun {
+    /// The system's name.
+    pub system: String,
+    /// The claimed `γ` (`None`: nothing to test).
+    pub gamma: Option<f64>,
+    /// `ε0` of the spec.
+    pub eps0: f64,
+    /// Sampling period, s.
+    pub ts: f64,
+    /// RK4 steps per period.
+    pub substeps: usize,
+    /// Simulated time, s.
+    pub horizon: f64,
+    /// `completed` or `diverged`.
+    pub outcome: Outcome,
+    /// `‖z‖_T` at the horizon (`None` if diverged).
+    pub z_norm: Option<f64>,
+    /// `‖w‖_T` at the horizon (`None` if diverged).
+    pub w_norm: Option<f64>,
+    /// `‖z‖_T / ‖w‖_T` at the horizon.
+    pub ratio: Option<f64>,
+    /// The gain `rled verify` reports: `max_T (‖z‖_T − ε0)⁺ / ‖w‖_T`.
+    pub gamma_eff: f64,
+    /// `max_T (‖z‖_T − γ‖w‖_T)⁺` (`None` without a `γ`).
+    pub eps0_required: Option<f64>,
+    /// Time of the worst prefix, s.
+    pub worst_t: f64,
+    /// Whether `‖z‖_T ≤ γ‖w‖_T + ε0` for all `T` (`None` without a `γ`).
+    pub spec_holds: Option<bool>,
+}
+
+impl LtiRun {
+    /// A short human-readable summary (as `rled simulate` prints it).
+    pub fn human(&self) -> String {
+        let g = self
+            .gamma
+            .map_or("none".into(), rled_synth::error::num);
+        let opt = |x: Option<f64>| x.map_or("n/a".into(), |v| format!("{v:.6e}"));
+        let mut o = format!(
+            "{} (γ = {g}), ts = {} s, {} substeps, horizon {} s: {:?}\n",
+            self.system,
+            rled_synth::error::num(self.ts),
+            self.substeps,
+            rled_synth::error::num(self.horizon),
+            self.outcome
+        );
+        o += &format!(
+            "  ‖z‖_T = {}   ‖w‖_T = {}   ratio = {}   gain γ_eff = {:.6e}\n",
+            opt(self.z_norm),
+            opt(self.w_norm),
+            opt(self.ratio),
+            self.gamma_eff
+        );
+        if let (Some(req), Some(holds)) = (self.eps0_required, self.spec_holds) {
+            o += &format!(
+                "  ε0 = {:.4e}   ε0 required = {req:.6e}   ‖z‖_T ≤ γ‖w‖_T + ε0 for all T: {}\n",
+                self.eps0,
+                if holds { "holds" } else { "FAILS" }
+            );
+        }
+        o
     }
 }
 
@@ -161,7 +227,7 @@ fn run_dyn<const M: usize>(
     substeps: usize,
     horizon: f64,
     mut record: Option<&mut Vec<f64>>,
-) -> Eval {
+) -> (Eval, f64) {
     let n = sys.a.nrows();
     let p = sys.c.nrows();
     let h = ts / substeps as f64;
@@ -241,7 +307,7 @@ fn run_dyn<const M: usize>(
             zz += h / 6.0 * (q1 + 2.0 * (q2 + q3) + q4);
             ww += h / 6.0 * (r1 + 2.0 * (r2 + r3) + r4);
             if !x.iter().all(|v| v.is_finite() && v.abs() < 1e12) {
-                return diverged();
+                return (diverged(), f64::NAN);
             }
             if let Some(r) = record.as_deref_mut() {
                 // z at t1 (w from the right-hand end of the substep).
@@ -269,7 +335,7 @@ fn run_dyn<const M: usize>(
         }
     }
     let (zn, wn) = (zz.max(0.0).sqrt(), ww.max(0.0).sqrt());
-    Eval {
+    let e = Eval {
         outcome: Outcome::Completed,
         ratio: (wn > 0.0).then(|| zn / wn),
         eps0_required: gamma.map(|_| req),
@@ -279,7 +345,8 @@ fn run_dyn<const M: usize>(
         peak_voltage: Vec::new(),
         w_norm: wn,
         dissipation: None,
-    }
+    };
+    (e, zn)
 }
 
 macro_rules! with_channels {
@@ -302,8 +369,34 @@ fn run_m<const M: usize>(
     sub: usize,
     horizon: f64,
     rec: Option<&mut Vec<f64>>,
-) -> Eval {
+) -> (Eval, f64) {
     s.run::<M>(w, ts, sub, horizon, rec)
+}
+
+impl Lti {
+    /// One run with disturbance `w` (what [`TestSystem::evaluate`] computes, with `‖z‖_T`
+    /// too): `rled simulate` of a `[system]` scenario, so that a witness replays the
+    /// figures `rled verify` states for it bit for bit.
+    pub fn replay(&self, w: &DisturbanceSpec, ts: f64, substeps: usize, horizon: f64) -> LtiRun {
+        let (e, zn) = with_channels!(self.b.ncols(), run_m, self, w, ts, substeps, horizon, None);
+        let completed = e.outcome == Outcome::Completed;
+        LtiRun {
+            system: self.name.clone(),
+            gamma: self.gamma,
+            eps0: self.eps0,
+            ts,
+            substeps,
+            horizon,
+            outcome: e.outcome,
+            z_norm: completed.then_some(zn),
+            w_norm: completed.then_some(e.w_norm),
+            ratio: e.ratio,
+            gamma_eff: e.gamma_eff,
+            eps0_required: e.eps0_required,
+            worst_t: e.worst_t,
+            spec_holds: e.margin(self.eps0).map(|m| m <= 0.0),
+        }
+    }
 }
 
 impl TestSystem for Lti {
@@ -331,7 +424,7 @@ impl TestSystem for Lti {
         horizon: f64,
         _dissipation: bool,
     ) -> Eval {
-        with_channels!(self.b.ncols(), run_m, self, w, ts, substeps, horizon, None)
+        with_channels!(self.b.ncols(), run_m, self, w, ts, substeps, horizon, None).0
     }
 
     /// `Mᵀ M v` for the map `M` from piecewise-constant `w` (values `v`, channel-major,
@@ -364,7 +457,7 @@ impl TestSystem for Lti {
                 .collect(),
         };
         let mut z = Vec::new();
-        let e = with_channels!(m, run_m, self, &w, ts, substeps, horizon, Some(&mut z));
+        let e = with_channels!(m, run_m, self, &w, ts, substeps, horizon, Some(&mut z)).0;
         if e.outcome == Outcome::Diverged {
             return None;
         }

@@ -265,3 +265,61 @@ fn gamma_eff_objective_climbs_at_least_as_far_as_the_signed_margin() {
         assert!(g >= m, "ζ {zeta}: {g} vs {m}");
     }
 }
+
+/// A measurement (ignored by default): the default search with the plain and the active
+/// CMA-ES covariance update on every system of the suite (γ = 0.9 × optimum, starts as
+/// `rled verify` picks them from 100 Monte-Carlo samples), with and without the adjoint's
+/// power iteration. README (Calibrating the falsifier) states the numbers.
+/// `cargo test --release -p rled-verify --test calibration -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn plain_and_active_cma_on_the_suite() {
+    use rled_verify::lanes::Exec;
+    use rled_verify::worst::{SearchOptions, search_opts};
+    let vs = settings(100);
+    let d = &vs.distribution;
+    for sys in suite() {
+        let opt = sys.window_optimum(64, d.horizon, d.run_horizon());
+        let s = with(sys.clone(), 0.9 * opt);
+        let designs: [&dyn TestSystem; 1] = [&s];
+        let idx: Vec<u64> = (0..vs.samples).collect();
+        let rows = run_samples(&designs, &vs, &idx, &Silent).remove(0);
+        let mut order: Vec<usize> = (0..rows.len()).collect();
+        order.sort_by(|&a, &b| {
+            rows[b]
+                .gamma_eff
+                .total_cmp(&rows[a].gamma_eff)
+                .then(rows[a].index.cmp(&rows[b].index))
+        });
+        let mut starts = vec![nominal()];
+        for &i in order.iter().take(vs.search.starts) {
+            let x = rled_verify::families::draw(d, vs.seed, rows[i].index, 1.max(s.channels()));
+            starts.push(Probe {
+                source: format!("monte-carlo sample {}", rows[i].index),
+                disturbance: x.disturbance,
+                payload: x.payload,
+                horizon: d.run_horizon(),
+            });
+        }
+        let best = |sys: &dyn TestSystem, active: bool| {
+            let o = SearchOptions {
+                active,
+                ..SearchOptions::default()
+            };
+            search_opts(sys, &vs, &starts, &Silent, &Exec::detect(), o)
+                .levels
+                .iter()
+                .map(|l| l.best_gamma_eff)
+                .fold(0.0, f64::max)
+        };
+        let na = NoAdjoint(s.clone());
+        eprintln!(
+            "{}: optimum {opt:.4}; with power iteration: plain {:.4}, active {:.4}; CMA-ES alone: plain {:.4}, active {:.4}",
+            sys.name,
+            best(&s, false),
+            best(&s, true),
+            best(&na, false),
+            best(&na, true)
+        );
+    }
+}
