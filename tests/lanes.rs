@@ -1,5 +1,7 @@
 //! `rled verify` gives the same report bytes whatever the SIMD lane width (`--lanes`) and
-//! the instruction set dispatched (`RLED_SIMD=baseline` caps it at the build's baseline).
+//! the instruction set dispatched (`RLED_SIMD=baseline` caps it at the build's baseline):
+//! the Monte-Carlo samples, and the search's generations, the validation and the
+//! sensitivity re-runs, which `--lanes` batches too.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -20,7 +22,9 @@ fn tmpdir(name: &str) -> PathBuf {
     d
 }
 
-/// Small budgets: 3 s runs, 13 samples (not a multiple of a width), every row kept.
+/// Small budgets: 3 s runs, 13 samples (not a multiple of a width), every row kept; a
+/// search of two refinements with generations of 6 (a full and a partial batch at 4 and 8
+/// lanes), sensitivity with 5 re-runs per ts.
 const SMALL: &str = r#"
 [simulation]
 horizon = 3.0
@@ -38,9 +42,9 @@ tail = 0.5
 
 [verify.search]
 energy_levels = [1.0]
-segments = [4]
+segments = [4, 8]
 evaluations_per_stage = 6
-population = 3
+population = 6
 starts = 1
 
 [verify.sensitivity]
@@ -49,7 +53,7 @@ ts_min = 0.0005
 ts_max = 0.002
 bisection_steps = 1
 probes = 1
-samples = 4
+samples = 5
 "#;
 
 #[test]

@@ -71,25 +71,29 @@ fn a_witness_replays_through_simulate_with_the_gain_verify_states() {
     );
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
     let w = &report["designs"][0]["verdict"]["witness"];
-    let stated = w["gamma_eff"].as_f64().expect("the witness states its gain");
-    assert!(stated > 2.0, "a witness of γ = 2 has a gain above 2: {stated}");
+    let stated = w["gamma_eff"]
+        .as_f64()
+        .expect("the witness states its gain");
+    assert!(
+        stated > 2.0,
+        "a witness of γ = 2 has a gain above 2: {stated}"
+    );
     let files: Vec<PathBuf> = std::fs::read_dir(&wdir)
         .unwrap()
         .map(|e| e.unwrap().path())
         .collect();
     assert_eq!(files.len(), 1, "{files:?}");
     let o = rled(&["simulate", "--config", files[0].to_str().unwrap(), "--json"]);
-    assert!(
-        o.status.success(),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let run: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(run["gamma_eff"].as_f64(), Some(stated), "{run}");
     assert_eq!(run["eps0_required"], w["eps0_required"], "{run}");
     assert_eq!(run["spec_holds"], serde_json::Value::Bool(false));
     // ‖z‖_T and ‖w‖_T are reported, and their ratio is the ratio reported.
-    let (z, wn) = (run["z_norm"].as_f64().unwrap(), run["w_norm"].as_f64().unwrap());
+    let (z, wn) = (
+        run["z_norm"].as_f64().unwrap(),
+        run["w_norm"].as_f64().unwrap(),
+    );
     assert_eq!(run["ratio"].as_f64(), Some(z / wn));
     // The human summary names the three figures.
     let o = rled(&["simulate", "--config", files[0].to_str().unwrap()]);

@@ -39,7 +39,11 @@ fn plain_and_active_cma_on_the_arm() {
                 rows[i].gamma_eff
             }
         };
-        order.sort_by(|&a, &b| key(b).total_cmp(&key(a)).then(rows[a].index.cmp(&rows[b].index)));
+        order.sort_by(|&a, &b| {
+            key(b)
+                .total_cmp(&key(a))
+                .then(rows[a].index.cmp(&rows[b].index))
+        });
         let mut starts = vec![nominal.clone()];
         for &i in order.iter().take(vs.search.starts) {
             let d = draw(&vs.distribution, vs.seed, rows[i].index, sys.channels());

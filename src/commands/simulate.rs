@@ -61,7 +61,11 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
         if let Some(dir) = &args.out {
             write_all_atomic(dir, &[("summary.json", json_bytes(&r)?)])?;
         }
-        let text = if args.json { String::from_utf8(json_bytes(&r)?)? } else { r.human() };
+        let text = if args.json {
+            String::from_utf8(json_bytes(&r)?)?
+        } else {
+            r.human()
+        };
         print!("{text}");
         return Ok(ExitCode::SUCCESS);
     }

@@ -86,7 +86,13 @@ impl Cmaes {
             .min((1.0 - c1 - cmu) / (nf * cmu));
         let neg_weights: Vec<f64> = neg_raw
             .iter()
-            .map(|w| if neg_sum > 0.0 { alpha * w / neg_sum } else { 0.0 })
+            .map(|w| {
+                if neg_sum > 0.0 {
+                    alpha * w / neg_sum
+                } else {
+                    0.0
+                }
+            })
             .collect();
         let chin = nf.sqrt() * (1.0 - 1.0 / (4.0 * nf) + 1.0 / (21.0 * nf * nf));
         Self {

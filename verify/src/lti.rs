@@ -188,9 +188,7 @@ pub struct LtiRun {
 impl LtiRun {
     /// A short human-readable summary (as `rled simulate` prints it).
     pub fn human(&self) -> String {
-        let g = self
-            .gamma
-            .map_or("none".into(), rled_synth::error::num);
+        let g = self.gamma.map_or("none".into(), rled_synth::error::num);
         let opt = |x: Option<f64>| x.map_or("n/a".into(), |v| format!("{v:.6e}"));
         let mut o = format!(
             "{} (γ = {g}), ts = {} s, {} substeps, horizon {} s: {:?}\n",

@@ -445,7 +445,14 @@ pub struct Probe {
 pub fn validate_candidate(sys: &dyn TestSystem, p: &Probe, ts: f64, substeps: usize) -> Candidate {
     let e1 = sys.evaluate(&p.disturbance, p.payload, ts, substeps, p.horizon, false);
     let fine = (e1.margin(sys.eps0()).is_some_and(|m| m > 0.0)).then(|| {
-        sys.evaluate(&p.disturbance, p.payload, ts, 2 * substeps, p.horizon, false)
+        sys.evaluate(
+            &p.disturbance,
+            p.payload,
+            ts,
+            2 * substeps,
+            p.horizon,
+            false,
+        )
     });
     candidate_of(sys, p, ts, substeps, e1, fine)
 }

@@ -30,10 +30,10 @@
 
 use crate::cmaes::Cmaes;
 use crate::families::{draw, rng_for};
+use crate::lanes::Exec;
 use crate::mc::{Probe, Progress, VerifySettings, finish, run_samples};
 use crate::report::{DesignReport, Status};
 use crate::sim::Outcome;
-use crate::lanes::Exec;
 use crate::system::{Eval, EvalInput, TestSystem};
 use rayon::prelude::*;
 use rled_synth::error::SynthError;

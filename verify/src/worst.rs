@@ -215,7 +215,11 @@ pub fn search_opts(
     SearchReport {
         method: format!(
             "CMA-ES{} (population {}, state carried across refinements) over piecewise-constant w per joint, segments {:?}, {} runs per stage{}, energies {:?} × energy_max{}; objective gamma_eff",
-            if opts.active { " with active covariance update" } else { "" },
+            if opts.active {
+                " with active covariance update"
+            } else {
+                ""
+            },
             s.population,
             s.segments,
             stage_runs(s),
@@ -539,9 +543,7 @@ fn monte_carlo_at(sys: &dyn TestSystem, vs: &VerifySettings, ts: f64, exec: &Exe
     let k = samples
         .iter()
         .zip(&evals)
-        .filter(|(s, e)| {
-            crate::mc::row_of(s, e, sys.eps0(), sys.gamma()).violation == Some(true)
-        })
+        .filter(|(s, e)| crate::mc::row_of(s, e, sys.eps0(), sys.gamma()).violation == Some(true))
         .count() as u64;
     (n, k)
 }

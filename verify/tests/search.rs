@@ -13,7 +13,10 @@ use rled_verify::{
 };
 use std::sync::Mutex;
 
-fn arm(kind: ControllerKind, gamma: f64) -> ArmSystem<TwoLinkHorizontal, rled_synth::Sinusoid<2>, 2, 5> {
+fn arm(
+    kind: ControllerKind,
+    gamma: f64,
+) -> ArmSystem<TwoLinkHorizontal, rled_synth::Sinusoid<2>, 2, 5> {
     let mut gains = paper::gains();
     gains.gamma = gamma;
     ArmSystem {
@@ -101,7 +104,12 @@ impl Progress for Counting {
         self.phases.lock().unwrap().push((name.into(), total, 0));
     }
     fn inc(&self, n: u64) {
-        self.phases.lock().unwrap().last_mut().expect("inc before a phase").2 += n;
+        self.phases
+            .lock()
+            .unwrap()
+            .last_mut()
+            .expect("inc before a phase")
+            .2 += n;
     }
 }
 
@@ -169,7 +177,10 @@ fn lti_search_progress_ends_at_its_total() {
 #[test]
 fn search_and_sensitivity_do_not_depend_on_lanes() {
     let vs = settings();
-    let (rbl, ral) = (arm(ControllerKind::Rbl, 0.3), arm(ControllerKind::Ral, 0.15));
+    let (rbl, ral) = (
+        arm(ControllerKind::Rbl, 0.3),
+        arm(ControllerKind::Ral, 0.15),
+    );
     let designs: [&dyn TestSystem; 2] = [&rbl, &ral];
     let idx: Vec<u64> = (0..vs.samples).collect();
     let rows = run_samples(&designs, &vs, &idx, &rled_verify::Silent);
