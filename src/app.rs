@@ -286,12 +286,9 @@ pub fn run_system(s: &Scenario) -> anyhow::Result<Option<rled_verify::LtiRun>> {
     l.gamma = Some(s.gains.gamma);
     l.eps0 = s.simulation.eps0.unwrap_or(0.0);
     let sim = &s.simulation;
-    Ok(Some(l.replay(
-        &nominal(s).disturbance,
-        sim.ts,
-        sim.substeps,
-        sim.horizon,
-    )))
+    let w = nominal(s).disturbance;
+    l.check_disturbance(&w)?;
+    Ok(Some(l.replay(&w, sim.ts, sim.substeps, sim.horizon)))
 }
 
 /// Run the scenario's closed loop once (validating it first).

@@ -648,7 +648,10 @@ impl Scenario {
         self.trajectory_bounded()?;
         self.gains.validate(P)?;
         gamma_bounded("gains.gamma", self.gains.gamma)?;
-        self.disturbance.build::<N>()?;
+        // A `[system]` scenario's w has the system's channels (checked by `app`).
+        if self.system.is_none() {
+            self.disturbance.build::<N>()?;
+        }
         disturbance_bounded(&self.disturbance)?;
         self.simulation.validate(N)?;
         Ok(())

@@ -371,7 +371,16 @@ fn run_m<const M: usize>(
     s.run::<M>(w, ts, sub, horizon, rec)
 }
 
+fn check_m<const M: usize>(w: &DisturbanceSpec) -> Result<(), SynthError> {
+    w.build::<M>().map(|_| ())
+}
+
 impl Lti {
+    /// Whether `w` has this system's channels and builds (the error names the field).
+    pub fn check_disturbance(&self, w: &DisturbanceSpec) -> Result<(), SynthError> {
+        with_channels!(self.b.ncols(), check_m, w)
+    }
+
     /// One run with disturbance `w` (what [`TestSystem::evaluate`] computes, with `‖z‖_T`
     /// too): `rled simulate` of a `[system]` scenario, so that a witness replays the
     /// figures `rled verify` states for it bit for bit.
