@@ -196,8 +196,7 @@ pub fn search_opts(
                 sys,
                 vs,
                 starts,
-                li as u64,
-                frac * vs.distribution.energy_max,
+                (li as u64, frac * vs.distribution.energy_max),
                 progress,
                 exec,
                 opts,
@@ -313,12 +312,12 @@ impl Best {
     }
 }
 
+/// One energy level's search: `(li, energy)` is the level's index and its energy, N²m²s.
 fn level(
     sys: &dyn TestSystem,
     vs: &VerifySettings,
     starts: &[Probe],
-    li: u64,
-    energy: f64,
+    (li, energy): (u64, f64),
     progress: &dyn Progress,
     exec: &Exec,
     opts: SearchOptions,
