@@ -328,6 +328,10 @@ fn simulate<'py>(
         let mut budget = Budget::new("simulate", force_large);
         rled::budget::simulation(&mut budget, &s, trace)?;
         watch.budget(&budget, "simulation")?;
+        if let Some(r) = rled::app::run_system(&s)? {
+            // A `[system]` scenario: its summary only, as `rled simulate` gives it.
+            return Ok((String::from_utf8(json_bytes(&r)?)?, Vec::new(), Vec::new()));
+        }
         let (summary, t) = rled::app::run_scenario(&s, RunOptions { trace, dissipation })?;
         let (columns, data) = match t {
             Some(t) => {

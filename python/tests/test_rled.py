@@ -247,3 +247,20 @@ def test_reproduce_writes_what_the_cli_writes(binary, tmp_path):
     assert claims and {c["ts"] for c in claims} == {1e-3, 1e-4}
     assert all(isinstance(c["holds"], bool) for c in claims)
     assert "<table>" in py._repr_html_()
+
+
+def test_a_system_scenario_simulates_as_the_cli_does(binary, tmp_path):
+    # `[system] kind = "lti"` (examples/lti.toml: π²/(s² + 0.4πs + π²), H∞ norm
+    # 1/(2ζ√(1 − ζ²)) = 2.5516) driven at its resonance, 0.5 Hz: the summary of one run,
+    # no trace, the same bytes as the CLI's.
+    cfg = tmp_path / "lti.toml"
+    cfg.write_text(
+        (ROOT / "examples" / "lti.toml").read_text()
+        + '\n[disturbance]\nkind = "sinusoid"\namplitude = [1.0]\nfrequency_hz = [0.5]\nphase = [0.0]\n'
+    )
+    cli("simulate", "--config", str(cfg), "--out", str(tmp_path / "out"))
+    r = rled.simulate(rled.Scenario.from_toml(cfg))
+    assert r.summary_json == (tmp_path / "out" / "summary.json").read_text()
+    assert r.trace is None
+    # From rest, no input's truncated gain exceeds the H∞ norm.
+    assert 1.0 < r.summary["ratio"] <= 2.5516 * 1.001
