@@ -589,12 +589,13 @@ def reproduce(
 ) -> ReproduceResult:
     """The paper's §5 regenerated (``rled reproduce``): the bounds, the §5 runs at 1 ms and
     0.1 ms, a γ sweep, a verify pass, the claims, figures and page. Without a scenario, the
-    built-in one (the paper's words on the page); ``source`` names another scenario on the
-    page. ``quick`` is the reduced budget. With ``out_dir``, writes every file there."""
+    built-in one (the paper's words on the page, also for a scenario equal to it);
+    ``source`` names another scenario on the page (default ``<rled.Scenario from Python>``). ``quick`` is the reduced budget. With ``out_dir``, writes every file there."""
     sc = scenario or Scenario.default()
     out = None if out_dir is None else _os.fspath(out_dir)
-    if scenario is not None and source is None:
-        source = "a Python scenario"
+    if source is None and sc.to_dict() != Scenario.default().to_dict():
+        # The page names a scenario file; this one came from Python.
+        source = "<rled.Scenario from Python>"
     text, files = _rled.reproduce(sc._s, quick, source, out, threads, progress, force_large)
     return ReproduceResult(text, {name: bytes(b) for name, b in files})
 
