@@ -260,6 +260,56 @@ pub trait Arm<const N: usize, const P: usize>: Clone + Send + Sync + std::fmt::D
         solve_spd(&t.m, &rhs)
     }
 
+    /// [`Arm::torque_terms`] for `T::WIDTH` samples at once: lane `i` is bit for bit the
+    /// scalar call on lane `i`'s inputs. The default makes one scalar call per lane; the
+    /// closed forms override it with lane arithmetic.
+    #[inline(always)]
+    fn torque_terms_lanes<T: Lane>(
+        &self,
+        a: &LVec<T, P>,
+        q: &LVec<T, N>,
+        qd: &LVec<T, N>,
+        phi: &LVec<T, N>,
+        psi: &LVec<T, N>,
+    ) -> LVec<T, N> {
+        let mut out = LVec::<T, N>::zeros();
+        for i in 0..T::WIDTH {
+            let t = self.torque_terms(
+                &a.lane(i),
+                &q.lane(i),
+                &qd.lane(i),
+                &phi.lane(i),
+                &psi.lane(i),
+            );
+            out.set_lane(i, &t);
+        }
+        out
+    }
+
+    /// `(Φ a, Φᵀ y)` with `Φ = Φ(θ, θ̇, φ, ψ)` ([`Arm::regressor`]) for `T::WIDTH` samples at
+    /// once, each product in nalgebra's order (`Φ * a`, `Φ.transpose() * y`): what RAL needs
+    /// of the regressor, without forming it per lane. Lane `i` is bit for bit the scalar
+    /// products on lane `i`'s inputs; the default makes one scalar call per lane.
+    #[inline(always)]
+    fn regressor_products_lanes<T: Lane>(
+        &self,
+        q: &LVec<T, N>,
+        qd: &LVec<T, N>,
+        phi: &LVec<T, N>,
+        psi: &LVec<T, N>,
+        a: &LVec<T, P>,
+        y: &LVec<T, N>,
+    ) -> (LVec<T, N>, LVec<T, P>) {
+        let mut pa = LVec::<T, N>::zeros();
+        let mut pty = LVec::<T, P>::zeros();
+        for i in 0..T::WIDTH {
+            let r = self.regressor(&q.lane(i), &qd.lane(i), &phi.lane(i), &psi.lane(i));
+            pa.set_lane(i, &(r * a.lane(i)));
+            pty.set_lane(i, &(r.transpose() * y.lane(i)));
+        }
+        (pa, pty)
+    }
+
     /// Whether [`Arm::forward_dynamics_lanes`] is lane arithmetic (the closed forms) rather
     /// than one scalar call per lane. The simulator batches samples into SIMD lanes only
     /// for such arms: for the others a batch would cost code size and no time.

@@ -97,6 +97,11 @@ pub trait Lane:
     fn eq(self, o: Self) -> Self::Mask;
     /// `a` where `m` is set, `b` elsewhere.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// Whether `x` is finite, per lane (`|x| ≤ f64::MAX`: false for ±∞ and NaN).
+    #[inline(always)]
+    fn is_finite(self) -> Self::Mask {
+        self.abs().le(Self::splat(f64::MAX))
+    }
     /// `(sin x, cos x)`: [`sin_cos`].
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
@@ -410,6 +415,48 @@ impl<T: Lane, const N: usize> LVec<T, N> {
         s
     }
 
+    /// `‖v‖²` in the order nalgebra's `Vector::norm_squared` adds (`0 + dot`, and its
+    /// `dot`: pairs for `N = 2, 3`, `(v0² + v2²) + (v1² + v3²)` for `N = 4`, otherwise eight
+    /// accumulators over blocks of eight and the rest in order), so that a law written over
+    /// lanes gives the bits of the same law written with nalgebra.
+    #[inline(always)]
+    pub fn norm_squared_na(&self) -> T {
+        let v = &self.0;
+        let sq = |j: usize| v[j] * v[j];
+        let zero = T::splat(0.0);
+        let dot = match N {
+            2 => sq(0) + sq(1),
+            3 => sq(0) + sq(1) + sq(2),
+            4 => (sq(0) + sq(2)) + (sq(1) + sq(3)),
+            _ => {
+                let mut res = zero;
+                let mut acc = [zero; 8];
+                let mut i = 0;
+                while N - i >= 8 {
+                    for (k, a) in acc.iter_mut().enumerate() {
+                        *a = *a + sq(i + k);
+                    }
+                    i += 8;
+                }
+                res = res + (acc[0] + acc[4]);
+                res = res + (acc[1] + acc[5]);
+                res = res + (acc[2] + acc[6]);
+                res = res + (acc[3] + acc[7]);
+                for k in i..N {
+                    res = res + sq(k);
+                }
+                res
+            }
+        };
+        zero + dot
+    }
+
+    /// `‖v‖` as nalgebra's `Vector::norm` computes it: `√` of [`LVec::norm_squared_na`].
+    #[inline(always)]
+    pub fn norm_na(&self) -> T {
+        self.norm_squared_na().sqrt()
+    }
+
     /// Entry by entry `a` where `m` is set, `b` elsewhere.
     #[inline(always)]
     pub fn select(m: T::Mask, a: &Self, b: &Self) -> Self {
@@ -666,6 +713,37 @@ mod tests {
                 }
             }
         }
+    }
+
+    fn norms_in_nalgebra_order<const N: usize>(rng: &mut ChaCha8Rng) {
+        for _ in 0..200 {
+            let v = SVector::<f64, N>::from_fn(|_, _| {
+                // Wide magnitudes, so that a different order of the sum would show.
+                (rng.random::<f64>() * 2.0 - 1.0) * 10f64.powi(rng.random_range(-8..8))
+            });
+            let l = LVec::<f64, N>::splat(&v);
+            assert_eq!(
+                l.norm_squared_na().to_bits(),
+                v.norm_squared().to_bits(),
+                "N = {N}"
+            );
+            assert_eq!(l.norm_na().to_bits(), v.norm().to_bits(), "N = {N}");
+        }
+    }
+
+    #[test]
+    fn norms_are_nalgebras_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        norms_in_nalgebra_order::<1>(&mut rng);
+        norms_in_nalgebra_order::<2>(&mut rng);
+        norms_in_nalgebra_order::<3>(&mut rng);
+        norms_in_nalgebra_order::<4>(&mut rng);
+        norms_in_nalgebra_order::<5>(&mut rng);
+        norms_in_nalgebra_order::<6>(&mut rng);
+        norms_in_nalgebra_order::<7>(&mut rng);
+        norms_in_nalgebra_order::<8>(&mut rng);
+        norms_in_nalgebra_order::<11>(&mut rng);
+        norms_in_nalgebra_order::<17>(&mut rng);
     }
 
     #[test]

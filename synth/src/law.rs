@@ -27,6 +27,7 @@
 
 use crate::arm::{Arm, Params, Vector};
 use crate::error::{SynthError, length, non_negative, positive};
+use crate::lanes::{LVec, Lane};
 use crate::motor::Motors;
 use crate::trajectory::Reference;
 use serde::{Deserialize, Serialize};
@@ -69,7 +70,8 @@ impl std::fmt::Display for ControllerKind {
     }
 }
 
-/// The gains of all three laws, as plain data. `Default` is the paper's §5 design at
+/// The gains of all three laws, as plain data. `Default` (in [`crate::paper`], which owns
+/// the paper's numbers, so that this module does not depend on it) is the paper's §5 design at
 /// `γ = 0.15`; [`VoltageLaw::new`] validates them once.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -108,12 +110,6 @@ pub struct Gains {
     pub param_min: Vec<f64>,
     /// Upper corner of RAL's projection box `Π`.
     pub param_max: Vec<f64>,
-}
-
-impl Default for Gains {
-    fn default() -> Self {
-        crate::paper::gains()
-    }
 }
 
 impl Gains {
@@ -184,6 +180,29 @@ impl Gains {
     pub fn eps0(&self) -> f64 {
         (2.0 * self.eps() / self.beta()).sqrt()
     }
+}
+
+/// [`LawOutput`] for `T::WIDTH` samples at once ([`VoltageLaw::step_lanes`]).
+#[derive(Debug, Clone, Copy)]
+pub struct LaneLawOutput<T, const N: usize, const P: usize> {
+    /// Armature voltage `v`, V.
+    pub v: LVec<T, N>,
+    /// Desired current `I_d`, A.
+    pub i_d: LVec<T, N>,
+    /// Current error `η = I − I_d`, A.
+    pub eta: LVec<T, N>,
+    /// Position error `e`, rad.
+    pub e: LVec<T, N>,
+    /// Velocity error `ė`, rad/s.
+    pub ed: LVec<T, N>,
+    /// Filtered error `y`, rad/s.
+    pub y: LVec<T, N>,
+    /// `ρΔf`.
+    pub rho_df: T,
+    /// `ρId`.
+    pub rho_id: T,
+    /// RAL's unprojected update direction (zero for RB and RBL).
+    pub a_hat_rate: LVec<T, P>,
 }
 
 /// What the controller measures at a sample instant.
@@ -351,7 +370,7 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
     }
 
     /// Evaluate the law at time `t` on a measurement, the reference at `t` and the
-    /// controller state.
+    /// controller state: [`VoltageLaw::step_lanes`] with one lane.
     #[inline]
     pub fn step(
         &self,
@@ -360,56 +379,122 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
         r: &Reference<N>,
         state: &LawState<P>,
     ) -> LawOutput<N, P> {
+        let o = self.step_lanes::<f64>(
+            t,
+            &LVec::splat(&meas.q),
+            &LVec::splat(&meas.qd),
+            &LVec::splat(&meas.current),
+            r,
+            &LVec::splat(&state.a_hat),
+        );
+        LawOutput {
+            v: o.v.lane(0),
+            i_d: o.i_d.lane(0),
+            eta: o.eta.lane(0),
+            e: o.e.lane(0),
+            ed: o.ed.lane(0),
+            y: o.y.lane(0),
+            rho_df: o.rho_df,
+            rho_id: o.rho_id,
+            a_hat_rate: o.a_hat_rate.lane(0),
+        }
+    }
+
+    /// The law for `T::WIDTH` samples at once (measurement and estimate `â` per lane; the
+    /// time and the reference shared): lane `i` is bit for bit the one-lane law on lane
+    /// `i`'s inputs, whatever the width. Written with lane operations in the order of the
+    /// nalgebra formulation it replaced (norms by [`LVec::norm_squared_na`], products as
+    /// `Arm::torque_terms_lanes` / `Arm::regressor_products_lanes` say), which the tests
+    /// keep as the reference.
+    #[inline(always)]
+    pub fn step_lanes<T: Lane>(
+        &self,
+        t: f64,
+        q: &LVec<T, N>,
+        qd: &LVec<T, N>,
+        current: &LVec<T, N>,
+        r: &Reference<N>,
+        a_hat: &LVec<T, P>,
+    ) -> LaneLawOutput<T, N, P> {
         let g = &self.gains;
         let a1 = g.alpha1;
-        let e = meas.q - r.q;
-        let ed = meas.qd - r.qd;
-        let y = ed + e * a1;
-        let s = (e.norm_squared() + ed.norm_squared()).sqrt();
-        let y_norm = y.norm();
-
-        // The part of u1 shared by both laws, and the feed-forward torque.
-        let mut u1 = -(e * self.k_e) - y * self.k_y;
+        let mut e = LVec::<T, N>::zeros();
+        let mut ed = LVec::<T, N>::zeros();
+        let mut y = LVec::<T, N>::zeros();
+        let mut u1 = LVec::<T, N>::zeros();
         // The reference velocity `θ̇r = θ̇d − α1 e`, and `θ̈d − α1 ė`: both laws' feed-forward
         // evaluates the model there.
-        let qd_r = r.qd - e * a1;
-        let qdd_r = r.qdd - ed * a1;
+        let mut qd_r = LVec::<T, N>::zeros();
+        let mut qdd_r = LVec::<T, N>::zeros();
+        for j in 0..N {
+            e[j] = q[j] - r.q[j];
+            ed[j] = qd[j] - r.qd[j];
+            y[j] = ed[j] + e[j] * a1;
+            // The part of u1 shared by both laws.
+            u1[j] = -(e[j] * self.k_e) - y[j] * self.k_y;
+            qd_r[j] = T::splat(r.qd[j]) - e[j] * a1;
+            qdd_r[j] = T::splat(r.qdd[j]) - ed[j] * a1;
+        }
+        let s = (e.norm_squared_na() + ed.norm_squared_na()).sqrt();
+        let y_norm = y.norm_na();
+
         let (torque, a_hat_rate) = match self.kind {
             ControllerKind::Rb | ControllerKind::Rbl => {
                 // Feed-forward `M θ̈d + C θ̇d + D + G` and the damping `−M(α1 ė + α2 y) −
                 // C α1 e` of u1 in one product: `M φ + C ψ + D + G` with
                 // `φ = θ̈d − α1 ė − α2 y`, `ψ = θ̇r`.
-                let phi = qdd_r - y * g.alpha2;
+                let mut phi = qdd_r;
+                for j in 0..N {
+                    phi[j] = qdd_r[j] - y[j] * g.alpha2;
+                }
                 (
                     self.arm
-                        .torque_terms(&self.nominal, &meas.q, &meas.qd, &phi, &qd_r),
-                    Params::<P>::zeros(),
+                        .torque_terms_lanes(&LVec::splat(&self.nominal), q, qd, &phi, &qd_r),
+                    LVec::<T, P>::zeros(),
                 )
             }
             ControllerKind::Ral => {
-                let phi = self.arm.regressor(&meas.q, &meas.qd, &qdd_r, &qd_r);
-                u1 -= y * (g.alpha2 * g.lambda_max);
-                let rate = -(phi.transpose() * y).component_mul(&self.adaptation);
-                (phi * state.a_hat, rate)
+                let (pa, pty) = self
+                    .arm
+                    .regressor_products_lanes(q, qd, &qdd_r, &qd_r, a_hat, &y);
+                let damp = g.alpha2 * g.lambda_max;
+                for j in 0..N {
+                    u1[j] = u1[j] - y[j] * damp;
+                }
+                let mut rate = LVec::<T, P>::zeros();
+                for k in 0..P {
+                    rate[k] = -(pty[k] * self.adaptation[k]);
+                }
+                (pa, rate)
             }
         };
         // ρId needs ‖η‖, which needs I_d, which needs all of u1: the order below matters.
-        let rho_df = self.rho_df(s);
+        let rho_df = (s * g.zeta[2] + g.zeta[1]) * s + g.zeta[0];
         let den1 = y_norm * rho_df + g.eps1 * (-g.beta1 * t).exp();
-        u1 -= y * (rho_df * rho_df / den1);
-
+        let f1 = rho_df * rho_df / den1;
         let m = &self.motors;
-        let i_d = (torque + u1).component_div(&m.torque_constant);
-        let eta = meas.current - i_d;
-        let rho_id = self.rho_id(s, eta.norm());
-        let l_eta = m.inductance.component_mul(&eta);
-        let den2 = l_eta.norm() * rho_id + g.eps2 * (-g.beta2 * t).exp();
-        let u2 = m.resistance.component_mul(&eta) + m.back_emf.component_mul(&ed)
-            - m.torque_constant.component_mul(&y)
-            - l_eta * g.alpha3
-            - m.inductance.component_mul(&l_eta) * (rho_id * rho_id / den2);
-        let v = m.resistance.component_mul(&i_d) + m.back_emf.component_mul(&r.qd) + u2;
-        LawOutput {
+        let mut i_d = LVec::<T, N>::zeros();
+        let mut eta = LVec::<T, N>::zeros();
+        let mut l_eta = LVec::<T, N>::zeros();
+        for j in 0..N {
+            u1[j] = u1[j] - y[j] * f1;
+            i_d[j] = (torque[j] + u1[j]) / m.torque_constant[j];
+            eta[j] = current[j] - i_d[j];
+            l_eta[j] = eta[j] * m.inductance[j];
+        }
+        let x = &g.xi;
+        let rho_id = ((s * x[4] + x[3]) * s + x[2]) * s + eta.norm_na() * x[1] + x[0];
+        let den2 = l_eta.norm_na() * rho_id + g.eps2 * (-g.beta2 * t).exp();
+        let f2 = rho_id * rho_id / den2;
+        let mut v = LVec::<T, N>::zeros();
+        for j in 0..N {
+            let u2 = eta[j] * m.resistance[j] + ed[j] * m.back_emf[j]
+                - y[j] * m.torque_constant[j]
+                - l_eta[j] * g.alpha3
+                - l_eta[j] * m.inductance[j] * f2;
+            v[j] = i_d[j] * m.resistance[j] + m.back_emf[j] * r.qd[j] + u2;
+        }
+        LaneLawOutput {
             v,
             i_d,
             eta,
@@ -419,6 +504,27 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
             rho_df,
             rho_id,
             a_hat_rate,
+        }
+    }
+
+    /// [`VoltageLaw::advance`] for `T::WIDTH` estimates at once.
+    #[inline(always)]
+    pub fn advance_lanes<T: Lane>(
+        &self,
+        a_hat: &LVec<T, P>,
+        out: &LaneLawOutput<T, N, P>,
+        ts: f64,
+    ) -> LVec<T, P> {
+        match self.kind {
+            ControllerKind::Ral => {
+                let mut a = *a_hat;
+                for i in 0..P {
+                    a[i] = (a_hat[i] + out.a_hat_rate[i] * ts)
+                        .clamp(self.param_min[i], self.param_max[i]);
+                }
+                a
+            }
+            _ => *a_hat,
         }
     }
 
@@ -467,5 +573,231 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
             v2 += 0.5 * a_tilde.component_div(&self.adaptation).dot(&a_tilde);
         }
         v2
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lanes::Lanes;
+    use crate::trajectory::Reference;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
+        /// The law as it was written before lanes, with nalgebra's vector operations: the
+        /// reference the lane formulation must reproduce bit for bit.
+        fn reference_step(
+            &self,
+            t: f64,
+            meas: &Measurement<N>,
+            r: &Reference<N>,
+            state: &LawState<P>,
+        ) -> LawOutput<N, P> {
+            let g = &self.gains;
+            let a1 = g.alpha1;
+            let e = meas.q - r.q;
+            let ed = meas.qd - r.qd;
+            let y = ed + e * a1;
+            let s = (e.norm_squared() + ed.norm_squared()).sqrt();
+            let y_norm = y.norm();
+
+            // The part of u1 shared by both laws, and the feed-forward torque.
+            let mut u1 = -(e * self.k_e) - y * self.k_y;
+            // The reference velocity `θ̇r = θ̇d − α1 e`, and `θ̈d − α1 ė`: both laws' feed-forward
+            // evaluates the model there.
+            let qd_r = r.qd - e * a1;
+            let qdd_r = r.qdd - ed * a1;
+            let (torque, a_hat_rate) = match self.kind {
+                ControllerKind::Rb | ControllerKind::Rbl => {
+                    // Feed-forward `M θ̈d + C θ̇d + D + G` and the damping `−M(α1 ė + α2 y) −
+                    // C α1 e` of u1 in one product: `M φ + C ψ + D + G` with
+                    // `φ = θ̈d − α1 ė − α2 y`, `ψ = θ̇r`.
+                    let phi = qdd_r - y * g.alpha2;
+                    (
+                        self.arm
+                            .torque_terms(&self.nominal, &meas.q, &meas.qd, &phi, &qd_r),
+                        Params::<P>::zeros(),
+                    )
+                }
+                ControllerKind::Ral => {
+                    let phi = self.arm.regressor(&meas.q, &meas.qd, &qdd_r, &qd_r);
+                    u1 -= y * (g.alpha2 * g.lambda_max);
+                    let rate = -(phi.transpose() * y).component_mul(&self.adaptation);
+                    (phi * state.a_hat, rate)
+                }
+            };
+            // ρId needs ‖η‖, which needs I_d, which needs all of u1: the order below matters.
+            let rho_df = self.rho_df(s);
+            let den1 = y_norm * rho_df + g.eps1 * (-g.beta1 * t).exp();
+            u1 -= y * (rho_df * rho_df / den1);
+
+            let m = &self.motors;
+            let i_d = (torque + u1).component_div(&m.torque_constant);
+            let eta = meas.current - i_d;
+            let rho_id = self.rho_id(s, eta.norm());
+            let l_eta = m.inductance.component_mul(&eta);
+            let den2 = l_eta.norm() * rho_id + g.eps2 * (-g.beta2 * t).exp();
+            let u2 = m.resistance.component_mul(&eta) + m.back_emf.component_mul(&ed)
+                - m.torque_constant.component_mul(&y)
+                - l_eta * g.alpha3
+                - m.inductance.component_mul(&l_eta) * (rho_id * rho_id / den2);
+            let v = m.resistance.component_mul(&i_d) + m.back_emf.component_mul(&r.qd) + u2;
+            LawOutput {
+                v,
+                i_d,
+                eta,
+                e,
+                ed,
+                y,
+                rho_df,
+                rho_id,
+                a_hat_rate,
+            }
+        }
+    }
+
+    fn bits<const K: usize>(v: &Vector<K>) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    fn same<const N: usize, const P: usize>(a: &LawOutput<N, P>, b: &LawOutput<N, P>) -> bool {
+        bits(&a.v) == bits(&b.v)
+            && bits(&a.i_d) == bits(&b.i_d)
+            && bits(&a.eta) == bits(&b.eta)
+            && bits(&a.y) == bits(&b.y)
+            && a.rho_df.to_bits() == b.rho_df.to_bits()
+            && a.rho_id.to_bits() == b.rho_id.to_bits()
+            && bits(&a.a_hat_rate) == bits(&b.a_hat_rate)
+    }
+
+    /// Random states around the reference; every law on `arm`: the one-lane law equals the
+    /// nalgebra formulation, and lane `i` of an 8- and a 4-wide evaluation equals the
+    /// one-lane law on lane `i`'s inputs, all bit for bit (advance too).
+    fn check<A: Arm<N, P>, const N: usize, const P: usize>(arm: A, a: Params<P>, seed: u64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        fn rand_vec<const N: usize>(rng: &mut ChaCha8Rng, s: f64) -> Vector<N> {
+            Vector::<N>::from_fn(|_, _| (rng.random::<f64>() * 2.0 - 1.0) * s)
+        }
+        let motors = Motors::<N>::new(
+            "m",
+            &[0.016; N].map(|x| x * 1.3),
+            &[7.5; N],
+            &[0.5; N],
+            &[0.45; N],
+        )
+        .unwrap();
+        let gains = Gains {
+            adaptation: vec![0.01; P],
+            param_min: a.iter().map(|x| x - 0.3 * x.abs() - 0.01).collect(),
+            param_max: a.iter().map(|x| x + 0.3 * x.abs() + 0.01).collect(),
+            ..crate::paper::gains()
+        };
+        for kind in ControllerKind::ALL {
+            let law = VoltageLaw::new(kind, arm.clone(), motors, a, gains.clone()).unwrap();
+            for _ in 0..40 {
+                let t = rng.random::<f64>() * 10.0;
+                let r = Reference {
+                    q: rand_vec(&mut rng, 1.5),
+                    qd: rand_vec(&mut rng, 2.0),
+                    qdd: rand_vec(&mut rng, 5.0),
+                    qddd: rand_vec(&mut rng, 10.0),
+                };
+                let ins: Vec<(Measurement<N>, LawState<P>)> = (0..8)
+                    .map(|_| {
+                        let m = Measurement {
+                            q: r.q + rand_vec(&mut rng, 0.3),
+                            qd: r.qd + rand_vec(&mut rng, 1.0),
+                            current: rand_vec(&mut rng, 2.0),
+                        };
+                        let a_hat = Params::<P>::from_fn(|i, _| {
+                            let (lo, hi) = (gains.param_min[i], gains.param_max[i]);
+                            lo + (hi - lo) * rng.random::<f64>()
+                        });
+                        (m, LawState { a_hat })
+                    })
+                    .collect();
+                let lanes8 = |f: &dyn Fn(&(Measurement<N>, LawState<P>)) -> Vector<N>| {
+                    LVec::<Lanes<8>, N>::from_lanes(&ins.iter().map(f).collect::<Vec<_>>())
+                };
+                let a8 = LVec::<Lanes<8>, P>::from_lanes(
+                    &ins.iter().map(|i| i.1.a_hat).collect::<Vec<_>>(),
+                );
+                let o8 = law.step_lanes(
+                    t,
+                    &lanes8(&|i| i.0.q),
+                    &lanes8(&|i| i.0.qd),
+                    &lanes8(&|i| i.0.current),
+                    &r,
+                    &a8,
+                );
+                let adv8 = law.advance_lanes(&a8, &o8, 1e-3);
+                let first4 = &ins[..4];
+                let l4 = |f: &dyn Fn(&(Measurement<N>, LawState<P>)) -> Vector<N>| {
+                    LVec::<Lanes<4>, N>::from_lanes(&first4.iter().map(f).collect::<Vec<_>>())
+                };
+                let o4 = law.step_lanes(
+                    t,
+                    &l4(&|i| i.0.q),
+                    &l4(&|i| i.0.qd),
+                    &l4(&|i| i.0.current),
+                    &r,
+                    &LVec::<Lanes<4>, P>::from_lanes(
+                        &first4.iter().map(|i| i.1.a_hat).collect::<Vec<_>>(),
+                    ),
+                );
+                for (l, (m, st)) in ins.iter().enumerate() {
+                    let one = law.step(t, m, &r, st);
+                    let reference = law.reference_step(t, m, &r, st);
+                    assert!(same(&one, &reference), "{kind}: one lane vs nalgebra");
+                    let lane = LawOutput {
+                        v: o8.v.lane(l),
+                        i_d: o8.i_d.lane(l),
+                        eta: o8.eta.lane(l),
+                        e: o8.e.lane(l),
+                        ed: o8.ed.lane(l),
+                        y: o8.y.lane(l),
+                        rho_df: o8.rho_df.lane(l),
+                        rho_id: o8.rho_id.lane(l),
+                        a_hat_rate: o8.a_hat_rate.lane(l),
+                    };
+                    assert!(same(&lane, &one), "{kind}: lane {l} of 8");
+                    if l < 4 {
+                        assert_eq!(bits(&o4.v.lane(l)), bits(&one.v), "{kind}: lane {l} of 4");
+                    }
+                    let adv = law.advance(st, &one, 1e-3);
+                    assert_eq!(bits(&adv8.lane(l)), bits(&adv.a_hat), "{kind}: advance");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn lanes_give_the_nalgebra_law_bit_for_bit_on_the_paper_arm() {
+        check(
+            crate::TwoLinkHorizontal,
+            crate::paper::params_at_payload(0.1),
+            1,
+        );
+    }
+
+    fn example(name: &str) -> String {
+        std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../examples")
+                .join(name),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn lanes_give_the_nalgebra_law_bit_for_bit_on_chains() {
+        // The chains' lanes fall back to one scalar call per lane for the model terms; the
+        // law's own arithmetic (norms of 3- and 6-vectors) is in lanes.
+        let g = nalgebra::Vector3::new(0.0, 0.0, -9.81);
+        let arm3 = crate::urdf::load::<3, 33>(&example("arm3.urdf"), g).unwrap();
+        check(arm3.chain, arm3.params, 2);
+        let arm6 = crate::urdf::load::<6, 66>(&example("arm6.urdf"), g).unwrap();
+        check(arm6.chain, arm6.params, 3);
     }
 }

@@ -77,6 +77,13 @@ pub fn trajectory() -> Sinusoid<2> {
     }
 }
 
+impl Default for Gains {
+    /// [`gains`]: the paper's §5 design.
+    fn default() -> Self {
+        gains()
+    }
+}
+
 /// The §5 gains with `γ = 0.15` (the paper's headline design).
 pub fn gains() -> Gains {
     let loaded = PARAMS_LOADED;

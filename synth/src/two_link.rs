@@ -186,6 +186,61 @@ impl Arm<2, 5> for TwoLinkHorizontal {
 
     const LANE_ARITHMETIC: bool = true;
 
+    /// `M φ + C ψ + D` in lanes, in the order of the default [`Arm::torque_terms`] over
+    /// [`Arm::terms`] (nalgebra's products, the zero entries of `C` and `G` included), so
+    /// that one lane is that scalar call bit for bit.
+    #[inline(always)]
+    fn torque_terms_lanes<T: Lane>(
+        &self,
+        a: &LVec<T, 5>,
+        q: &LVec<T, 2>,
+        qd: &LVec<T, 2>,
+        phi: &LVec<T, 2>,
+        psi: &LVec<T, 2>,
+    ) -> LVec<T, 2> {
+        let (s2, c2) = q[1].sin_cos();
+        let (j1, j2, j3, d1, d2) = (a[0], a[1], a[2], a[3], a[4]);
+        let m11 = j1 + j2 + j3 * 2.0 * c2;
+        let m12 = j2 + j3 * c2;
+        let k = j3 * s2;
+        let (c11, c12, c21) = (-k * qd[1], -k * (qd[0] + qd[1]), k * qd[0]);
+        let zero = T::splat(0.0);
+        let t0 = m11 * phi[0] + m12 * phi[1] + (c11 * psi[0] + c12 * psi[1]) + d1 * qd[0] + zero;
+        let t1 = m12 * phi[0] + j2 * phi[1] + (c21 * psi[0] + psi[1] * 0.0) + d2 * qd[1] + zero;
+        LVec([t0, t1])
+    }
+
+    /// (56) applied: `Φ a` and `Φᵀ y` entry by entry in nalgebra's order (the zero
+    /// entries of `Φ` included), so that one lane is the scalar products bit for bit.
+    #[inline(always)]
+    fn regressor_products_lanes<T: Lane>(
+        &self,
+        q: &LVec<T, 2>,
+        qd: &LVec<T, 2>,
+        phi: &LVec<T, 2>,
+        psi: &LVec<T, 2>,
+        a: &LVec<T, 5>,
+        y: &LVec<T, 2>,
+    ) -> (LVec<T, 2>, LVec<T, 5>) {
+        let (s2, c2) = q[1].sin_cos();
+        let s13 =
+            (phi[0] * 2.0 + phi[1]) * c2 - (qd[1] * psi[0] + qd[0] * psi[1] + qd[1] * psi[1]) * s2;
+        let s23 = phi[0] * c2 + qd[0] * psi[0] * s2;
+        let p01 = phi[0] + phi[1];
+        let zero = T::splat(0.0);
+        // Rows of Φ: [φ0, φ0+φ1, s13, θ̇0, 0] and [0, φ0+φ1, s23, 0, θ̇1].
+        let row0 = [phi[0], p01, s13, qd[0], zero];
+        let row1 = [zero, p01, s23, zero, qd[1]];
+        let mut pa0 = row0[0] * a[0];
+        let mut pa1 = row1[0] * a[0];
+        for k in 1..5 {
+            pa0 = row0[k] * a[k] + pa0;
+            pa1 = row1[k] * a[k] + pa1;
+        }
+        let pty = LVec(std::array::from_fn(|k| row0[k] * y[0] + row1[k] * y[1]));
+        (LVec([pa0, pa1]), pty)
+    }
+
     /// The scalar [`Arm::forward_dynamics`] is this with one lane: one `sin_cos` of θ2,
     /// `τ − C θ̇ − D`, and the 2×2 solve by the adjugate.
     #[inline(always)]
