@@ -18,8 +18,7 @@ use crate::disturbance::Disturbance;
 use crate::settings::{SimSettings, VelocityMeasurement};
 use rled_synth::lanes::{LVec, Lane, LaneMask};
 use rled_synth::{
-    Arm, ControllerKind, LawOutput, LawState, Measurement, Motors, Params, Trajectory, Vector,
-    VoltageLaw,
+    Arm, ControllerKind, LawState, Measurement, Motors, Params, Trajectory, Vector, VoltageLaw,
 };
 use serde::{Deserialize, Serialize};
 
@@ -471,15 +470,7 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
 /// One sample's share of a run: everything advanced once per sampling period (the law,
 /// its state, the velocity estimate, the error statistics, the trace, the dissipation
 /// check) is computed per sample in scalar code, exactly as a one-sample run does.
-struct Sample<const N: usize, const P: usize> {
-    lstate: LawState<P>,
-    out: Option<LawOutput<N, P>>,
-    qd_est: Vector<N>,
-    prev_q: Vector<N>,
-    peak_v: Vector<N>,
-    ss_max: Vector<N>,
-    ss_sq: Vector<N>,
-    ss_n: usize,
+struct Sample {
     outcome: Outcome,
     diverged_at: Option<f64>,
     reason: Option<String>,
@@ -494,7 +485,7 @@ struct Sample<const N: usize, const P: usize> {
     ww0: f64,
 }
 
-impl<const N: usize, const P: usize> Sample<N, P> {
+impl Sample {
     fn diverge(&mut self, t: f64, why: String) {
         self.outcome = Outcome::Diverged;
         self.diverged_at = Some(t);
@@ -612,21 +603,13 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
     };
     let (alpha, eps, beta) = (gains.alpha(), gains.eps(), gains.beta());
 
-    let mut samples: Vec<Sample<N, P>> = (0..width)
+    let mut samples: Vec<Sample> = (0..width)
         .map(|l| {
             let mut diss = DissipationAcc::default();
             if check_dissipation {
                 diss.v2_initial = exact_eval(l, 0.0, &x0, &lstate0, &dists[l].torque(0.0)).1;
             }
             Sample {
-                lstate: lstate0,
-                out: None,
-                qd_est: x0.qd,
-                prev_q: x0.q,
-                peak_v: Vector::<N>::zeros(),
-                ss_max: Vector::<N>::zeros(),
-                ss_sq: Vector::<N>::zeros(),
-                ss_n: 0,
                 outcome: Outcome::Completed,
                 diverged_at: None,
                 reason: None,
@@ -646,6 +629,14 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
         })
         .collect();
 
+    // Per lane: RAL's estimate, the velocity estimate, the voltage and error statistics.
+    let mut a_hat = LVec::<T, P>::splat(&lstate0.a_hat);
+    let mut qd_est = LVec::<T, N>::splat(&x0.qd);
+    let mut prev_q = LVec::<T, N>::splat(&x0.q);
+    let mut peak_v = LVec::<T, N>::zeros();
+    let mut ss_max = LVec::<T, N>::zeros();
+    let mut ss_sq = LVec::<T, N>::zeros();
+    let mut ss_n = 0usize;
     // The running maxima of the L2 figures, per lane, and the lanes still running.
     let zero = T::splat(0.0);
     let mut eps0_req = zero;
@@ -683,77 +674,75 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
         }
         let r = traj.reference(t_k);
 
-        // The controller, once per period and sample.
-        let mut v_lanes = LVec::<T, N>::zeros();
-        for l in 0..width {
-            if !alive.test(l) {
-                continue;
-            }
-            let s = &mut samples[l];
-            let xl = x.lane(l);
-            let meas = Measurement {
-                q: xl.q,
-                qd: s.qd_est,
-                current: xl.i,
-            };
-            let out = law.step(t_k, &meas, &r, &s.lstate);
-            let mut v = out.v;
+        // The controller, once per period, in lanes: the law, the voltage limit and the
+        // voltage and error statistics; the trace and the dissipation check per sample.
+        let out = law.step_lanes(t_k, &x.q, &qd_est, &x.i, &r, &a_hat);
+        let mut v_lanes = out.v;
+        let mut finite = T::Mask::splat(true);
+        for j in 0..N {
             if let Some(lim) = &v_limit {
-                for j in 0..N {
-                    v[j] = v[j].clamp(-lim[j], lim[j]);
+                v_lanes[j] = v_lanes[j].clamp(-lim[j], lim[j]);
+            }
+            finite = finite & v_lanes[j].is_finite();
+        }
+        let bad = alive & !finite;
+        if bad.any() {
+            for (l, s) in samples.iter_mut().enumerate() {
+                if bad.test(l) {
+                    s.diverge(t_k, "non-finite voltage".into());
                 }
             }
-            if !v.iter().all(|c| c.is_finite()) {
-                s.diverge(t_k, "non-finite voltage".into());
-                alive.set(l, false);
-                continue;
+            alive = alive & finite;
+            if !alive.any() {
+                break;
             }
-            for j in 0..N {
-                s.peak_v[j] = s.peak_v[j].max(v[j].abs());
+        }
+        let steady = t_k >= steady_from - 0.5 * h;
+        for j in 0..N {
+            peak_v[j] = T::select(alive, peak_v[j].max(v_lanes[j].abs()), peak_v[j]);
+            if steady {
+                // e = θ − θd: the law's own (its measured θ is the true one).
+                let e = out.e[j];
+                ss_max[j] = T::select(alive, ss_max[j].max(e.abs()), ss_max[j]);
+                ss_sq[j] = T::select(alive, ss_sq[j] + e * e, ss_sq[j]);
             }
-            let e_true = xl.q - r.q;
-            if t_k >= steady_from - 0.5 * h {
-                for j in 0..N {
-                    s.ss_max[j] = s.ss_max[j].max(e_true[j].abs());
-                    s.ss_sq[j] += e_true[j] * e_true[j];
+        }
+        if steady {
+            ss_n += 1;
+        }
+        let record = opts.trace && k % settings.trace_every == 0;
+        if record || check_dissipation {
+            for (l, s) in samples.iter_mut().enumerate() {
+                if !alive.test(l) {
+                    continue;
                 }
-                s.ss_n += 1;
-            }
-            if let Some(tr) = s.trace.as_mut() {
-                if k % settings.trace_every == 0 {
+                let xl = x.lane(l);
+                let lstate = LawState {
+                    a_hat: a_hat.lane(l),
+                };
+                if let Some(tr) = s.trace.as_mut().filter(|_| record) {
                     let mut row = Vec::with_capacity(tr.columns.len());
                     row.push(t_k);
-                    row.extend(e_true.iter());
+                    row.extend((xl.q - r.q).iter());
                     row.extend((xl.qd - r.qd).iter());
                     row.extend(xl.i.iter());
-                    row.extend(out.eta.iter());
-                    row.extend(v.iter());
+                    row.extend(out.eta.lane(l).iter());
+                    row.extend(v_lanes.lane(l).iter());
                     row.extend(w_grids[l][0].iter());
                     if kind == ControllerKind::Ral {
-                        row.extend(s.lstate.a_hat.iter());
+                        row.extend(lstate.a_hat.iter());
                     }
                     tr.rows.push(row);
                 }
+                // Dissipation bookkeeping at the start of the period.
+                if check_dissipation {
+                    s.v2_prev = exact_eval(l, t_k, &xl, &lstate, &w_grids[l][0]).1;
+                    (s.zz0, s.ww0) = (xl.zz, xl.ww);
+                    s.v2_start = s.v2_prev;
+                    s.period_int = 0.0;
+                }
             }
-            // Dissipation bookkeeping at the start of the period.
-            (s.v2_prev, s.zz0, s.ww0) = if check_dissipation {
-                (
-                    exact_eval(l, t_k, &xl, &s.lstate, &w_grids[l][0]).1,
-                    xl.zz,
-                    xl.ww,
-                )
-            } else {
-                (0.0, 0.0, 0.0)
-            };
-            s.v2_start = s.v2_prev;
-            s.period_int = 0.0;
-            s.out = Some(out);
-            v_lanes.set_lane(l, &v);
         }
-        if !alive.any() {
-            break;
-        }
-
         for j in 0..n_sub {
             let idx = k * n_sub + j;
             let t0 = idx as f64 * h;
@@ -800,8 +789,11 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
                         continue;
                     }
                     let xl = xn.lane(l);
+                    let lstate = LawState {
+                        a_hat: a_hat.lane(l),
+                    };
                     let (o, v2, id_rate, df) =
-                        exact_eval(l, t1, &xl, &s.lstate, &w_grids[l][2 * j + 2]);
+                        exact_eval(l, t1, &xl, &lstate, &w_grids[l][2 * j + 2]);
                     // ∫ −2αV2 by the trapezoid rule; ∫ 2ε e^{−βt} exactly.
                     s.period_int += -alpha * (s.v2_prev + v2) * h
                         + 2.0 * eps / beta * ((-beta * t0).exp() - (-beta * t1).exp());
@@ -829,32 +821,58 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
         // run that leaves the bounds is reported at the end of the period it left them in.
         let t_end = ((k + 1) * n_sub) as f64 * h;
         let (rq, rqd) = &pv_grid[2 * n_sub];
+        // Which lanes `divergence` rejects, by masks (for finite states `amax > bound` is
+        // "some entry's |·| > bound"); it names the reason of each one found.
+        let (max_e, max_i) = (
+            T::splat(settings.divergence.max_error),
+            T::splat(settings.divergence.max_current),
+        );
+        let mut fine = x.zz.is_finite() & x.ww.is_finite();
+        for j in 0..N {
+            fine = fine
+                & x.q[j].is_finite()
+                & x.qd[j].is_finite()
+                & x.i[j].is_finite()
+                & (x.q[j] - rq[j]).abs().le(max_e)
+                & (x.qd[j] - rqd[j]).abs().le(max_e)
+                & x.i[j].abs().le(max_i);
+        }
+        let flagged = alive & !fine;
+        if flagged.any() {
+            for (l, s) in samples.iter_mut().enumerate() {
+                if flagged.test(l) {
+                    if let Some(why) = divergence(&x.lane(l), rq, rqd, settings) {
+                        s.diverge(t_end, why);
+                        alive.set(l, false);
+                    }
+                }
+            }
+        }
+        // The law's state and the velocity estimate of the lanes still running.
+        a_hat = LVec::select(alive, &law.advance_lanes(&a_hat, &out, ts), &a_hat);
+        qd_est = match filter_gain {
+            None => LVec::select(alive, &x.qd, &qd_est),
+            Some(a) => {
+                let mut est = qd_est;
+                for j in 0..N {
+                    let raw = (x.q[j] - prev_q[j]) / ts;
+                    est[j] = qd_est[j] + (raw - qd_est[j]) * a;
+                }
+                LVec::select(alive, &est, &qd_est)
+            }
+        };
+        prev_q = LVec::select(alive, &x.q, &prev_q);
         for (l, s) in samples.iter_mut().enumerate() {
-            if !alive.test(l) {
+            if !check_dissipation || !alive.test(l) {
                 continue;
             }
             let xl = x.lane(l);
-            if let Some(why) = divergence(&xl, rq, rqd, settings) {
-                s.diverge(t_end, why);
-                alive.set(l, false);
-                continue;
-            }
-            if let Some(out) = &s.out {
-                s.lstate = law.advance(&s.lstate, out, ts);
-            }
-            let q_new = xl.q;
-            s.qd_est = match filter_gain {
-                None => xl.qd,
-                Some(a) => {
-                    let raw = (q_new - s.prev_q) / ts;
-                    s.qd_est + (raw - s.qd_est) * a
-                }
+            let lstate = LawState {
+                a_hat: a_hat.lane(l),
             };
-            s.prev_q = q_new;
-
             if check_dissipation {
                 // V2 at the end of the period with the advanced estimate (RAL's ã jumps here).
-                let v2_end = exact_eval(l, t_end, &xl, &s.lstate, &w_grids[l][2 * n_sub]).1;
+                let v2_end = exact_eval(l, t_end, &xl, &lstate, &w_grids[l][2 * n_sub]).1;
                 let g2 = gamma.unwrap_or(0.0).powi(2);
                 s.period_int += g2 * (xl.ww - s.ww0) - (xl.zz - s.zz0);
                 let excess = (v2_end - s.v2_start) - s.period_int;
@@ -910,13 +928,14 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
                 spec_holds: gamma.map(|_| completed && eps0_req <= eps0),
                 steady_state: SteadyState {
                     from: steady_from,
-                    max_abs_e: completed.then(|| s.ss_max.iter().copied().collect()),
+                    max_abs_e: completed.then(|| ss_max.lane(l).iter().copied().collect()),
                     rms_e: completed.then(|| {
-                        s.ss_sq
+                        ss_sq
+                            .lane(l)
                             .iter()
                             .map(|q| {
-                                if s.ss_n > 0 {
-                                    (q / s.ss_n as f64).sqrt()
+                                if ss_n > 0 {
+                                    (q / ss_n as f64).sqrt()
                                 } else {
                                     0.0
                                 }
@@ -927,9 +946,9 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
                         .diverged_at
                         .map(|t| format!("the run diverged at t = {t} s")),
                 },
-                peak_voltage: s.peak_v.iter().copied().collect(),
+                peak_voltage: peak_v.lane(l).iter().copied().collect(),
                 final_params: (kind == ControllerKind::Ral)
-                    .then(|| s.lstate.a_hat.iter().copied().collect()),
+                    .then(|| a_hat.lane(l).iter().copied().collect()),
                 dissipation: check_dissipation.then(|| Dissipation {
                     v2_initial: diss.v2_initial,
                     periods: diss.periods,
