@@ -3,7 +3,7 @@
 
 use rled_synth::Vector;
 use rled_synth::error::{SynthError, finite, length, non_negative};
-use rled_synth::lanes::{Lanes, sin_cos};
+use rled_synth::lanes::{Lane, Lanes, sin_cos};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
@@ -15,7 +15,8 @@ const GROUP: usize = 8;
 
 /// `a_k sin(θ_k + j·δ_k)` for `j = 0 … n−1` and every term `k`, given to `add(j, k, ·)`
 /// term by term in index order for each `j`: `(sin, cos)` of `θ_k` and `δ_k` by [`sin_cos`], then the angle-addition
-/// recurrence (≤ 2·substeps points, re-anchored at every call), [`GROUP`] terms at once.
+/// recurrence (≤ 2·substeps points, re-anchored at every call), up to [`GROUP`] terms at once
+/// (fewer terms: a narrower lane type, so that one sinusoid costs one scalar `sin_cos`).
 /// `terms(k)` gives `(a_k, θ_k, δ_k)`.
 #[inline(always)]
 fn sines_on_grid(
@@ -27,21 +28,41 @@ fn sines_on_grid(
     let mut start = 0;
     while start < count {
         let m = (count - start).min(GROUP);
-        let (mut a, mut th, mut de) = ([0.0; GROUP], [0.0; GROUP], [0.0; GROUP]);
-        for l in 0..m {
-            (a[l], th[l], de[l]) = terms(start + l);
-        }
-        let (mut s, mut c) = sin_cos(Lanes(th));
-        let (sd, cd) = sin_cos(Lanes(de));
-        for j in 0..n {
-            for l in 0..m {
-                add(j, start + l, a[l] * s.0[l]);
-            }
-            let s1 = s * cd + c * sd;
-            c = c * cd - s * sd;
-            s = s1;
+        match m {
+            1 => sines_group::<f64>(start, 1, &terms, n, &mut add),
+            2 => sines_group::<Lanes<2>>(start, 2, &terms, n, &mut add),
+            3 | 4 => sines_group::<Lanes<4>>(start, m, &terms, n, &mut add),
+            _ => sines_group::<Lanes<GROUP>>(start, m, &terms, n, &mut add),
         }
         start += m;
+    }
+}
+
+/// Terms `start … start + m − 1` of [`sines_on_grid`] in the lanes of one `T`.
+#[inline(always)]
+fn sines_group<T: Lane>(
+    start: usize,
+    m: usize,
+    terms: &impl Fn(usize) -> (f64, f64, f64),
+    n: usize,
+    add: &mut impl FnMut(usize, usize, f64),
+) {
+    let (mut a, mut th, mut de) = ([0.0; GROUP], T::splat(0.0), T::splat(0.0));
+    for l in 0..m {
+        let (al, tl, dl) = terms(start + l);
+        a[l] = al;
+        th.set_lane(l, tl);
+        de.set_lane(l, dl);
+    }
+    let (mut s, mut c) = sin_cos(th);
+    let (sd, cd) = sin_cos(de);
+    for j in 0..n {
+        for (l, &al) in a.iter().enumerate().take(m) {
+            add(j, start + l, al * s.lane(l));
+        }
+        let s1 = s * cd + c * sd;
+        c = c * cd - s * sd;
+        s = s1;
     }
 }
 
