@@ -605,22 +605,12 @@ pub fn sin_cos<T: Lane>(x: T) -> (T, T) {
     let mut cos = T::select(odd_pos | half, -b, b);
     let reduced = x.abs().le(T::splat(SIN_COS_REDUCED_MAX));
     if !reduced.all() {
-        (sin, cos) = beyond_reduction(x, reduced, sin, cos);
-    }
-    (sin, cos)
-}
-
-/// The lanes of [`sin_cos`] outside the reduced range, by musl's `sincos`. Out of line and
-/// cold, so that the hot path keeps its values in registers (per-lane stores by a run-time
-/// index would put them on the stack).
-#[cold]
-#[inline(never)]
-fn beyond_reduction<T: Lane>(x: T, reduced: T::Mask, mut sin: T, mut cos: T) -> (T, T) {
-    for i in 0..T::WIDTH {
-        if !reduced.test(i) {
-            let (si, ci) = libm::sincos(x.lane(i));
-            sin.set_lane(i, si);
-            cos.set_lane(i, ci);
+        for i in 0..T::WIDTH {
+            if !reduced.test(i) {
+                let (si, ci) = libm::sincos(x.lane(i));
+                sin.set_lane(i, si);
+                cos.set_lane(i, ci);
+            }
         }
     }
     (sin, cos)

@@ -710,6 +710,9 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
         if steady {
             ss_n += 1;
         }
+        // RAL's estimate after this period, applied at its end to the lanes still running:
+        // computed now, so that the law's output is dead during the substeps.
+        let a_hat_next = law.advance_lanes(&a_hat, &out, ts);
         let record = opts.trace && k % settings.trace_every == 0;
         if record || check_dissipation {
             for (l, s) in samples.iter_mut().enumerate() {
@@ -849,7 +852,7 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
             }
         }
         // The law's state and the velocity estimate of the lanes still running.
-        a_hat = LVec::select(alive, &law.advance_lanes(&a_hat, &out, ts), &a_hat);
+        a_hat = LVec::select(alive, &a_hat_next, &a_hat);
         qd_est = match filter_gain {
             None => LVec::select(alive, &x.qd, &qd_est),
             Some(a) => {
