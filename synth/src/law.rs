@@ -418,6 +418,10 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
     ) -> LaneLawOutput<T, N, P> {
         let g = &self.gains;
         let a1 = g.alpha1;
+        // The shared scalars first: a call (libm's `exp`) amid the lane arithmetic would
+        // spill every live vector register.
+        let decay1 = g.eps1 * (-g.beta1 * t).exp();
+        let decay2 = g.eps2 * (-g.beta2 * t).exp();
         let mut e = LVec::<T, N>::zeros();
         let mut ed = LVec::<T, N>::zeros();
         let mut y = LVec::<T, N>::zeros();
@@ -470,7 +474,7 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
         };
         // ρId needs ‖η‖, which needs I_d, which needs all of u1: the order below matters.
         let rho_df = (s * g.zeta[2] + g.zeta[1]) * s + g.zeta[0];
-        let den1 = y_norm * rho_df + g.eps1 * (-g.beta1 * t).exp();
+        let den1 = y_norm * rho_df + decay1;
         let f1 = rho_df * rho_df / den1;
         let m = &self.motors;
         let mut i_d = LVec::<T, N>::zeros();
@@ -484,7 +488,7 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
         }
         let x = &g.xi;
         let rho_id = ((s * x[4] + x[3]) * s + x[2]) * s + eta.norm_na() * x[1] + x[0];
-        let den2 = l_eta.norm_na() * rho_id + g.eps2 * (-g.beta2 * t).exp();
+        let den2 = l_eta.norm_na() * rho_id + decay2;
         let f2 = rho_id * rho_id / den2;
         let mut v = LVec::<T, N>::zeros();
         for j in 0..N {
