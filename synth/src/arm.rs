@@ -34,46 +34,60 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 /// it takes a third of the time of nalgebra's general `cholesky().solve()`.
 #[inline]
 pub fn solve_spd<const N: usize>(m: &Matrix<N>, b: &Vector<N>) -> Option<Vector<N>> {
-    let mut l = [[0.0f64; N]; N];
-    let mut inv_diag = [0.0f64; N];
+    let (x, ok) = solve_spd_lanes::<f64, N>(m, &LVec(b.data.0[0]));
+    ok.then(|| Vector::<N>::from_column_slice(&x.0))
+}
+
+/// [`solve_spd`] for `T::WIDTH` systems at once, with the mask of the lanes where `M` is
+/// positive-definite (elsewhere `x` is unspecified). Lane `i` is bit for bit the scalar
+/// solve of lane `i`: a lane whose pivot fails goes on with pivot 1, which no other lane
+/// sees.
+#[inline(always)]
+pub fn solve_spd_lanes<T: Lane, const N: usize>(
+    m: &SMatrix<T, N, N>,
+    b: &LVec<T, N>,
+) -> (LVec<T, N>, T::Mask) {
+    let mut l = [[T::splat(0.0); N]; N];
+    let mut inv_diag = [T::splat(0.0); N];
+    let mut ok = T::Mask::splat(true);
     for j in 0..N {
         let mut d = m[(j, j)];
         for k in 0..j {
-            d -= l[j][k] * l[j][k];
+            d = d - l[j][k] * l[j][k];
         }
-        if !(d > 0.0 && d.is_finite()) {
-            return None;
-        }
+        let good = d.gt(T::splat(0.0)) & d.is_finite();
+        ok = ok & good;
+        let d = T::select(good, d, T::splat(1.0));
         let ljj = d.sqrt();
-        let inv = 1.0 / ljj;
+        let inv = T::splat(1.0) / ljj;
         inv_diag[j] = inv;
         l[j][j] = ljj;
         for i in j + 1..N {
             let mut v = m[(i, j)];
             for k in 0..j {
-                v -= l[i][k] * l[j][k];
+                v = v - l[i][k] * l[j][k];
             }
             l[i][j] = v * inv;
         }
     }
     // L y = b, then Lᵀ x = y.
-    let mut y = [0.0f64; N];
+    let mut y = [T::splat(0.0); N];
     for i in 0..N {
         let mut v = b[i];
         for k in 0..i {
-            v -= l[i][k] * y[k];
+            v = v - l[i][k] * y[k];
         }
         y[i] = v * inv_diag[i];
     }
-    let mut x = Vector::<N>::zeros();
+    let mut x = LVec::<T, N>::zeros();
     for i in (0..N).rev() {
         let mut v = y[i];
         for k in i + 1..N {
-            v -= l[k][i] * x[k];
+            v = v - l[k][i] * x[k];
         }
         x[i] = v * inv_diag[i];
     }
-    Some(x)
+    (x, ok)
 }
 
 /// The model terms at one state, computed together so that shared trigonometry is done once.

@@ -25,11 +25,13 @@
 #![doc(alias = "crba")]
 #![doc(alias = "rnea")]
 
-use crate::arm::{Arm, Matrix, Params, Regressor, Vector, solve_spd};
+use crate::arm::{Arm, Matrix, Params, Regressor, Vector, solve_spd, solve_spd_lanes};
 use crate::dual::{Dual, Real};
 use crate::error::SynthError;
+use crate::lanes::{LVec, Lane};
 use crate::spatial::{
-    Inertial, Pose, Twist, Wrench, ad, ad_t, body_regressor, inertia_times, inertial_in_parent,
+    Inertial, Pose, Twist, Wrench, ad, ad_t, body_regressor, inertia_times_of,
+    inertial_in_parent_of,
 };
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
@@ -83,6 +85,33 @@ fn dual<const N: usize>(x: &Vector<N>, dx: &Vector<N>) -> SVector<Dual, N> {
 #[inline]
 fn rate_of<const R: usize, const C: usize>(m: &SMatrix<Dual, R, C>) -> SMatrix<f64, R, C> {
     m.map(|d| d.eps)
+}
+
+/// Where the recursions read the parameters `a`: `f64` parameters, converted to the
+/// scalar (`T::from`, exact), or parameters per lane.
+trait ParamsOf<T> {
+    /// `a[k]`.
+    fn at(&self, k: usize) -> T;
+}
+
+impl<T: Real, const P: usize> ParamsOf<T> for Params<P> {
+    #[inline(always)]
+    fn at(&self, k: usize) -> T {
+        T::from(self[k])
+    }
+}
+
+impl<T: Lane, const P: usize> ParamsOf<T> for LVec<T, P> {
+    #[inline(always)]
+    fn at(&self, k: usize) -> T {
+        self.0[k]
+    }
+}
+
+/// Link `i`'s ten inertial parameters.
+#[inline(always)]
+fn link_params<T: Real>(a: &impl ParamsOf<T>, i: usize) -> [T; 10] {
+    std::array::from_fn(|k| a.at(10 * i + k))
 }
 
 /// Gravity as an upward acceleration of the base.
@@ -154,7 +183,7 @@ impl<const N: usize, const P: usize> SerialChain<N, P> {
     }
 
     /// Link `i`'s pose in link `i−1`'s frame at `θ_i`.
-    #[inline]
+    #[inline(always)]
     fn link_pose<T: Real>(&self, i: usize, qi: T) -> Pose<T> {
         let (s, c) = qi.sin_cos();
         let [f, b, cn] = &self.rotation[i];
@@ -164,20 +193,18 @@ impl<const N: usize, const P: usize> SerialChain<N, P> {
         }
     }
 
+    #[inline(always)]
     fn poses<T: Real>(&self, q: &SVector<T, N>) -> [Pose<T>; N] {
         std::array::from_fn(|i| self.link_pose(i, q[i]))
-    }
-
-    fn pi(a: &Params<P>, i: usize) -> &[f64] {
-        &a.as_slice()[10 * i..10 * i + 10]
     }
 
     /// Generalised Newton–Euler: `M φ + C(θ, θ̇) ψ (+ G if `gravity`)`, without friction,
     /// over `f64` or, for exact rates, over dual numbers. `psi = None` means `ψ = θ̇` (plain
     /// inverse dynamics), which saves one twist transform per link.
+    #[inline(always)]
     fn newton_euler<T: Real>(
         &self,
-        a: &Params<P>,
+        a: &impl ParamsOf<T>,
         x: &[Pose<T>; N],
         qd: &SVector<T, N>,
         phi: &SVector<T, N>,
@@ -200,8 +227,8 @@ impl<const N: usize, const P: usize> SerialChain<N, P> {
                 None => v,
             };
             al = x[i].twist_to_child(&al) + s * phi[i] + ad(&u, &(s * qd[i]));
-            let pi = Self::pi(a, i);
-            f[i] = inertia_times(pi, &al) - ad_t(&u, &inertia_times(pi, &v));
+            let pi = link_params(a, i);
+            f[i] = inertia_times_of(&pi, &al) - ad_t(&u, &inertia_times_of(&pi, &v));
         }
         let mut tau = SVector::<T, N>::zeros();
         for i in (0..N).rev() {
@@ -215,24 +242,24 @@ impl<const N: usize, const P: usize> SerialChain<N, P> {
     }
 
     /// `M` by the composite-rigid-body algorithm at precomputed link poses.
-    fn mass_matrix_at(&self, a: &Params<P>, x: &[Pose; N]) -> Matrix<N> {
+    #[inline(always)]
+    fn mass_matrix_at<T: Real>(&self, a: &impl ParamsOf<T>, x: &[Pose<T>; N]) -> SMatrix<T, N, N> {
         // Composite inertias, moved tip to base in ten-parameter form.
-        let mut ic: [Inertial; N] =
-            std::array::from_fn(|i| Inertial::from_column_slice(Self::pi(a, i)));
+        let mut ic: [SVector<T, 10>; N] = std::array::from_fn(|i| SVector::from(link_params(a, i)));
         for i in (1..N).rev() {
-            let moved = inertial_in_parent(&ic[i], &x[i]);
+            let moved = inertial_in_parent_of(&ic[i], &x[i]);
             ic[i - 1] += moved;
         }
-        let mut m = Matrix::<N>::zeros();
+        let mut m = SMatrix::<T, N, N>::zeros();
         for i in 0..N {
-            let s = unit_twist(&self.axis[i], 1.0);
-            let mut f = inertia_times(ic[i].as_slice(), &s);
+            let s = unit_twist(&self.axis[i], T::one());
+            let mut f = inertia_times_of(&ic[i].data.0[0], &s);
             m[(i, i)] = s.dot(&f);
             let mut j = i;
             while j > 0 {
                 f = x[j].wrench_to_parent(&f);
                 j -= 1;
-                let v = unit_twist(&self.axis[j], 1.0).dot(&f);
+                let v = unit_twist(&self.axis[j], T::one()).dot(&f);
                 m[(i, j)] = v;
                 m[(j, i)] = v;
             }
@@ -417,7 +444,7 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
     fn inertia_lipschitz(&self, a: &Params<P>) -> Option<Vector<N>> {
         let r: f64 = self.origin.iter().skip(1).map(|o| o.p.norm()).sum();
         let frob = |l: usize| {
-            let pi = Self::pi(a, l);
+            let pi: [f64; 10] = link_params(a, l);
             let io2 = pi[4] * pi[4]
                 + pi[7] * pi[7]
                 + pi[9] * pi[9]
@@ -462,6 +489,62 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
         let bias = self.newton_euler(a, &x, qd, &z, None, true) + self.friction(a, qd);
         let m = self.mass_matrix_at(a, &x);
         solve_spd(&m, &(tau - bias))
+    }
+
+    const LANE_ARITHMETIC: bool = true;
+
+    /// [`Arm::forward_dynamics`]'s recursions on lanes: the same generic code, so lane `i`
+    /// is bit for bit the scalar call. Out of line, compiled once per chain size and width
+    /// for the baseline instruction set: inlined into each RK4 stage of each dispatched
+    /// batch loop (4 stages × 3 widths × 3 levels × 7 chain sizes) it made the `rled`
+    /// crate take over half an hour to compile.
+    #[inline(never)]
+    fn forward_dynamics_lanes<T: Lane>(
+        &self,
+        a: &LVec<T, P>,
+        q: &LVec<T, N>,
+        qd: &LVec<T, N>,
+        tau: &LVec<T, N>,
+    ) -> (LVec<T, N>, T::Mask) {
+        let qv = SVector::<T, N>::from(q.0);
+        let qdv = SVector::<T, N>::from(qd.0);
+        let x = self.poses(&qv);
+        let z = SVector::<T, N>::zeros();
+        let ne = self.newton_euler(a, &x, &qdv, &z, None, true);
+        let m = self.mass_matrix_at(a, &x);
+        // τ − (C θ̇ + G + D θ̇), as the scalar `tau - bias`.
+        let mut rhs = LVec::<T, N>::zeros();
+        for j in 0..N {
+            rhs[j] = tau[j] - (ne[j] + a[10 * N + j] * qd[j]);
+        }
+        solve_spd_lanes(&m, &rhs)
+    }
+
+    /// [`Arm::torque_terms`]' Newton–Euler pass on lanes (out of line, as above).
+    #[inline(never)]
+    fn torque_terms_lanes<T: Lane>(
+        &self,
+        a: &LVec<T, P>,
+        q: &LVec<T, N>,
+        qd: &LVec<T, N>,
+        phi: &LVec<T, N>,
+        psi: &LVec<T, N>,
+    ) -> LVec<T, N> {
+        let qdv = SVector::<T, N>::from(qd.0);
+        let x = self.poses(&SVector::<T, N>::from(q.0));
+        let ne = self.newton_euler(
+            a,
+            &x,
+            &qdv,
+            &SVector::<T, N>::from(phi.0),
+            Some(&SVector::<T, N>::from(psi.0)),
+            true,
+        );
+        let mut out = LVec::<T, N>::zeros();
+        for j in 0..N {
+            out[j] = ne[j] + a[10 * N + j] * qd[j];
+        }
+        out
     }
 }
 

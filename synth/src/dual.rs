@@ -12,8 +12,9 @@ use nalgebra::{ClosedAddAssign, ClosedMulAssign, ClosedSubAssign};
 use num_traits::{One, Zero};
 use std::ops::{Add, AddAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
-/// A scalar the spatial algebra and the chain's recursions run on: `f64`, or [`Dual`] for
-/// derivatives. Constants enter through `From<f64>`.
+/// A scalar the spatial algebra and the chain's recursions run on: `f64`, [`Dual`] for
+/// derivatives, or [`crate::lanes::Lanes`] for several samples at once. Constants enter
+/// through `From<f64>`.
 pub trait Real:
     Scalar
     + Copy
@@ -32,7 +33,7 @@ pub trait Real:
 impl Real for f64 {
     #[inline(always)]
     fn sin_cos(self) -> (f64, f64) {
-        crate::arm::sin_cos(self)
+        crate::lanes::sin_cos(self)
     }
 }
 

@@ -12,8 +12,10 @@
 //! multiply-add, and nothing here calls a per-ISA math library. Control flow that differs
 //! between lanes (a diverged sample, a clamp) is written with masks ([`Lane::select`]).
 
+use crate::dual::Real;
 use nalgebra::SVector;
-use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
+use num_traits::{One, Zero};
+use std::ops::{Add, AddAssign, BitAnd, BitOr, Div, Mul, MulAssign, Neg, Not, Sub, SubAssign};
 
 /// A mask over the lanes of a [`Lane`] value: `bool` for `f64`.
 pub trait LaneMask:
@@ -56,10 +58,9 @@ impl LaneMask for bool {
 
 /// A scalar of the simulator's inner loop: `f64`, or [`Lanes<W>`] for `W` samples at once.
 pub trait Lane:
-    Copy
+    Real
     + Send
     + Sync
-    + std::fmt::Debug
     + Add<Output = Self>
     + Sub<Output = Self>
     + Mul<Output = Self>
@@ -101,11 +102,6 @@ pub trait Lane:
     #[inline(always)]
     fn is_finite(self) -> Self::Mask {
         self.abs().le(Self::splat(f64::MAX))
-    }
-    /// `(sin x, cos x)`: [`sin_cos`].
-    #[inline(always)]
-    fn sin_cos(self) -> (Self, Self) {
-        sin_cos(self)
     }
 }
 
@@ -208,6 +204,53 @@ impl<const W: usize> Neg for Lanes<W> {
     #[inline(always)]
     fn neg(self) -> Lanes<W> {
         self.map(|x| -x)
+    }
+}
+
+macro_rules! lanewise_assign {
+    ($($tr:ident $f:ident $op:tt),*) => {$(
+        impl<const W: usize> $tr for Lanes<W> {
+            #[inline(always)]
+            fn $f(&mut self, o: Lanes<W>) {
+                *self = *self $op o;
+            }
+        }
+    )*};
+}
+lanewise_assign!(AddAssign add_assign +, SubAssign sub_assign -, MulAssign mul_assign *);
+
+impl<const W: usize> From<f64> for Lanes<W> {
+    /// `x` in every lane.
+    #[inline(always)]
+    fn from(x: f64) -> Lanes<W> {
+        Lanes([x; W])
+    }
+}
+
+impl<const W: usize> Zero for Lanes<W> {
+    #[inline(always)]
+    fn zero() -> Lanes<W> {
+        Lanes([0.0; W])
+    }
+    #[inline(always)]
+    fn is_zero(&self) -> bool {
+        self.0.iter().all(|x| *x == 0.0)
+    }
+}
+
+impl<const W: usize> One for Lanes<W> {
+    #[inline(always)]
+    fn one() -> Lanes<W> {
+        Lanes([1.0; W])
+    }
+}
+
+/// The chain's recursions (poses, Newton–Euler, the composite-rigid-body algorithm) run
+/// on lanes through this: every operation is the `f64` one per lane.
+impl<const W: usize> Real for Lanes<W> {
+    #[inline(always)]
+    fn sin_cos(self) -> (Lanes<W>, Lanes<W>) {
+        sin_cos(self)
     }
 }
 

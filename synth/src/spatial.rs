@@ -112,7 +112,13 @@ pub type Inertial = SVector<f64, 10>;
 /// `I = [[I_o, ĥ], [ĥᵀ, m 1]]`, `h = m c`.
 #[inline]
 pub fn inertia_times<T: Real>(pi: &[f64], x: &Twist<T>) -> Wrench<T> {
-    let c = |k: usize| T::from(pi[k]);
+    inertia_times_of(&std::array::from_fn(|k| T::from(pi[k])), x)
+}
+
+/// [`inertia_times`] with the parameters in the scalar type (per lane, for lanes).
+#[inline(always)]
+pub fn inertia_times_of<T: Real>(pi: &[T; 10], x: &Twist<T>) -> Wrench<T> {
+    let c = |k: usize| pi[k];
     let m = c(0);
     let h = Vector3::new(c(1), c(2), c(3));
     let (w, v) = (ang(x), lin(x));
@@ -171,6 +177,13 @@ pub fn inertial_from_com(m: f64, c: &Vector3<f64>, i_c: &Matrix3<f64>) -> Inerti
 /// the parent link, where it runs once per joint per forward dynamics.
 #[inline]
 pub fn inertial_in_parent(pi: &Inertial, pose: &Pose) -> Inertial {
+    inertial_in_parent_of(pi, pose)
+}
+
+/// [`inertial_in_parent`] over any scalar: the composite-rigid-body algorithm's step,
+/// per lane when the chain runs on lanes.
+#[inline(always)]
+pub fn inertial_in_parent_of<T: Real>(pi: &SVector<T, 10>, pose: &Pose<T>) -> SVector<T, 10> {
     let m = pi[0];
     let r = &pose.r;
     let p = &pose.p;
@@ -180,7 +193,7 @@ pub fn inertial_in_parent(pi: &Inertial, pose: &Pose) -> Inertial {
         [pi[6], pi[8], pi[9]],
     ];
     // T = R I_o, then the upper triangle of T Rᵀ.
-    let mut t = [[0.0f64; 3]; 3];
+    let mut t = [[T::zero(); 3]; 3];
     for i in 0..3 {
         for j in 0..3 {
             t[i][j] = r[(i, 0)] * io[0][j] + r[(i, 1)] * io[1][j] + r[(i, 2)] * io[2][j];
@@ -188,14 +201,15 @@ pub fn inertial_in_parent(pi: &Inertial, pose: &Pose) -> Inertial {
     }
     let rir = |i: usize, j: usize| t[i][0] * r[(j, 0)] + t[i][1] * r[(j, 1)] + t[i][2] * r[(j, 2)];
     let hr = r * Vector3::new(pi[1], pi[2], pi[3]);
-    let diag = m * p.norm_squared() + 2.0 * p.dot(&hr);
+    // `p.dot(p)` is nalgebra's `norm_squared` for real scalars, operation for operation.
+    let diag = m * p.dot(p) + T::from(2.0) * p.dot(&hr);
     // m (|p|² 1 − p pᵀ) + 2 (p·h_R) 1 − (p h_Rᵀ + h_R pᵀ), entry (i, j).
     let shift = |i: usize, j: usize| {
-        let d = if i == j { diag } else { 0.0 };
+        let d = if i == j { diag } else { T::zero() };
         d - m * p[i] * p[j] - (p[i] * hr[j] + hr[i] * p[j])
     };
     let h = hr + p * m;
-    Inertial::from_column_slice(&[
+    SVector::<T, 10>::from_column_slice(&[
         m,
         h[0],
         h[1],

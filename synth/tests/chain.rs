@@ -5,6 +5,7 @@ use nalgebra::{Matrix3, SMatrix, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rled_synth::chain::{RevoluteJoint, SerialChain, chain_params};
+use rled_synth::lanes::{LVec, Lane, LaneMask, Lanes};
 use rled_synth::rate::desired_current_rate;
 use rled_synth::spatial::{Inertial, Pose, inertial_from_com, rpy};
 use rled_synth::{
@@ -500,4 +501,78 @@ fn desired_current_rate_on_a_chain_matches_difference() {
             assert_close(&format!("{kind} İ_d"), &exact.i_d_rate, &central(at), 1e-6);
         }
     }
+}
+
+/// The chain on lanes (`forward_dynamics_lanes`, `torque_terms_lanes`) is the scalar chain
+/// lane by lane, bit for bit, at width `W`: each lane with its own payload-scaled last
+/// link and its own state. In every other trial one lane's inertial parameters are
+/// negated (so its `M` is negative-definite): that lane is masked out, the scalar call
+/// says `None` for it, and the other lanes are unchanged.
+fn lanes_equal_scalar<T: Lane, const N: usize, const P: usize>(seed: u64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (chain, a0) = random_chain::<N, P>(&mut rng);
+    let w = T::WIDTH;
+    for trial in 0..40 {
+        let mut params: Vec<Params<P>> = (0..w)
+            .map(|_| {
+                let mut a = a0;
+                let s = rng.random_range(0.5..2.0);
+                for k in 10 * (N - 1)..10 * N {
+                    a[k] *= s;
+                }
+                a
+            })
+            .collect();
+        let bad = (trial % 2 == 1).then_some(trial % w);
+        if let Some(b) = bad {
+            for k in 0..10 * N {
+                params[b][k] = -params[b][k];
+            }
+        }
+        let draw = |rng: &mut ChaCha8Rng, r: f64| -> Vec<Vector<N>> {
+            (0..w).map(|_| rand_vec::<N>(rng, r)).collect()
+        };
+        let (q, qd, tau) = (
+            draw(&mut rng, 3.0),
+            draw(&mut rng, 2.0),
+            draw(&mut rng, 5.0),
+        );
+        let (phi, psi) = (draw(&mut rng, 4.0), draw(&mut rng, 2.0));
+        let al = LVec::<T, P>::from_lanes(&params);
+        let lv = |v: &[Vector<N>]| LVec::<T, N>::from_lanes(v);
+        let (qdd, ok) = chain.forward_dynamics_lanes(&al, &lv(&q), &lv(&qd), &lv(&tau));
+        let tt = chain.torque_terms_lanes(&al, &lv(&q), &lv(&qd), &lv(&phi), &lv(&psi));
+        let bits = |v: &Vector<N>| v.map(f64::to_bits);
+        for i in 0..w {
+            match chain.forward_dynamics(&params[i], &q[i], &qd[i], &tau[i]) {
+                Some(x) => {
+                    assert!(ok.test(i), "lane {i} of {w}, trial {trial}: masked");
+                    assert_eq!(
+                        bits(&qdd.lane(i)),
+                        bits(&x),
+                        "lane {i} of {w}, trial {trial}"
+                    );
+                }
+                None => {
+                    assert!(!ok.test(i), "lane {i} of {w}, trial {trial}: not masked");
+                    assert_eq!(bad, Some(i), "trial {trial}: only the negated lane fails");
+                }
+            }
+            let t = chain.torque_terms(&params[i], &q[i], &qd[i], &phi[i], &psi[i]);
+            assert_eq!(bits(&tt.lane(i)), bits(&t), "torque terms, lane {i} of {w}");
+        }
+        if let Some(b) = bad {
+            assert!(!ok.test(b), "the negated lane {b} is masked");
+        }
+    }
+}
+
+#[test]
+fn chain_on_lanes_is_the_scalar_chain_bit_for_bit() {
+    lanes_equal_scalar::<f64, 6, 66>(31);
+    lanes_equal_scalar::<Lanes<2>, 6, 66>(32);
+    lanes_equal_scalar::<Lanes<4>, 6, 66>(33);
+    lanes_equal_scalar::<Lanes<8>, 6, 66>(34);
+    lanes_equal_scalar::<Lanes<8>, 3, 33>(35);
+    lanes_equal_scalar::<Lanes<4>, 7, 77>(36);
 }

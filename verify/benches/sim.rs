@@ -128,8 +128,16 @@ fn bench_closed_loop_lanes(c: &mut Criterion) {
     g.finish();
 }
 
-/// The 6-joint URDF arm of `examples/arm6.toml` (issue 6 target: ≤ 50 ms).
-fn bench_closed_loop_6(c: &mut Criterion) {
+type Chain6 = rled_synth::chain::SerialChain<6, 66>;
+
+/// The 6-joint URDF arm of `examples/arm6.toml` with its motors, reference, disturbance
+/// and RBL law.
+fn six_joint() -> (
+    Plant<Chain6, 6, 66>,
+    VoltageLaw<Chain6, 6, 66>,
+    rled_synth::Sinusoid<6>,
+    Sinusoid<6>,
+) {
     let text = std::fs::read_to_string(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arm6.urdf"),
     )
@@ -174,6 +182,12 @@ fn bench_closed_loop_6(c: &mut Criterion) {
         gains,
     )
     .expect("valid law");
+    (plant, law, traj, dist)
+}
+
+/// The 6-joint loop of `examples/arm6.toml` (issue 6 target: ≤ 50 ms).
+fn bench_closed_loop_6(c: &mut Criterion) {
+    let (plant, law, traj, dist) = six_joint();
     let settings = SimSettings::default();
     let mut g = c.benchmark_group("closed loop 10 s, 1 kHz, 10 substeps, 6 joints");
     g.sample_size(10);
@@ -192,11 +206,54 @@ fn bench_closed_loop_6(c: &mut Criterion) {
     g.finish();
 }
 
+/// 8 trajectories of the 6-joint loop (point payloads of 0–1.4 kg on the last link) per
+/// iteration, at the widths and levels that matter (issue 16 target: ≤ 160 ms per
+/// trajectory per core in the portable build, ≥ 2.9× the one-lane throughput with AVX2).
+fn bench_closed_loop_6_lanes(c: &mut Criterion) {
+    let (plant, law, traj, dist) = six_joint();
+    let plants: Vec<_> = (0..8)
+        .map(|i| {
+            let mut p = plant.clone();
+            p.params[50] += 0.2 * i as f64;
+            p
+        })
+        .collect();
+    let dists: Vec<&dyn rled_verify::Disturbance<6>> = (0..8).map(|_| &dist as _).collect();
+    let settings = SimSettings::default();
+    let mut g = c.benchmark_group("closed loop 10 s, 6 joints, 8 trajectories");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(8));
+    let mut runs = vec![(1, Isa::Baseline), (2, Isa::Baseline), (4, Isa::Baseline)];
+    runs.extend(
+        [(4, Isa::Avx2), (8, Isa::Avx2), (8, Isa::Avx512)]
+            .into_iter()
+            .filter(|&(_, l)| l <= Isa::detected()),
+    );
+    for (lanes, isa) in runs {
+        let exec = Exec { lanes, isa };
+        g.bench_function(format!("{lanes} lanes, {isa:?}"), |b| {
+            b.iter(|| {
+                simulate_batch(
+                    &exec,
+                    &plants,
+                    &law,
+                    &traj,
+                    &dists,
+                    black_box(&settings),
+                    RunOptions::default(),
+                )
+            })
+        });
+    }
+    g.finish();
+}
+
 criterion_group!(
     benches,
     bench_derivative,
     bench_closed_loop,
     bench_closed_loop_lanes,
-    bench_closed_loop_6
+    bench_closed_loop_6,
+    bench_closed_loop_6_lanes
 );
 criterion_main!(benches);

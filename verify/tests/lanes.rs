@@ -2,7 +2,7 @@
 //! lane position, every dispatch level this CPU has, and samples that end differently
 //! (completed, diverged at different times, non-finite voltage) in one register.
 
-use rled_synth::{ControllerKind, Gains, TwoLinkHorizontal, VoltageLaw, paper};
+use rled_synth::{ControllerKind, Gains, Trajectory, TwoLinkHorizontal, VoltageLaw, paper};
 use rled_verify::families::{Distribution, draw};
 use rled_verify::lanes::{Exec, Isa, WIDTHS, simulate_batch};
 use rled_verify::{
@@ -65,17 +65,28 @@ fn check(
     s: &SimSettings,
     opts: RunOptions,
 ) -> Vec<Outcome> {
-    let traj = paper::trajectory();
+    check_on(law, plants, dists, &paper::trajectory(), s, opts)
+}
+
+/// [`check`] for any arm and reference.
+fn check_on<A: rled_synth::Arm<N, P>, const N: usize, const P: usize>(
+    law: &VoltageLaw<A, N, P>,
+    plants: &[Plant<A, N, P>],
+    dists: &[Box<dyn Disturbance<N>>],
+    traj: &dyn Trajectory<N>,
+    s: &SimSettings,
+    opts: RunOptions,
+) -> Vec<Outcome> {
     let one: Vec<String> = plants
         .iter()
         .zip(dists)
-        .map(|(p, d)| fingerprint(&simulate(p, law, &traj, d.as_ref(), s, opts)))
+        .map(|(p, d)| fingerprint(&simulate(p, law, traj, d.as_ref(), s, opts)))
         .collect();
-    let refs: Vec<&dyn Disturbance<2>> = dists.iter().map(|d| d.as_ref()).collect();
+    let refs: Vec<&dyn Disturbance<N>> = dists.iter().map(|d| d.as_ref()).collect();
     for isa in levels() {
         for lanes in WIDTHS {
             let exec = Exec { lanes, isa };
-            let runs = simulate_batch(&exec, plants, law, &traj, &refs, s, opts);
+            let runs = simulate_batch(&exec, plants, law, traj, &refs, s, opts);
             assert_eq!(runs.len(), plants.len());
             for (i, r) in runs.iter().enumerate() {
                 assert_eq!(
@@ -86,11 +97,10 @@ fn check(
             }
         }
     }
-    let traj = paper::trajectory();
     plants
         .iter()
         .zip(dists)
-        .map(|(p, d)| simulate(p, law, &traj, d.as_ref(), s, opts).0.outcome)
+        .map(|(p, d)| simulate(p, law, traj, d.as_ref(), s, opts).0.outcome)
         .collect()
 }
 
@@ -197,4 +207,76 @@ fn trace_and_dissipation_match_too() {
         &s,
         opts,
     );
+}
+
+/// The 6-joint URDF arm of `examples/arm6.toml` (a chain: CRBA, Newton–Euler and the
+/// Cholesky solve on lanes): 7 samples with payloads of 0–1.2 kg on the last link and
+/// their own disturbance phases, RBL and RAL, 1 s each, at every width and level.
+#[test]
+fn six_joint_chain_gives_the_one_sample_bits() {
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arm6.urdf"),
+    )
+    .unwrap();
+    let arm =
+        rled_synth::urdf::load::<6, 66>(&text, nalgebra::Vector3::new(0.0, 0.0, -9.81)).unwrap();
+    let k = [8.0, 8.0, 5.0, 1.0, 1.0, 0.5];
+    let motors = rled_synth::Motors::<6>::new(
+        "motors",
+        &[0.002, 0.002, 0.002, 0.001, 0.001, 0.001],
+        &[0.5, 0.5, 0.6, 1.5, 1.5, 2.0],
+        &k,
+        &k,
+    )
+    .unwrap();
+    let traj = rled_synth::Sinusoid::<6>::new(
+        &[0.5, 0.3, -0.4, 0.5, 0.4, 0.6],
+        &[0.0, -0.8, 1.2, -0.4, 0.6, 0.0],
+        0.4,
+    )
+    .unwrap();
+    let mut plants = Vec::new();
+    let mut dists: Vec<Box<dyn Disturbance<6>>> = Vec::new();
+    for i in 0..7 {
+        // A point payload of m kg at the last link's origin: mass only.
+        let mut params = arm.params;
+        params[50] += 0.2 * i as f64;
+        plants.push(Plant {
+            arm: arm.chain.clone(),
+            params,
+            motors,
+        });
+        dists.push(Box::new(
+            rled_verify::disturbance::Sinusoid::<6>::new(
+                &[1.0, 2.0, 1.0, 0.2, 0.2, 0.1],
+                &[0.75; 6],
+                &[0.3 * i as f64; 6],
+            )
+            .unwrap(),
+        ));
+    }
+    let s = SimSettings {
+        horizon: 1.0,
+        ..SimSettings::default()
+    };
+    for kind in [ControllerKind::Rbl, ControllerKind::Ral] {
+        let gains = Gains {
+            gamma: 1.0,
+            adaptation: vec![0.01; 66],
+            param_min: arm.params.iter().map(|a| a - 0.2 * a.abs()).collect(),
+            param_max: arm.params.iter().map(|a| a + 0.2 * a.abs()).collect(),
+            lambda_max: 5.8,
+            ..paper::gains()
+        };
+        let law = VoltageLaw::new(kind, arm.chain.clone(), motors, arm.params, gains).unwrap();
+        let outcomes = check_on(&law, &plants, &dists, &traj, &s, RunOptions::default());
+        // RBL completes every run; RAL with these gains diverges in every lane, at
+        // different times, which exercises the masks.
+        if kind == ControllerKind::Rbl {
+            assert!(
+                outcomes.iter().all(|&o| o == Outcome::Completed),
+                "{outcomes:?}"
+            );
+        }
+    }
 }
