@@ -491,13 +491,17 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
         solve_spd(&m, &(tau - bias))
     }
 
-    const LANE_ARITHMETIC: bool = true;
+    /// Off: the chain on lanes below is bit-exact but measured slower than one sample at a
+    /// time (README, "Where the lanes' time goes"), so batches of chains run the scalar
+    /// simulator.
+    const LANE_ARITHMETIC: bool = false;
 
     /// [`Arm::forward_dynamics`]'s recursions on lanes: the same generic code, so lane `i`
     /// is bit for bit the scalar call. Out of line, compiled once per chain size and width
     /// for the baseline instruction set: inlined into each RK4 stage of each dispatched
     /// batch loop (4 stages × 3 widths × 3 levels × 7 chain sizes) it made the `rled`
-    /// crate take over half an hour to compile.
+    /// crate take over half an hour to compile. Not used by the simulator while
+    /// [`Arm::LANE_ARITHMETIC`] is off; tested against the scalar call.
     #[inline(never)]
     fn forward_dynamics_lanes<T: Lane>(
         &self,

@@ -209,8 +209,8 @@ fn trace_and_dissipation_match_too() {
     );
 }
 
-/// The 6-joint URDF arm of `examples/arm6.toml` (a chain: CRBA, Newton–Euler and the
-/// Cholesky solve on lanes): 7 samples with payloads of 0–1.2 kg on the last link and
+/// The 6-joint URDF arm of `examples/arm6.toml` (a chain, whose batches run one sample at
+/// a time while `LANE_ARITHMETIC` is off for chains): 7 samples with payloads of 0–1.2 kg on the last link and
 /// their own disturbance phases, RBL and RAL, 1 s each, at every width and level.
 #[test]
 fn six_joint_chain_gives_the_one_sample_bits() {
