@@ -8,6 +8,7 @@ pub mod families;
 pub mod lanes;
 pub mod lti;
 pub mod mc;
+pub mod refine;
 pub mod report;
 pub mod settings;
 pub mod sim;

@@ -89,7 +89,7 @@ impl Default for SearchSettings {
             energy_levels: vec![1.0, 0.1, 0.01],
             segments: vec![4, 8, 16, 32, 64],
             evaluations_per_stage: 40,
-            population: 10,
+            population: 8,
             starts: 3,
             payload: true,
         }

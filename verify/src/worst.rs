@@ -161,6 +161,11 @@ pub struct SearchOptions {
     pub objective: fn(&Eval) -> f64,
     /// CMA-ES with the active (negative) covariance update ([`Cmaes::set_active`]).
     pub active: bool,
+    /// How each stage's population is chosen.
+    pub lambda: Lambda,
+    /// The adjoint-free refiner after the last CMA-ES stage (systems without
+    /// [`TestSystem::normal_map`]); `None`: none.
+    pub refine: Option<Refine>,
 }
 
 impl Default for SearchOptions {
@@ -168,8 +173,89 @@ impl Default for SearchOptions {
         Self {
             objective,
             active: ACTIVE_CMA,
+            lambda: LAMBDA,
+            refine: REFINE,
         }
     }
+}
+
+/// The population of a CMA-ES stage.
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lambda {
+    /// `search.population` at every stage.
+    Settings,
+    /// Hansen's default `4 + ⌊3 ln n⌋` for the stage's dimension `n`, the stage's runs
+    /// (`evaluations_per_stage`, rounded up to whole generations) kept.
+    Dimension,
+}
+
+/// The refiner ([`crate::refine::ascend`]) as the search runs it.
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Refine {
+    /// Its fixed parameters (steps, difference step, line search).
+    pub ascent: crate::refine::Ascent,
+    /// At most this many gradient directions: per channel the largest segment count of
+    /// `search.segments` with `channels × segments` within it (blocks of the finest grid).
+    pub max_blocks: usize,
+}
+
+/// The default population rule (README, Calibrating the falsifier).
+pub const LAMBDA: Lambda = Lambda::Settings;
+
+/// The default refiner (README, Calibrating the falsifier).
+pub const REFINE: Option<Refine> = Some(Refine {
+    ascent: crate::refine::Ascent {
+        steps: 3,
+        h: 1e-3,
+        tau: 0.1,
+        line: 8,
+    },
+    max_blocks: 32,
+});
+
+/// Gradient blocks per channel of the refiner on `channels` channels (0: none fits).
+fn refine_grid(r: &Refine, s: &crate::mc::SearchSettings, channels: usize) -> usize {
+    s.segments
+        .iter()
+        .copied()
+        .filter(|&g| g > 0 && channels * g <= r.max_blocks)
+        .filter(|&g| s.segments.last().is_some_and(|&f| f % g == 0))
+        .max()
+        .unwrap_or(0)
+}
+
+/// The refiner's runs per energy level where it runs (no adjoint): `(steps, runs)`.
+fn refine_plan(
+    sys: &dyn TestSystem,
+    s: &crate::mc::SearchSettings,
+    opts: &SearchOptions,
+) -> Option<(Refine, usize, usize)> {
+    let r = opts.refine?;
+    if has_adjoint(sys) || r.ascent.steps == 0 {
+        return None;
+    }
+    let g = refine_grid(&r, s, sys.channels());
+    (g > 0).then(|| (r, g, r.ascent.steps * r.ascent.runs_per_step(sys.channels() * g)))
+}
+
+/// `(population, generations)` of the stage at `segs` segments on `channels` channels.
+fn stage_plan(
+    s: &crate::mc::SearchSettings,
+    channels: usize,
+    segs: usize,
+    opts: &SearchOptions,
+) -> (usize, usize) {
+    let lambda = match opts.lambda {
+        Lambda::Settings => s.population,
+        Lambda::Dimension => {
+            let n = channels * segs + usize::from(s.payload);
+            4 + (3.0 * (n.max(1) as f64).ln()).floor() as usize
+        }
+    }
+    .max(2);
+    (lambda, s.evaluations_per_stage.div_ceil(lambda))
 }
 
 /// Whether the search's CMA-ES uses the active covariance update (README, Calibrating
@@ -203,6 +289,20 @@ pub fn search_opts(
             )
         })
         .collect();
+    let refine = match refine_plan(sys, s, &opts) {
+        Some((r, g, _)) => format!(
+            ", then {} steps of gradient ascent on the energy sphere (forward differences over {} segments per joint: {} runs, a line search of {})",
+            r.ascent.steps,
+            g,
+            sys.channels() * g,
+            r.ascent.line
+        ),
+        None => String::new(),
+    };
+    let population = match opts.lambda {
+        Lambda::Settings => format!("population {}", s.population),
+        Lambda::Dimension => "population 4 + 3 ln n".to_string(),
+    };
     let power = if has_adjoint(sys) && s.segments.len() > 1 {
         format!(
             ", the finest stage by power iteration on the adjoint ({} steps of 3 runs: forward, adjoint, scored)",
@@ -213,16 +313,20 @@ pub fn search_opts(
     };
     SearchReport {
         method: format!(
-            "CMA-ES{} (population {}, state carried across refinements) over piecewise-constant w per joint, segments {:?}, {} runs per stage{}, energies {:?} × energy_max{}; objective gamma_eff",
+            "CMA-ES{} ({}, state carried across refinements) over piecewise-constant w per joint, segments {:?}, {} runs per stage{}{}, energies {:?} × energy_max{}; objective gamma_eff",
             if opts.active {
                 " with active covariance update"
             } else {
                 ""
             },
-            s.population,
+            population,
             s.segments,
-            stage_runs(s),
+            match opts.lambda {
+                Lambda::Settings => stage_runs(s),
+                Lambda::Dimension => s.evaluations_per_stage,
+            },
             power,
+            refine,
             s.energy_levels,
             if s.payload { ", and the payload" } else { "" }
         ),
@@ -251,16 +355,22 @@ pub fn planned_runs(sys: &dyn TestSystem, vs: &VerifySettings, starts: usize) ->
     let finest = *s.segments.last().unwrap_or(&segs0);
     let bases = if finest != segs0 { 2 } else { 1 };
     let power = has_adjoint(sys) && s.segments.len() > 1;
-    let stages: usize = (0..s.segments.len())
-        .map(|si| {
+    let opts = SearchOptions::default();
+    let stages: usize = s
+        .segments
+        .iter()
+        .enumerate()
+        .map(|(si, &segs)| {
             if power && si + 1 == s.segments.len() {
                 power_steps(s) * 3
             } else {
-                stage_runs(s)
+                let (l, g) = stage_plan(s, sys.channels(), segs, &opts);
+                l * g
             }
         })
         .sum();
-    (s.energy_levels.len() * (starts * bases + 1 + stages)) as u64
+    let refine = refine_plan(sys, s, &opts).map_or(0, |p| p.2);
+    (s.energy_levels.len() * (starts * bases + 1 + stages + refine)) as u64
 }
 
 /// Power-iteration steps of the finest stage (where the system has an adjoint).
@@ -399,8 +509,6 @@ fn level(
         segs: x0s[bi].2,
     };
     let mut stages = Vec::new();
-    let runs = stage_runs(s);
-    let gens = runs / s.population;
     let mut es: Option<Cmaes> = None;
     let mut es_segs = segs0;
     let power = has_adjoint(sys);
@@ -438,14 +546,13 @@ fn level(
             continue;
         }
         // The strategy: carried onto this basis (or started), its mean at the best point.
+        let (lambda, gens) = stage_plan(s, ch, segs, &opts);
         let mut cur = match es.take() {
-            Some(prev) if segs > es_segs => {
-                prev.refine(ch, es_segs, segs / es_segs, Some(s.population))
-            }
+            Some(prev) if segs > es_segs => prev.refine(ch, es_segs, segs / es_segs, Some(lambda)),
             Some(prev) => prev,
             None => {
                 let m = regrid(&best.x, ch, best.segs, segs);
-                let mut es = Cmaes::new(m, 0.3, Some(s.population));
+                let mut es = Cmaes::new(m, 0.3, Some(lambda));
                 es.set_active(opts.active);
                 es
             }
@@ -464,6 +571,25 @@ fn level(
         }
         es = Some(cur);
         stages.push((segs, best.e.eps0_required.unwrap_or(0.0)));
+    }
+    if let Some((r, g, planned)) = refine_plan(sys, s, &opts) {
+        // Gradient ascent from the best point on the finest grid, the gradient over `g`
+        // segments per channel (README, Calibrating the falsifier).
+        let x0 = regrid(&best.x, ch, best.segs, finest);
+        let f0 = best.f;
+        let mut eval_pts = |xs: &[Vec<f64>]| -> Vec<f64> {
+            let fs = eval_all(&xs.iter().map(|x| (x.as_slice(), finest)).collect::<Vec<_>>());
+            progress.inc(xs.len() as u64);
+            for (x, f) in xs.iter().zip(&fs) {
+                best.offer(f.0, &f.1, x, finest);
+            }
+            fs.into_iter().map(|f| f.0).collect()
+        };
+        let a = crate::refine::ascend(&x0, f0, ch * finest, ch * g, &r.ascent, &mut eval_pts);
+        evaluations += a.runs as u64;
+        // An ascent that ended early (a vanishing gradient) leaves work undone: counted as
+        // done, so that the bar ends at the announced total.
+        progress.inc((planned - a.runs) as u64);
     }
     let (w, m) = decode(&best.x, ch, best.segs, energy, h, pr, fixed);
     LevelReport {

@@ -323,3 +323,152 @@ fn plain_and_active_cma_on_the_suite() {
         );
     }
 }
+
+/// The starts `rled verify` picks on `s`: the nominal (zero) and the `starts` Monte-Carlo
+/// samples with the largest gamma_eff (ties by index).
+fn verify_starts(s: &dyn TestSystem, vs: &VerifySettings) -> Vec<Probe> {
+    let d = &vs.distribution;
+    let designs: [&dyn TestSystem; 1] = [s];
+    let idx: Vec<u64> = (0..vs.samples).collect();
+    let rows = run_samples(&designs, vs, &idx, &Silent).remove(0);
+    let mut order: Vec<usize> = (0..rows.len()).collect();
+    order.sort_by(|&a, &b| {
+        rows[b]
+            .gamma_eff
+            .total_cmp(&rows[a].gamma_eff)
+            .then(rows[a].index.cmp(&rows[b].index))
+    });
+    let mut starts = vec![nominal()];
+    for &i in order.iter().take(vs.search.starts) {
+        let x = rled_verify::families::draw(d, vs.seed, rows[i].index, 1.max(s.channels()));
+        starts.push(Probe {
+            source: format!("monte-carlo sample {}", rows[i].index),
+            disturbance: x.disturbance,
+            payload: x.payload,
+            horizon: d.run_horizon(),
+        });
+    }
+    starts
+}
+
+/// A measurement (ignored by default): on every system of the suite without its adjoint
+/// (γ = 0.9 × optimum, the starts `rled verify` picks from 100 samples), the fraction of
+/// the 64-segment optimum and the runs of each search variant: CMA-ES alone, with the
+/// refiner, with populations sized to the dimension. README (Calibrating the falsifier)
+/// states the numbers.
+/// `cargo test --release -p rled-verify --test calibration variants -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn search_variants_without_adjoint() {
+    use rled_verify::lanes::Exec;
+    use rled_verify::refine::Ascent;
+    use rled_verify::worst::{Lambda, REFINE, Refine, SearchOptions, search_opts};
+    let vs = settings(100);
+    let d = &vs.distribution;
+    let with_steps = |steps: usize, max_blocks: usize| {
+        Some(Refine {
+            ascent: Ascent {
+                steps,
+                ..REFINE.unwrap().ascent
+            },
+            max_blocks,
+        })
+    };
+    let variants: Vec<(&str, SearchOptions, Option<usize>)> = vec![
+        (
+            "cma",
+            SearchOptions {
+                refine: None,
+                lambda: Lambda::Settings,
+                ..SearchOptions::default()
+            },
+            None,
+        ),
+        (
+            "cma λ(n)",
+            SearchOptions {
+                refine: None,
+                lambda: Lambda::Dimension,
+                ..SearchOptions::default()
+            },
+            None,
+        ),
+        (
+            "cma+fd3×32",
+            SearchOptions {
+                refine: with_steps(3, 32),
+                lambda: Lambda::Settings,
+                ..SearchOptions::default()
+            },
+            None,
+        ),
+        (
+            "cma+fd6×32",
+            SearchOptions {
+                refine: with_steps(6, 32),
+                lambda: Lambda::Settings,
+                ..SearchOptions::default()
+            },
+            None,
+        ),
+        (
+            "cma+fd3×64",
+            SearchOptions {
+                refine: with_steps(3, 64),
+                lambda: Lambda::Settings,
+                ..SearchOptions::default()
+            },
+            None,
+        ),
+        (
+            "cma+fd2×16",
+            SearchOptions {
+                refine: with_steps(2, 16),
+                lambda: Lambda::Settings,
+                ..SearchOptions::default()
+            },
+            None,
+        ),
+        (
+            "cma λ8+fd3×32",
+            SearchOptions {
+                refine: with_steps(3, 32),
+                lambda: Lambda::Settings,
+                ..SearchOptions::default()
+            },
+            Some(8),
+        ),
+        (
+            "cma(20/stage)+fd3×32",
+            SearchOptions {
+                refine: with_steps(3, 32),
+                lambda: Lambda::Settings,
+                ..SearchOptions::default()
+            },
+            Some(0),
+        ),
+    ];
+    for sys in suite() {
+        let opt = sys.window_optimum(64, d.horizon, d.run_horizon());
+        let s = with(sys.clone(), 0.9 * opt);
+        let starts = verify_starts(&s, &vs);
+        let na = NoAdjoint(s.clone());
+        let mut line = format!("{}: optimum {opt:.4}", sys.name);
+        for (name, o, pop) in &variants {
+            let mut v = vs.clone();
+            match pop {
+                Some(0) => v.search.evaluations_per_stage = 20,
+                Some(p) => v.search.population = *p,
+                None => {}
+            }
+            let r = search_opts(&na, &v, &starts, &Silent, &Exec::detect(), *o);
+            let best = r.levels.iter().map(|l| l.best_gamma_eff).fold(0.0, f64::max);
+            line += &format!(
+                "; {name} {:.1} % ({} runs)",
+                100.0 * best / opt,
+                r.evaluations
+            );
+        }
+        eprintln!("{line}");
+    }
+}
