@@ -1,8 +1,11 @@
 //! A measurement, not a check (ignored by default): the worst-case search on the
-//! built-in scenario's designs with the plain and the active CMA-ES covariance update,
-//! from the starts `rled verify` uses (the scenario's w and the 3 worst of its Monte-Carlo
-//! samples), with the default search budget. It prints each design's best lower bound on
-//! the gain; README (Calibrating the falsifier) states the numbers and the choice.
+//! built-in scenario's designs in several variants — the plain and the active CMA-ES
+//! covariance update, with and without the adjoint-free refiner, population 10 (the
+//! search before the refiner) or 8 or sized to the dimension — from the starts `rled
+//! verify` uses (the scenario's w and the 3 worst of its Monte-Carlo samples), with the
+//! default search budget. It prints each design's best lower bound on the gain per
+//! variant and the runs; README (Calibrating the falsifier) states the numbers and the
+//! choice. `RLED_MEASURE_VARIANTS` (comma-separated names) picks variants.
 //!
 //! `cargo test --release -p rled --test search_active -- --ignored --nocapture`
 //! (`RLED_MEASURE_SAMPLES` sets the Monte-Carlo samples the starts are picked from;
@@ -11,12 +14,12 @@
 use rled::Scenario;
 use rled_verify::families::draw;
 use rled_verify::lanes::Exec;
-use rled_verify::worst::{SearchOptions, search_opts};
+use rled_verify::worst::{Lambda, SearchOptions, search_opts};
 use rled_verify::{Outcome, Probe, Silent, run_samples};
 
 #[test]
 #[ignore]
-fn plain_and_active_cma_on_the_arm() {
+fn search_variants_on_the_arm() {
     let s = Scenario::default();
     let n: u64 = std::env::var("RLED_MEASURE_SAMPLES")
         .ok()
@@ -54,22 +57,70 @@ fn plain_and_active_cma_on_the_arm() {
                 horizon: vs.distribution.run_horizon(),
             });
         }
-        let best = |active: bool| {
-            let o = SearchOptions {
-                active,
-                ..SearchOptions::default()
-            };
-            search_opts(*sys, vs, &starts, &Silent, &Exec::detect(), o)
+        let base = SearchOptions::default();
+        let variants: Vec<(&str, SearchOptions, usize)> = vec![
+            (
+                "old",
+                SearchOptions {
+                    refine: None,
+                    ..base
+                },
+                10,
+            ),
+            (
+                "old-active",
+                SearchOptions {
+                    refine: None,
+                    active: true,
+                    ..base
+                },
+                10,
+            ),
+            (
+                "p8",
+                SearchOptions {
+                    refine: None,
+                    ..base
+                },
+                8,
+            ),
+            ("p8+fd", base, 8),
+            (
+                "p8+fd-active",
+                SearchOptions {
+                    active: true,
+                    ..base
+                },
+                8,
+            ),
+            (
+                "lambda(n)+fd",
+                SearchOptions {
+                    lambda: Lambda::Dimension,
+                    ..base
+                },
+                8,
+            ),
+        ];
+        let pick = std::env::var("RLED_MEASURE_VARIANTS").ok();
+        let mut line = format!("{} γ = {g}:", sys.controller());
+        for (name, o, pop) in &variants {
+            if pick
+                .as_ref()
+                .is_some_and(|p| !p.split(',').any(|v| v == *name))
+            {
+                continue;
+            }
+            let mut v = vs.clone();
+            v.search.population = *pop;
+            let r = search_opts(*sys, &v, &starts, &Silent, &Exec::detect(), *o);
+            let best = r
                 .levels
                 .iter()
                 .map(|l| l.best_gamma_eff)
-                .fold(0.0, f64::max)
-        };
-        let (plain, active) = (best(false), best(true));
-        eprintln!(
-            "{} γ = {g}: plain {plain:.4}, active {active:.4} ({:+.2} %)",
-            sys.controller(),
-            100.0 * (active / plain - 1.0)
-        );
+                .fold(0.0, f64::max);
+            line += &format!(" {name} {best:.4} ({} runs);", r.evaluations);
+        }
+        eprintln!("{line}");
     }
 }

@@ -24,6 +24,9 @@ pub struct Ascent {
     pub tau: f64,
     /// Line-search candidates per step (one batch).
     pub line: usize,
+    /// Conjugate directions (Polak–Ribière, restarted when β < 0 or a step fails) instead
+    /// of the plain gradient.
+    pub conjugate: bool,
 }
 
 impl Ascent {
@@ -98,14 +101,30 @@ pub fn ascend(
     let mut tau = p.tau;
     let mut runs = 0;
     let size = n_signal / blocks;
+    // The last gradient (block coordinates) and direction (fine grid), for conjugacy.
+    let mut prev: Option<(Vec<f64>, Vec<f64>)> = None;
     for _ in 0..p.steps {
         if !f.is_finite() {
             break;
         }
         let g = fd_gradient(&x, f, n_signal, blocks, p.h, eval);
         runs += blocks;
+        // Polak–Ribière: β = g·(g − g₋)/|g₋|², kept ≥ 0.
+        let beta = match (&prev, p.conjugate) {
+            (Some((gp, _)), true) => {
+                let gg: f64 = gp.iter().map(|a| a * a).sum();
+                let num: f64 = g.iter().zip(gp).map(|(a, b)| a * (a - b)).sum();
+                if gg > 0.0 { (num / gg).max(0.0) } else { 0.0 }
+            }
+            _ => 0.0,
+        };
         // The ascent direction on the fine grid, without its radial part.
         let mut d: Vec<f64> = (0..n_signal).map(|i| g[i / size]).collect();
+        if let Some((_, dp)) = &prev {
+            if beta > 0.0 {
+                d.iter_mut().zip(dp).for_each(|(a, b)| *a += beta * b);
+            }
+        }
         let xs = &x[..n_signal];
         let xx: f64 = xs.iter().map(|a| a * a).sum();
         let dx: f64 = d.iter().zip(xs).map(|(a, b)| a * b).sum();
@@ -117,9 +136,7 @@ pub fn ascend(
             break;
         }
         let r = xx.sqrt();
-        let ts: Vec<f64> = (0..p.line)
-            .map(|j| tau * 2f64.powi(j as i32 - 3))
-            .collect();
+        let ts: Vec<f64> = (0..p.line).map(|j| tau * 2f64.powi(j as i32 - 3)).collect();
         let cands: Vec<Vec<f64>> = ts
             .iter()
             .map(|t| {
@@ -141,8 +158,12 @@ pub fn ascend(
             f = fs[j];
             x = cands[j].clone();
             tau = ts[j].min(1.0);
+            // The direction in the new point's scale (x was rescaled to rms 1).
+            let scale = (n_signal as f64).sqrt() / r;
+            prev = Some((g, d.iter().map(|a| a * scale).collect()));
         } else {
             tau /= 16.0;
+            prev = None;
         }
     }
     Ascended { x, f, runs }
@@ -158,7 +179,8 @@ mod tests {
         let mut a = [[0.0; 6]; 6];
         for (i, row) in a.iter_mut().enumerate() {
             for (j, v) in row.iter_mut().enumerate() {
-                *v = 1.0 / (1.0 + (i as f64 - j as f64).abs()) + if i == j { i as f64 } else { 0.0 };
+                *v =
+                    1.0 / (1.0 + (i as f64 - j as f64).abs()) + if i == j { i as f64 } else { 0.0 };
             }
         }
         a
@@ -166,7 +188,9 @@ mod tests {
 
     fn rayleigh(x: &[f64]) -> f64 {
         let a = a();
-        let ax: Vec<f64> = (0..6).map(|i| (0..6).map(|j| a[i][j] * x[j]).sum()).collect();
+        let ax: Vec<f64> = (0..6)
+            .map(|i| (0..6).map(|j| a[i][j] * x[j]).sum())
+            .collect();
         ax.iter().zip(x).map(|(p, q)| p * q).sum::<f64>() / x.iter().map(|v| v * v).sum::<f64>()
     }
 
@@ -221,6 +245,7 @@ mod tests {
             h: 1e-6,
             tau: 0.1,
             line: 8,
+            conjugate: false,
         };
         let mut count = 0;
         let mut eval = |xs: &[Vec<f64>]| {

@@ -194,8 +194,12 @@ pub enum Lambda {
 #[doc(hidden)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Refine {
-    /// Its fixed parameters (steps, difference step, line search).
+    /// Its fixed parameters (difference step, line search; `steps` is replaced by what
+    /// the budget buys).
     pub ascent: crate::refine::Ascent,
+    /// Its budget per energy level, in stages: `stages × evaluations_per_stage` runs,
+    /// spent in whole steps (none if a step does not fit); 0: `ascent.steps` steps.
+    pub stages: usize,
     /// At most this many gradient directions: per channel the largest segment count of
     /// `search.segments` with `channels × segments` within it (blocks of the finest grid).
     pub max_blocks: usize,
@@ -206,11 +210,13 @@ pub const LAMBDA: Lambda = Lambda::Settings;
 
 /// The default refiner (README, Calibrating the falsifier).
 pub const REFINE: Option<Refine> = Some(Refine {
+    stages: 3,
     ascent: crate::refine::Ascent {
-        steps: 3,
+        steps: 0,
         h: 1e-3,
         tau: 0.1,
         line: 8,
+        conjugate: false,
     },
     max_blocks: 32,
 });
@@ -232,12 +238,16 @@ fn refine_plan(
     s: &crate::mc::SearchSettings,
     opts: &SearchOptions,
 ) -> Option<(Refine, usize, usize)> {
-    let r = opts.refine?;
-    if has_adjoint(sys) || r.ascent.steps == 0 {
+    let mut r = opts.refine?;
+    if has_adjoint(sys) {
         return None;
     }
     let g = refine_grid(&r, s, sys.channels());
-    (g > 0).then(|| (r, g, r.ascent.steps * r.ascent.runs_per_step(sys.channels() * g)))
+    let per_step = r.ascent.runs_per_step(sys.channels() * g);
+    if r.stages > 0 {
+        r.ascent.steps = (r.stages * s.evaluations_per_stage) / per_step.max(1);
+    }
+    (g > 0 && r.ascent.steps > 0).then(|| (r, g, r.ascent.steps * per_step))
 }
 
 /// `(population, generations)` of the stage at `segs` segments on `channels` channels.
@@ -578,7 +588,11 @@ fn level(
         let x0 = regrid(&best.x, ch, best.segs, finest);
         let f0 = best.f;
         let mut eval_pts = |xs: &[Vec<f64>]| -> Vec<f64> {
-            let fs = eval_all(&xs.iter().map(|x| (x.as_slice(), finest)).collect::<Vec<_>>());
+            let fs = eval_all(
+                &xs.iter()
+                    .map(|x| (x.as_slice(), finest))
+                    .collect::<Vec<_>>(),
+            );
             progress.inc(xs.len() as u64);
             for (x, f) in xs.iter().zip(&fs) {
                 best.offer(f.0, &f.1, x, finest);

@@ -365,104 +365,65 @@ fn search_variants_without_adjoint() {
     use rled_verify::worst::{Lambda, REFINE, Refine, SearchOptions, search_opts};
     let vs = settings(100);
     let d = &vs.distribution;
-    let with_steps = |steps: usize, max_blocks: usize| {
-        Some(Refine {
-            ascent: Ascent {
-                steps,
-                ..REFINE.unwrap().ascent
-            },
-            max_blocks,
-        })
-    };
-    let variants: Vec<(&str, SearchOptions, Option<usize>)> = vec![
-        (
-            "cma",
-            SearchOptions {
-                refine: None,
-                lambda: Lambda::Settings,
-                ..SearchOptions::default()
-            },
-            None,
-        ),
-        (
-            "cma λ(n)",
-            SearchOptions {
-                refine: None,
-                lambda: Lambda::Dimension,
-                ..SearchOptions::default()
-            },
-            None,
-        ),
-        (
-            "cma+fd3×32",
-            SearchOptions {
-                refine: with_steps(3, 32),
-                lambda: Lambda::Settings,
-                ..SearchOptions::default()
-            },
-            None,
-        ),
-        (
-            "cma+fd6×32",
-            SearchOptions {
-                refine: with_steps(6, 32),
-                lambda: Lambda::Settings,
-                ..SearchOptions::default()
-            },
-            None,
-        ),
-        (
-            "cma+fd3×64",
-            SearchOptions {
-                refine: with_steps(3, 64),
-                lambda: Lambda::Settings,
-                ..SearchOptions::default()
-            },
-            None,
-        ),
-        (
-            "cma+fd2×16",
-            SearchOptions {
-                refine: with_steps(2, 16),
-                lambda: Lambda::Settings,
-                ..SearchOptions::default()
-            },
-            None,
-        ),
-        (
-            "cma λ8+fd3×32",
-            SearchOptions {
-                refine: with_steps(3, 32),
-                lambda: Lambda::Settings,
-                ..SearchOptions::default()
-            },
-            Some(8),
-        ),
-        (
-            "cma(20/stage)+fd3×32",
-            SearchOptions {
-                refine: with_steps(3, 32),
-                lambda: Lambda::Settings,
-                ..SearchOptions::default()
-            },
-            Some(0),
-        ),
+    // (name, population rule, refiner (steps, max blocks, conjugate), population, runs per
+    // stage)
+    type Variant = (
+        &'static str,
+        Lambda,
+        Option<(usize, usize, bool)>,
+        usize,
+        usize,
+    );
+    let all: Vec<Variant> = vec![
+        ("cma p10", Lambda::Settings, None, 10, 40),
+        ("cma p8", Lambda::Settings, None, 8, 40),
+        ("cma λ(n)", Lambda::Dimension, None, 8, 40),
+        ("p8+fd3×32", Lambda::Settings, Some((3, 32, false)), 8, 40),
+        ("p8+cg3×32", Lambda::Settings, Some((3, 32, true)), 8, 40),
+        ("λ(n)+cg3×32", Lambda::Dimension, Some((3, 32, true)), 8, 40),
+        ("p8/24+cg5×32", Lambda::Settings, Some((5, 32, true)), 8, 24),
+        ("p8+cg3×64", Lambda::Settings, Some((3, 64, true)), 8, 40),
+        ("p8+fd6×32", Lambda::Settings, Some((6, 32, false)), 8, 40),
+        ("p8+cg6×32", Lambda::Settings, Some((6, 32, true)), 8, 40),
     ];
+    let pick = std::env::var("RLED_MEASURE_VARIANTS").ok();
+    let variants: Vec<(&str, SearchOptions, usize, usize)> = all
+        .into_iter()
+        .filter(|v| pick.as_ref().is_none_or(|p| p.split(',').any(|n| n == v.0)))
+        .map(|(name, lambda, r, pop, evals)| {
+            let refine = r.map(|(steps, max_blocks, conjugate)| Refine {
+                ascent: Ascent {
+                    steps,
+                    conjugate,
+                    ..REFINE.unwrap().ascent
+                },
+                stages: 0,
+                max_blocks,
+            });
+            let o = SearchOptions {
+                refine,
+                lambda,
+                ..SearchOptions::default()
+            };
+            (name, o, pop, evals)
+        })
+        .collect();
     for sys in suite() {
         let opt = sys.window_optimum(64, d.horizon, d.run_horizon());
         let s = with(sys.clone(), 0.9 * opt);
         let starts = verify_starts(&s, &vs);
         let na = NoAdjoint(s.clone());
         let mut line = format!("{}: optimum {opt:.4}", sys.name);
-        for (name, o, pop) in &variants {
+        for (name, o, pop, evals) in &variants {
             let mut v = vs.clone();
-            match pop {
-                Some(0) => v.search.evaluations_per_stage = 20,
-                Some(p) => v.search.population = *p,
-                None => {}
-            }
+            v.search.population = *pop;
+            v.search.evaluations_per_stage = *evals;
             let r = search_opts(&na, &v, &starts, &Silent, &Exec::detect(), *o);
-            let best = r.levels.iter().map(|l| l.best_gamma_eff).fold(0.0, f64::max);
+            let best = r
+                .levels
+                .iter()
+                .map(|l| l.best_gamma_eff)
+                .fold(0.0, f64::max);
             line += &format!(
                 "; {name} {:.1} % ({} runs)",
                 100.0 * best / opt,
@@ -471,4 +432,48 @@ fn search_variants_without_adjoint() {
         }
         eprintln!("{line}");
     }
+}
+
+/// The adjoint-free refiner: on the second-order plants and the MIMO system without their
+/// adjoint (as on the arm), from the starts `rled verify` picks, the default search
+/// (CMA-ES, then 3 steps of forward-difference gradient ascent) reaches ≥ 92 % of the
+/// 64-segment optimum on each, where CMA-ES alone (the same search without the refiner)
+/// stays below 92 %. Measured (this test's output): with the refiner 97.1, 95.3, 94.4,
+/// 94.6 %; CMA-ES alone 88.6, 84.6, 82.6, 83.8 %.
+#[test]
+fn refiner_lifts_cma_es_without_adjoint() {
+    use rled_verify::lanes::Exec;
+    use rled_verify::worst::{SearchOptions, search_opts};
+    let vs = settings(100);
+    let d = &vs.distribution;
+    let mut failures = Vec::new();
+    for sys in suite().into_iter().skip(1) {
+        let opt = sys.window_optimum(64, d.horizon, d.run_horizon());
+        let s = with(sys.clone(), 0.9 * opt);
+        let starts = verify_starts(&s, &vs);
+        let na = NoAdjoint(s.clone());
+        let best = |o: SearchOptions| {
+            search_opts(&na, &vs, &starts, &Silent, &Exec::detect(), o)
+                .levels
+                .iter()
+                .map(|l| l.best_gamma_eff)
+                .fold(0.0, f64::max)
+                / opt
+        };
+        let refined = best(SearchOptions::default());
+        let alone = best(SearchOptions {
+            refine: None,
+            ..SearchOptions::default()
+        });
+        eprintln!(
+            "{} without adjoint: CMA-ES alone {:.1} %, with the refiner {:.1} %",
+            sys.name,
+            100.0 * alone,
+            100.0 * refined
+        );
+        if refined < 0.92 || alone >= 0.92 {
+            failures.push(format!("{}: alone {alone}, refined {refined}", sys.name));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
 }

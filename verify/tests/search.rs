@@ -134,7 +134,9 @@ fn count(designs: &[&dyn TestSystem], vs: &VerifySettings, nominal: &Probe) -> (
 
 /// The arm (RB unsearched, RBL and RAL searched): every `inc` of the search phase adds up
 /// to its announced total, which is the runs the reports state; the starts count too
-/// (per level: 3 starts × 2 bases + 1 constant, then 3 stages of 16 runs).
+/// (per level: 3 starts × 2 bases + 1 constant, then 3 stages of 16 runs, then the
+/// refiner's 3 steps of 2 joints × 16 segments forward differences and 8 line-search
+/// runs: the arm has no adjoint).
 #[test]
 fn arm_search_progress_ends_at_its_total() {
     let vs = settings();
@@ -145,14 +147,14 @@ fn arm_search_progress_ends_at_its_total() {
     );
     let designs: [&dyn TestSystem; 3] = [&rb, &rbl, &ral];
     let (total, done, reported) = count(&designs, &vs, &nominal(3.0));
-    let per_level = 3 * 2 + 1 + 3 * 16;
+    let per_level = 3 * 2 + 1 + 3 * 16 + 3 * (2 * 16 + 8);
     assert_eq!(total, 2 * 2 * per_level, "announced");
     assert_eq!(done, total, "counted");
     assert_eq!(reported, total, "reported");
 }
 
-/// An LTI system with an adjoint (the finest stage by power iteration: 8 steps of 3 runs):
-/// the same identity.
+/// An LTI system with an adjoint (the finest stage by power iteration: 8 steps of 3 runs,
+/// and no refiner): the same identity.
 #[test]
 fn lti_search_progress_ends_at_its_total() {
     let vs = settings();
