@@ -235,8 +235,8 @@ impl TestSystem for NoAdjoint {
     }
 }
 
-/// The objective, measured with CMA-ES alone (no adjoint) and the default budget from the
-/// zero and constant starts, with γ claimed above the H∞ norm (nothing violates, the
+/// The objective, measured without the adjoint (CMA-ES and the refiner, as on the arm)
+/// and the default budget from the zero and constant starts, with γ claimed above the H∞ norm (nothing violates, the
 /// regime where `eps0_required` is flat): gamma_eff climbs at least as far as the
 /// unclamped prefix margin on every second-order plant of the suite.
 #[test]
@@ -258,7 +258,7 @@ fn gamma_eff_objective_climbs_at_least_as_far_as_the_signed_margin() {
         };
         let (g, m) = (best(objective), best(margin_objective));
         eprintln!(
-            "ζ = {zeta}: optimum {opt:.4}; CMA-ES alone reaches {g:.4} ({:.1} %) maximising gamma_eff, {m:.4} ({:.1} %) maximising the signed margin",
+            "ζ = {zeta}: optimum {opt:.4}; the search without adjoint reaches {g:.4} ({:.1} %) maximising gamma_eff, {m:.4} ({:.1} %) maximising the signed margin",
             100.0 * g / opt,
             100.0 * m / opt
         );

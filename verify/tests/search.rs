@@ -72,7 +72,8 @@ fn settings() -> VerifySettings {
     v.distribution.tail = 0.5;
     v.search.energy_levels = vec![1.0, 0.1];
     v.search.segments = vec![4, 8, 16];
-    v.search.evaluations_per_stage = 12; // 2 generations of 8: 16 runs
+    // 2 generations of 8: 16 runs; the refiner (no adjoint): 3 × 14 runs buy 1 step of 40
+    v.search.evaluations_per_stage = 14;
     v.search.population = 8;
     v.search.starts = 2;
     v.sensitivity.ts = vec![1e-3, 5e-4];
@@ -135,7 +136,7 @@ fn count(designs: &[&dyn TestSystem], vs: &VerifySettings, nominal: &Probe) -> (
 /// The arm (RB unsearched, RBL and RAL searched): every `inc` of the search phase adds up
 /// to its announced total, which is the runs the reports state; the starts count too
 /// (per level: 3 starts × 2 bases + 1 constant, then 3 stages of 16 runs, then the
-/// refiner's 3 steps of 2 joints × 16 segments forward differences and 8 line-search
+/// refiner's one step of 2 joints × 16 segments forward differences and 8 line-search
 /// runs: the arm has no adjoint).
 #[test]
 fn arm_search_progress_ends_at_its_total() {
@@ -147,7 +148,7 @@ fn arm_search_progress_ends_at_its_total() {
     );
     let designs: [&dyn TestSystem; 3] = [&rb, &rbl, &ral];
     let (total, done, reported) = count(&designs, &vs, &nominal(3.0));
-    let per_level = 3 * 2 + 1 + 3 * 16 + 3 * (2 * 16 + 8);
+    let per_level = 3 * 2 + 1 + 3 * 16 + (2 * 16 + 8);
     assert_eq!(total, 2 * 2 * per_level, "announced");
     assert_eq!(done, total, "counted");
     assert_eq!(reported, total, "reported");
