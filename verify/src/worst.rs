@@ -232,7 +232,8 @@ fn refine_grid(r: &Refine, s: &crate::mc::SearchSettings, channels: usize) -> us
         .unwrap_or(0)
 }
 
-/// The refiner's runs per energy level where it runs (no adjoint): `(steps, runs)`.
+/// The refiner where it runs (no adjoint, a step fits the budget): its parameters with
+/// the steps the budget buys, the gradient blocks per channel, its runs per energy level.
 fn refine_plan(
     sys: &dyn TestSystem,
     s: &crate::mc::SearchSettings,
