@@ -235,8 +235,8 @@ impl TestSystem for NoAdjoint {
     }
 }
 
-/// The objective, measured with CMA-ES alone (no adjoint) and the default budget from the
-/// zero and constant starts, with γ claimed above the H∞ norm (nothing violates, the
+/// The objective, measured without the adjoint (CMA-ES and the refiner, as on the arm)
+/// and the default budget from the zero and constant starts, with γ claimed above the H∞ norm (nothing violates, the
 /// regime where `eps0_required` is flat): gamma_eff climbs at least as far as the
 /// unclamped prefix margin on every second-order plant of the suite.
 #[test]
@@ -258,7 +258,7 @@ fn gamma_eff_objective_climbs_at_least_as_far_as_the_signed_margin() {
         };
         let (g, m) = (best(objective), best(margin_objective));
         eprintln!(
-            "ζ = {zeta}: optimum {opt:.4}; CMA-ES alone reaches {g:.4} ({:.1} %) maximising gamma_eff, {m:.4} ({:.1} %) maximising the signed margin",
+            "ζ = {zeta}: optimum {opt:.4}; the search without adjoint reaches {g:.4} ({:.1} %) maximising gamma_eff, {m:.4} ({:.1} %) maximising the signed margin",
             100.0 * g / opt,
             100.0 * m / opt
         );
@@ -322,4 +322,158 @@ fn plain_and_active_cma_on_the_suite() {
             best(&na, true)
         );
     }
+}
+
+/// The starts `rled verify` picks on `s`: the nominal (zero) and the `starts` Monte-Carlo
+/// samples with the largest gamma_eff (ties by index).
+fn verify_starts(s: &dyn TestSystem, vs: &VerifySettings) -> Vec<Probe> {
+    let d = &vs.distribution;
+    let designs: [&dyn TestSystem; 1] = [s];
+    let idx: Vec<u64> = (0..vs.samples).collect();
+    let rows = run_samples(&designs, vs, &idx, &Silent).remove(0);
+    let mut order: Vec<usize> = (0..rows.len()).collect();
+    order.sort_by(|&a, &b| {
+        rows[b]
+            .gamma_eff
+            .total_cmp(&rows[a].gamma_eff)
+            .then(rows[a].index.cmp(&rows[b].index))
+    });
+    let mut starts = vec![nominal()];
+    for &i in order.iter().take(vs.search.starts) {
+        let x = rled_verify::families::draw(d, vs.seed, rows[i].index, 1.max(s.channels()));
+        starts.push(Probe {
+            source: format!("monte-carlo sample {}", rows[i].index),
+            disturbance: x.disturbance,
+            payload: x.payload,
+            horizon: d.run_horizon(),
+        });
+    }
+    starts
+}
+
+/// A measurement (ignored by default): on every system of the suite without its adjoint
+/// (γ = 0.9 × optimum, the starts `rled verify` picks from 100 samples), the fraction of
+/// the 64-segment optimum and the runs of each search variant: CMA-ES alone, with the
+/// refiner, with populations sized to the dimension. README (Calibrating the falsifier)
+/// states the numbers.
+/// `cargo test --release -p rled-verify --test calibration variants -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn search_variants_without_adjoint() {
+    use rled_verify::lanes::Exec;
+    use rled_verify::refine::Ascent;
+    use rled_verify::worst::{Lambda, REFINE, Refine, SearchOptions, search_opts};
+    let vs = settings(100);
+    let d = &vs.distribution;
+    // (name, population rule, refiner (steps, max blocks, conjugate), population, runs per
+    // stage)
+    type Variant = (
+        &'static str,
+        Lambda,
+        Option<(usize, usize, bool)>,
+        usize,
+        usize,
+    );
+    let all: Vec<Variant> = vec![
+        ("cma p10", Lambda::Settings, None, 10, 40),
+        ("cma p8", Lambda::Settings, None, 8, 40),
+        ("cma λ(n)", Lambda::Dimension, None, 8, 40),
+        ("p8+fd3×32", Lambda::Settings, Some((3, 32, false)), 8, 40),
+        ("p8+cg3×32", Lambda::Settings, Some((3, 32, true)), 8, 40),
+        ("λ(n)+cg3×32", Lambda::Dimension, Some((3, 32, true)), 8, 40),
+        ("p8/24+cg5×32", Lambda::Settings, Some((5, 32, true)), 8, 24),
+        ("p8+cg3×64", Lambda::Settings, Some((3, 64, true)), 8, 40),
+        ("p8+fd6×32", Lambda::Settings, Some((6, 32, false)), 8, 40),
+        ("p8+cg6×32", Lambda::Settings, Some((6, 32, true)), 8, 40),
+    ];
+    let pick = std::env::var("RLED_MEASURE_VARIANTS").ok();
+    let variants: Vec<(&str, SearchOptions, usize, usize)> = all
+        .into_iter()
+        .filter(|v| pick.as_ref().is_none_or(|p| p.split(',').any(|n| n == v.0)))
+        .map(|(name, lambda, r, pop, evals)| {
+            let refine = r.map(|(steps, max_blocks, conjugate)| Refine {
+                ascent: Ascent {
+                    steps,
+                    conjugate,
+                    ..REFINE.unwrap().ascent
+                },
+                stages: 0,
+                max_blocks,
+            });
+            let o = SearchOptions {
+                refine,
+                lambda,
+                ..SearchOptions::default()
+            };
+            (name, o, pop, evals)
+        })
+        .collect();
+    for sys in suite() {
+        let opt = sys.window_optimum(64, d.horizon, d.run_horizon());
+        let s = with(sys.clone(), 0.9 * opt);
+        let starts = verify_starts(&s, &vs);
+        let na = NoAdjoint(s.clone());
+        let mut line = format!("{}: optimum {opt:.4}", sys.name);
+        for (name, o, pop, evals) in &variants {
+            let mut v = vs.clone();
+            v.search.population = *pop;
+            v.search.evaluations_per_stage = *evals;
+            let r = search_opts(&na, &v, &starts, &Silent, &Exec::detect(), *o);
+            let best = r
+                .levels
+                .iter()
+                .map(|l| l.best_gamma_eff)
+                .fold(0.0, f64::max);
+            line += &format!(
+                "; {name} {:.1} % ({} runs)",
+                100.0 * best / opt,
+                r.evaluations
+            );
+        }
+        eprintln!("{line}");
+    }
+}
+
+/// The adjoint-free refiner: on the second-order plants and the MIMO system without their
+/// adjoint (as on the arm), from the starts `rled verify` picks, the default search
+/// (CMA-ES, then 3 steps of forward-difference gradient ascent) reaches ≥ 92 % of the
+/// 64-segment optimum on each, where CMA-ES alone (the same search without the refiner)
+/// stays below 92 %. Measured (this test's output): with the refiner 97.1, 95.3, 94.4,
+/// 94.6 %; CMA-ES alone 88.6, 84.6, 82.6, 83.8 %.
+#[test]
+fn refiner_lifts_cma_es_without_adjoint() {
+    use rled_verify::lanes::Exec;
+    use rled_verify::worst::{SearchOptions, search_opts};
+    let vs = settings(100);
+    let d = &vs.distribution;
+    let mut failures = Vec::new();
+    for sys in suite().into_iter().skip(1) {
+        let opt = sys.window_optimum(64, d.horizon, d.run_horizon());
+        let s = with(sys.clone(), 0.9 * opt);
+        let starts = verify_starts(&s, &vs);
+        let na = NoAdjoint(s.clone());
+        let best = |o: SearchOptions| {
+            search_opts(&na, &vs, &starts, &Silent, &Exec::detect(), o)
+                .levels
+                .iter()
+                .map(|l| l.best_gamma_eff)
+                .fold(0.0, f64::max)
+                / opt
+        };
+        let refined = best(SearchOptions::default());
+        let alone = best(SearchOptions {
+            refine: None,
+            ..SearchOptions::default()
+        });
+        eprintln!(
+            "{} without adjoint: CMA-ES alone {:.1} %, with the refiner {:.1} %",
+            sys.name,
+            100.0 * alone,
+            100.0 * refined
+        );
+        if refined < 0.92 || alone >= 0.92 {
+            failures.push(format!("{}: alone {alone}, refined {refined}", sys.name));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
 }
