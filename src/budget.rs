@@ -501,8 +501,12 @@ pub fn verification(
         )?;
         let pop = search.population.max(1) as f64;
         let gens = (search.evaluations_per_stage as f64 / pop).ceil();
-        let evals =
-            levels * (search.starts as f64 + 2.0 + search.segments.len() as f64 * gens * pop);
+        // Per level: the starts, the CMA-ES stages, and at most the adjoint-free gradient
+        // refiner's budget (whole steps within `stages × evaluations_per_stage` runs).
+        let refine_stages = rled_verify::worst::REFINE.map_or(0, |r| r.stages);
+        let refine = refine_stages as f64 * search.evaluations_per_stage as f64;
+        let evals = levels
+            * (search.starts as f64 + 2.0 + search.segments.len() as f64 * gens * pop + refine);
         b.count(
             "verify.search.evaluations_per_stage",
             "search runs per design",

@@ -53,7 +53,7 @@ pub fn solve_spd_lanes<T: Lane, const N: usize>(
     for j in 0..N {
         let mut d = m[(j, j)];
         for k in 0..j {
-            d = d - l[j][k] * l[j][k];
+            d -= l[j][k] * l[j][k];
         }
         let good = d.gt(T::splat(0.0)) & d.is_finite();
         ok = ok & good;
@@ -65,7 +65,7 @@ pub fn solve_spd_lanes<T: Lane, const N: usize>(
         for i in j + 1..N {
             let mut v = m[(i, j)];
             for k in 0..j {
-                v = v - l[i][k] * l[j][k];
+                v -= l[i][k] * l[j][k];
             }
             l[i][j] = v * inv;
         }
@@ -75,7 +75,7 @@ pub fn solve_spd_lanes<T: Lane, const N: usize>(
     for i in 0..N {
         let mut v = b[i];
         for k in 0..i {
-            v = v - l[i][k] * y[k];
+            v -= l[i][k] * y[k];
         }
         y[i] = v * inv_diag[i];
     }
@@ -83,7 +83,7 @@ pub fn solve_spd_lanes<T: Lane, const N: usize>(
     for i in (0..N).rev() {
         let mut v = y[i];
         for k in i + 1..N {
-            v = v - l[k][i] * x[k];
+            v -= l[k][i] * x[k];
         }
         x[i] = v * inv_diag[i];
     }

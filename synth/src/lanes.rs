@@ -443,7 +443,7 @@ impl<T: Lane, const N: usize> LVec<T, N> {
     pub fn scale(&self, s: T) -> Self {
         let mut r = self.0;
         for j in 0..N {
-            r[j] = r[j] * s;
+            r[j] *= s;
         }
         LVec(r)
     }
@@ -453,7 +453,7 @@ impl<T: Lane, const N: usize> LVec<T, N> {
     pub fn dot(&self, o: &Self) -> T {
         let mut s = self.0[0] * o.0[0];
         for j in 1..N {
-            s = s + self.0[j] * o.0[j];
+            s += self.0[j] * o.0[j];
         }
         s
     }
@@ -477,16 +477,16 @@ impl<T: Lane, const N: usize> LVec<T, N> {
                 let mut i = 0;
                 while N - i >= 8 {
                     for (k, a) in acc.iter_mut().enumerate() {
-                        *a = *a + sq(i + k);
+                        *a += sq(i + k);
                     }
                     i += 8;
                 }
-                res = res + (acc[0] + acc[4]);
-                res = res + (acc[1] + acc[5]);
-                res = res + (acc[2] + acc[6]);
-                res = res + (acc[3] + acc[7]);
+                res += acc[0] + acc[4];
+                res += acc[1] + acc[5];
+                res += acc[2] + acc[6];
+                res += acc[3] + acc[7];
                 for k in i..N {
-                    res = res + sq(k);
+                    res += sq(k);
                 }
                 res
             }
@@ -517,7 +517,7 @@ impl<T: Lane, const N: usize> Add for LVec<T, N> {
     fn add(self, o: Self) -> Self {
         let mut r = self.0;
         for j in 0..N {
-            r[j] = r[j] + o.0[j];
+            r[j] += o.0[j];
         }
         LVec(r)
     }
@@ -529,7 +529,7 @@ impl<T: Lane, const N: usize> Sub for LVec<T, N> {
     fn sub(self, o: Self) -> Self {
         let mut r = self.0;
         for j in 0..N {
-            r[j] = r[j] - o.0[j];
+            r[j] -= o.0[j];
         }
         LVec(r)
     }

@@ -463,7 +463,7 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
                     .regressor_products_lanes(q, qd, &qdd_r, &qd_r, a_hat, &y);
                 let damp = g.alpha2 * g.lambda_max;
                 for j in 0..N {
-                    u1[j] = u1[j] - y[j] * damp;
+                    u1[j] -= y[j] * damp;
                 }
                 let mut rate = LVec::<T, P>::zeros();
                 for k in 0..P {
@@ -481,7 +481,7 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
         let mut eta = LVec::<T, N>::zeros();
         let mut l_eta = LVec::<T, N>::zeros();
         for j in 0..N {
-            u1[j] = u1[j] - y[j] * f1;
+            u1[j] -= y[j] * f1;
             i_d[j] = (torque[j] + u1[j]) / m.torque_constant[j];
             eta[j] = current[j] - i_d[j];
             l_eta[j] = eta[j] * m.inductance[j];
