@@ -281,26 +281,7 @@ fn plain_and_active_cma_on_the_suite() {
     for sys in suite() {
         let opt = sys.window_optimum(64, d.horizon, d.run_horizon());
         let s = with(sys.clone(), 0.9 * opt);
-        let designs: [&dyn TestSystem; 1] = [&s];
-        let idx: Vec<u64> = (0..vs.samples).collect();
-        let rows = run_samples(&designs, &vs, &idx, &Silent).remove(0);
-        let mut order: Vec<usize> = (0..rows.len()).collect();
-        order.sort_by(|&a, &b| {
-            rows[b]
-                .gamma_eff
-                .total_cmp(&rows[a].gamma_eff)
-                .then(rows[a].index.cmp(&rows[b].index))
-        });
-        let mut starts = vec![nominal()];
-        for &i in order.iter().take(vs.search.starts) {
-            let x = rled_verify::families::draw(d, vs.seed, rows[i].index, 1.max(s.channels()));
-            starts.push(Probe {
-                source: format!("monte-carlo sample {}", rows[i].index),
-                disturbance: x.disturbance,
-                payload: x.payload,
-                horizon: d.run_horizon(),
-            });
-        }
+        let starts = verify_starts(&s, &vs);
         let best = |sys: &dyn TestSystem, active: bool| {
             let o = SearchOptions {
                 active,
