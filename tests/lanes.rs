@@ -85,6 +85,7 @@ fn reports_do_not_depend_on_lanes_or_dispatch() {
     for (name, lanes, simd) in [
         ("lanes4", Some("4"), None),
         ("lanes8", Some("8"), None),
+        ("lanes32", Some("32"), None),
         ("default", None, None),
         ("baseline2", Some("2"), Some("baseline")),
         ("baseline8", Some("8"), Some("baseline")),
@@ -98,10 +99,13 @@ fn reports_do_not_depend_on_lanes_or_dispatch() {
 
 #[test]
 fn lanes_must_be_a_width() {
-    for bad in ["3", "0", "16", "x"] {
+    for bad in ["3", "0", "64", "x"] {
         let o = rled(&["verify", "--lanes", bad], None);
         assert_eq!(o.status.code(), Some(2));
         let e = String::from_utf8_lossy(&o.stderr);
-        assert!(e.contains("--lanes") && e.contains("1, 2, 4 or 8"), "{e}");
+        assert!(
+            e.contains("--lanes") && e.contains("1, 2, 4, 8, 16 or 32"),
+            "{e}"
+        );
     }
 }

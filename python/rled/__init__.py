@@ -490,8 +490,8 @@ def verify(
     ``samples``, ``seed``, ``controllers`` and ``gammas`` override the scenario's
     ``[verify]`` as the command's flags do. ``shard="K/N"`` runs only the K-th of N
     disjoint slices of the samples (no verdicts; combine the N results with :func:`merge`).
-    The report does not depend on ``threads`` or ``lanes`` (samples per SIMD pass: 1, 2,
-    4 or 8; default the widest the CPU runs).
+    The report does not depend on ``threads`` or ``lanes`` (most samples per SIMD pass:
+    1, 2, 4, 8, 16 or 32; default the fastest for the CPU).
     """
     sc = scenario or Scenario.default()
     changes: Dict[str, Any] = {}

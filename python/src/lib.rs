@@ -390,7 +390,7 @@ fn verify(
     run(py, progress, threads, |watch| {
         if let Some(n) = lanes {
             if !rled_verify::lanes::WIDTHS.contains(&n) {
-                anyhow::bail!("lanes = {n}: must be 1, 2, 4 or 8 (samples per SIMD pass)");
+                anyhow::bail!("lanes = {n}: must be 1, 2, 4, 8, 16 or 32 (samples per SIMD pass)");
             }
         }
         let plan = rled::verification::VerifyPlan::new(s, shard.as_deref(), "shard")?;

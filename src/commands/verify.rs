@@ -76,8 +76,9 @@ pub struct VerifyArgs {
     /// depend on it.
     #[arg(long, value_name = "N", value_parser = super::parse_threads, allow_hyphen_values = true)]
     pub threads: Option<usize>,
-    /// Monte-Carlo samples simulated together in SIMD lanes: 1, 2, 4 or 8 (default: the widest the CPU runs: 8 with AVX-512, 4 with AVX2, else 2); the
-    /// report does not depend on it.
+    /// Most runs simulated together in SIMD lanes: 1, 2, 4, 8, 16 or 32 (default: the
+    /// fastest for the CPU: 32 with AVX-512, 8 with AVX2, else 4); the report does not
+    /// depend on it.
     #[arg(long, value_name = "N", value_parser = parse_lanes, allow_hyphen_values = true)]
     pub lanes: Option<usize>,
     /// Run even if the resource estimate exceeds the documented limits (README, "Limits").
@@ -89,7 +90,7 @@ pub struct VerifyArgs {
 fn parse_lanes(text: &str) -> Result<usize, String> {
     match text.trim().parse::<usize>() {
         Ok(n) if rled_verify::lanes::WIDTHS.contains(&n) => Ok(n),
-        _ => Err("must be 1, 2, 4 or 8 (samples per SIMD pass)".into()),
+        _ => Err("must be 1, 2, 4, 8, 16 or 32 (samples per SIMD pass)".into()),
     }
 }
 

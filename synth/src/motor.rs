@@ -43,11 +43,12 @@ impl<const N: usize> Motors<N> {
         })
     }
 
-    /// `İ = L⁻¹ (v − R I − K_e θ̇)`.
+    /// `İ = L⁻¹ (v − R I − K_e θ̇)`, with `L⁻¹` as the products by `1/L_j` (as the
+    /// simulator's batched loop computes it, where divisions bound the throughput).
     #[inline]
     pub fn current_rate(&self, v: &Vector<N>, current: &Vector<N>, qd: &Vector<N>) -> Vector<N> {
         (v - self.resistance.component_mul(current) - self.back_emf.component_mul(qd))
-            .component_div(&self.inductance)
+            .component_mul(&self.inductance.map(|l| 1.0 / l))
     }
 
     /// Joint torque `K_N I`.

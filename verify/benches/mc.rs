@@ -1,8 +1,10 @@
-//! Verification benchmarks (issue 4 targets, two-link arm of §5, RBL at γ = 0.15):
-//! a Monte-Carlo batch of 100 samples of the paper's 10 s scenario (1 ms, 10 substeps,
-//! no tail, no dissipation check; target: 1 000 samples in ≤ 8 s on 2 threads, i.e.
-//! ≤ 0.8 s per 100), the same batch with the dissipation check, and one worst-case
-//! energy level (5 stages 4 → 64 segments, 40 runs each).
+//! Verification benchmarks (issues 4 and 16, two-link arm of §5, RBL at γ = 0.15):
+//! a Monte-Carlo batch of 128 samples of the paper's 10 s scenario (1 ms, 10 substeps,
+//! no tail, no dissipation check; issue 16's target: 1 000 samples in ≤ 2 s on 2 threads,
+//! i.e. ≤ 0.256 s per 128 — four tasks of 32 samples, two per thread, as evenly spread as
+//! the 32 tasks of 1 000), the same batch with the dissipation check, the batch one
+//! sample at a time, and one worst-case energy level (5 stages 4 → 64 segments, 40 runs
+//! each).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rled_synth::{ControllerKind, TwoLinkHorizontal, VoltageLaw, paper};
@@ -35,15 +37,15 @@ fn bench_mc(c: &mut Criterion) {
     let designs: [&dyn TestSystem; 1] = [&sys];
     let mut vs = VerifySettings::default();
     vs.distribution.tail = 0.0;
-    let idx: Vec<u64> = (0..100).collect();
+    let idx: Vec<u64> = (0..128).collect();
     let mut g = c.benchmark_group("monte carlo");
     g.sample_size(10);
     for diss in [false, true] {
         vs.dissipation = diss;
         let name = if diss {
-            "100 samples, 10 s, with (30)"
+            "128 samples, 10 s, with (30)"
         } else {
-            "100 samples, 10 s"
+            "128 samples, 10 s"
         };
         g.bench_function(name, |b| {
             b.iter(|| rled_verify::run_samples(&designs, &vs, &idx, &Silent))
@@ -52,7 +54,7 @@ fn bench_mc(c: &mut Criterion) {
     // The same batch one sample at a time (`--lanes 1`), for the lanes' speed-up.
     vs.dissipation = false;
     let scalar = rled_verify::Exec::scalar();
-    g.bench_function("100 samples, 10 s, 1 lane", |b| {
+    g.bench_function("128 samples, 10 s, 1 lane", |b| {
         b.iter(|| rled_verify::run_samples_with(&designs, &vs, &idx, &Silent, &scalar))
     });
     g.finish();

@@ -1,6 +1,6 @@
 //! Simulator benchmarks (DESIGN.md targets, two-link arm): the plant derivative (≤ 40 ns),
 //! a 10 s closed loop at ts = 1 ms with 10 RK4 substeps (≤ 12 ms), and the same loop for
-//! 8 samples batched in SIMD lanes at each width and dispatch level (issue 16 targets:
+//! 32 samples batched in SIMD lanes at each width and dispatch level (issue 16 targets:
 //! ≤ 3.0 ms per trajectory with AVX2, ≤ 2.5 ms with AVX-512).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -69,7 +69,8 @@ fn bench_closed_loop(c: &mut Criterion) {
     g.finish();
 }
 
-/// 8 trajectories of the 10 s RBL loop (payloads 0–250 g, the paper's w) per iteration:
+/// 32 trajectories of the 10 s RBL loop (payloads 0–250 g, four of each of eight; the
+/// paper's w) per iteration, so that every width up to 32 runs full groups:
 /// criterion's throughput is trajectories per second on one core.
 fn bench_closed_loop_lanes(c: &mut Criterion) {
     let traj = paper::trajectory();
@@ -79,13 +80,13 @@ fn bench_closed_loop_lanes(c: &mut Criterion) {
         &[0.0; 2],
     )
     .expect("paper disturbance is valid");
-    let plants: Vec<_> = (0..8)
+    let plants: Vec<_> = (0..32)
         .map(|i| Plant {
-            params: paper::params_at_payload(paper::PAYLOAD_MAX * i as f64 / 7.0),
+            params: paper::params_at_payload(paper::PAYLOAD_MAX * (i % 8) as f64 / 7.0),
             ..plant()
         })
         .collect();
-    let dists: Vec<&dyn rled_verify::Disturbance<2>> = (0..8).map(|_| &dist as _).collect();
+    let dists: Vec<&dyn rled_verify::Disturbance<2>> = (0..32).map(|_| &dist as _).collect();
     let law = VoltageLaw::new(
         ControllerKind::Rbl,
         TwoLinkHorizontal,
@@ -95,9 +96,9 @@ fn bench_closed_loop_lanes(c: &mut Criterion) {
     )
     .expect("paper gains are valid");
     let settings = SimSettings::default();
-    let mut g = c.benchmark_group("closed loop 10 s, 8 trajectories");
+    let mut g = c.benchmark_group("closed loop 10 s, 32 trajectories");
     g.sample_size(10);
-    g.throughput(Throughput::Elements(8));
+    g.throughput(Throughput::Elements(32));
     let mut levels = vec![Isa::Baseline];
     levels.extend(
         [Isa::Avx2, Isa::Avx512]
@@ -105,7 +106,7 @@ fn bench_closed_loop_lanes(c: &mut Criterion) {
             .filter(|&l| l <= Isa::detected()),
     );
     for isa in levels {
-        for lanes in [1, 2, 4, 8] {
+        for lanes in [1, 2, 4, 8, 16, 32] {
             if lanes == 1 && isa != Isa::Baseline {
                 continue; // one lane is the scalar simulator, never dispatched
             }

@@ -47,18 +47,21 @@ fn sines_group<T: Lane>(
     n: usize,
     add: &mut impl FnMut(usize, usize, f64),
 ) {
-    let (mut a, mut th, mut de) = ([0.0; GROUP], T::splat(0.0), T::splat(0.0));
+    let (mut a, mut th, mut de) = (T::splat(0.0), T::splat(0.0), T::splat(0.0));
     for l in 0..m {
         let (al, tl, dl) = terms(start + l);
-        a[l] = al;
+        a.set_lane(l, al);
         th.set_lane(l, tl);
         de.set_lane(l, dl);
     }
     let (mut s, mut c) = sin_cos(th);
     let (sd, cd) = sin_cos(de);
     for j in 0..n {
-        for (l, &al) in a.iter().enumerate().take(m) {
-            add(j, start + l, al * s.lane(l));
+        // `a_k · sin` of every term in one product (the same bits as term by term), then
+        // handed on in term order.
+        let v = s * a;
+        for l in 0..m {
+            add(j, start + l, v.lane(l));
         }
         let s1 = s * cd + c * sd;
         c = c * cd - s * sd;

@@ -1,8 +1,12 @@
 //! Batched runs: how many samples share one pass of the simulator's inner loop (the lane
 //! width) and which instruction set that pass is compiled for (chosen at run time).
 //!
-//! [`Exec::detect`] (the default) is the widest the CPU supports: 8 lanes with AVX-512,
-//! 4 with AVX2, 2 otherwise. The results never depend on either choice: lane arithmetic is per-lane
+//! [`Exec::detect`] (the default) is the best level the CPU supports at the width that runs
+//! the most trajectories per second there ([`Isa::lanes`]): 32 lanes with AVX-512 (four
+//! `zmm` registers per value, so that four independent dependency chains hide the
+//! latency), 8 with AVX2, 4 otherwise. A batch runs in groups of that width, its last group
+//! at the narrowest width that holds the rest. The results never depend on either choice:
+//! lane arithmetic is per-lane
 //! IEEE arithmetic without fused multiply-adds and the one transcendental function is
 //! written out ([`rled_synth::lanes`]), so every width and every dispatch level gives the
 //! bits of the one-sample run (tests check it). `unsafe` stays out of this workspace:
@@ -53,13 +57,13 @@ impl Isa {
         }
     }
 
-    /// The widest lane width worth running at this level: one 512-, 256- or 128-bit
-    /// register of `f64`.
+    /// The lane width that runs the most trajectories per second at this level
+    /// (README, Performance: measured at every width).
     pub fn lanes(self) -> usize {
         match self {
-            Isa::Baseline => 2,
-            Isa::Avx2 => 4,
-            Isa::Avx512 => 8,
+            Isa::Baseline => 4,
+            Isa::Avx2 => 8,
+            Isa::Avx512 => 32,
         }
     }
 }
@@ -78,45 +82,29 @@ pub fn level() -> Isa {
 /// (the disturbances' grids). Its results must not depend on the level, like a batch's.
 #[inline(always)]
 pub(crate) fn dispatch<Op: pulp::WithSimd>(op: Op) -> Op::Output {
-    #[cfg(target_arch = "x86_64")]
-    {
-        match level() {
-            Isa::Avx512 => {
-                if let Some(simd) = pulp::x86::V4::try_new() {
-                    return pulp::Simd::vectorize(simd, op);
-                }
-            }
-            Isa::Avx2 => {
-                if let Some(simd) = pulp::x86::V3::try_new() {
-                    return pulp::Simd::vectorize(simd, op);
-                }
-            }
-            Isa::Baseline => {}
-        }
-    }
-    op.with_simd(pulp::Scalar::new())
+    vectorize_at(level(), op)
 }
 
 /// How batches of runs execute. The results do not depend on it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Exec {
-    /// Samples per pass: 1, 2, 4 or 8.
+    /// The most samples per pass: one of [`WIDTHS`].
     pub lanes: usize,
     /// Dispatch level (never above what the CPU supports).
     pub isa: Isa,
 }
 
 /// The lane widths there are.
-pub const WIDTHS: [usize; 4] = [1, 2, 4, 8];
+pub const WIDTHS: [usize; 6] = [1, 2, 4, 8, 16, 32];
 
 impl Exec {
-    /// The default: [`Exec::widest`] (README, Performance: the batch runs 2–2.5× the
-    /// trajectories per core of the one-sample loop).
+    /// The default: [`Exec::widest`] (README, Performance: trajectories per second at
+    /// every width and level).
     pub fn detect() -> Exec {
         Exec::widest()
     }
 
-    /// The widest width at the best level the CPU supports, capped by `RLED_SIMD`.
+    /// [`Isa::lanes`] at the best level the CPU supports, capped by `RLED_SIMD`.
     pub fn widest() -> Exec {
         let best = Isa::detected();
         let isa = Isa::from_env().map_or(best, |cap| cap.min(best));
@@ -152,56 +140,83 @@ struct Batch<'a, A, const N: usize, const P: usize> {
     dists: &'a [&'a dyn Disturbance<N>],
     settings: &'a SimSettings,
     opts: RunOptions,
-    lanes: usize,
 }
+
+// By hand: the derives would ask `A: Copy`.
+impl<A, const N: usize, const P: usize> Clone for Batch<'_, A, N, P> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<A, const N: usize, const P: usize> Copy for Batch<'_, A, N, P> {}
 
 type Runs = Vec<(RunSummary, Option<Trace>)>;
 
-impl<A: Arm<N, P>, const N: usize, const P: usize> Batch<'_, A, N, P> {
-    /// All samples, `T::WIDTH` at a time; a short last group is padded with copies of
-    /// its last sample, whose results are dropped.
-    #[inline(always)]
-    fn run<T: Lane>(&self) -> Runs {
-        let w = T::WIDTH;
-        let n = self.plants.len();
-        let mut out = Vec::with_capacity(n);
-        let mut start = 0;
-        while start < n {
-            let end = (start + w).min(n);
-            let pick = |l: usize| (start + l).min(end - 1);
-            let plants: Vec<&Plant<A, N, P>> = (0..w).map(|l| &self.plants[pick(l)]).collect();
-            let dists: Vec<&dyn Disturbance<N>> = (0..w).map(|l| self.dists[pick(l)]).collect();
-            let runs = simulate_lanes::<T, A, N, P>(
-                &plants,
-                self.law,
-                self.traj,
-                &dists,
-                self.settings,
-                self.opts,
-            );
-            out.extend(runs.into_iter().take(end - start));
-            start = end;
-        }
-        out
+/// The width of the next group of a batch when `left` runs remain and `widest` is the
+/// most allowed: `widest` while it fills, then the narrowest width that holds the rest
+/// (a group costs about its width whatever it holds).
+fn group_width(left: usize, widest: usize) -> usize {
+    if left >= widest {
+        widest
+    } else {
+        left.next_power_of_two().max(2)
     }
 }
 
-impl<A: Arm<N, P>, const N: usize, const P: usize> pulp::WithSimd for Batch<'_, A, N, P> {
+/// Runs `start .. end` of a batch as one group of `T::WIDTH` lanes, padded with copies of
+/// its last run (whose results are dropped).
+struct Group<'a, A, T, const N: usize, const P: usize> {
+    batch: Batch<'a, A, N, P>,
+    start: usize,
+    end: usize,
+    lanes: std::marker::PhantomData<T>,
+}
+
+impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
+    for Group<'_, A, T, N, P>
+{
     type Output = Runs;
-    /// The whole batch, inlined into pulp's `#[target_feature]` function, so that the lane
-    /// arithmetic is compiled for the dispatched instruction set.
+    /// One group, inlined into pulp's `#[target_feature]` function, so that the lane
+    /// arithmetic is compiled for the dispatched instruction set (one function per width
+    /// and level: one body holding every width took the compiler ten times as long).
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Runs {
-        match self.lanes {
-            2 => self.run::<Lanes<2>>(),
-            4 => self.run::<Lanes<4>>(),
-            _ => self.run::<Lanes<8>>(),
-        }
+        let (b, start, end) = (&self.batch, self.start, self.end);
+        let pick = |l: usize| (start + l).min(end - 1);
+        let plants: Vec<&Plant<A, N, P>> = (0..T::WIDTH).map(|l| &b.plants[pick(l)]).collect();
+        let dists: Vec<&dyn Disturbance<N>> = (0..T::WIDTH).map(|l| b.dists[pick(l)]).collect();
+        let mut runs =
+            simulate_lanes::<T, A, N, P>(&plants, b.law, b.traj, &dists, b.settings, b.opts);
+        runs.truncate(end - start);
+        runs
     }
 }
 
-/// [`crate::sim::simulate`] of every `(plants[i], dists[i])`, batched by `exec`: result
-/// `i` is bit for bit the one-sample run.
+/// `op` compiled for `isa` (never above what the CPU supports: below it, the baseline).
+#[inline(always)]
+fn vectorize_at<Op: pulp::WithSimd>(isa: Isa, op: Op) -> Op::Output {
+    #[cfg(target_arch = "x86_64")]
+    {
+        match isa {
+            Isa::Avx512 => {
+                if let Some(simd) = pulp::x86::V4::try_new() {
+                    return pulp::Simd::vectorize(simd, op);
+                }
+            }
+            Isa::Avx2 => {
+                if let Some(simd) = pulp::x86::V3::try_new() {
+                    return pulp::Simd::vectorize(simd, op);
+                }
+            }
+            Isa::Baseline => {}
+        }
+    }
+    op.with_simd(pulp::Scalar::new())
+}
+
+/// [`crate::sim::simulate`] of every `(plants[i], dists[i])`, batched by `exec`: groups of
+/// [`group_width`] runs, each dispatched to `exec.isa`; result `i` is bit for bit the
+/// one-sample run.
 pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
     exec: &Exec,
     plants: &[Plant<A, N, P>],
@@ -227,23 +242,64 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
         dists,
         settings,
         opts,
-        lanes: exec.lanes,
     };
-    #[cfg(target_arch = "x86_64")]
-    {
-        match exec.isa {
-            Isa::Avx512 => {
-                if let Some(simd) = pulp::x86::V4::try_new() {
-                    return pulp::Simd::vectorize(simd, batch);
+    fn at<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
+        isa: Isa,
+        batch: Batch<'_, A, N, P>,
+        start: usize,
+        end: usize,
+    ) -> Runs {
+        let group = Group::<A, T, N, P> {
+            batch,
+            start,
+            end,
+            lanes: std::marker::PhantomData,
+        };
+        vectorize_at(isa, group)
+    }
+    let n = plants.len();
+    let mut out = Vec::with_capacity(n);
+    let mut start = 0;
+    while start < n {
+        let w = group_width(n - start, exec.lanes);
+        let end = (start + w).min(n);
+        out.extend(match w {
+            2 => at::<A, Lanes<2>, N, P>(exec.isa, batch, start, end),
+            4 => at::<A, Lanes<4>, N, P>(exec.isa, batch, start, end),
+            8 => at::<A, Lanes<8>, N, P>(exec.isa, batch, start, end),
+            16 => at::<A, Lanes<16>, N, P>(exec.isa, batch, start, end),
+            _ => at::<A, Lanes<32>, N, P>(exec.isa, batch, start, end),
+        });
+        start = end;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The groups of a batch cover it exactly, each at a compiled width, all but the last
+    /// at the widest, and the last padded by less than its own width's half.
+    #[test]
+    fn groups_cover_a_batch_with_little_padding() {
+        for widest in WIDTHS.into_iter().filter(|&w| w >= 2) {
+            for n in 1..=3 * widest + 1 {
+                let (mut start, mut groups) = (0, Vec::new());
+                while start < n {
+                    let w = group_width(n - start, widest);
+                    groups.push((w, (start + w).min(n) - start));
+                    start += w.min(n - start);
                 }
+                let (last, init) = groups.split_last().expect("n > 0");
+                assert!(
+                    init.iter().all(|&(w, k)| w == widest && k == w),
+                    "{n}/{widest}"
+                );
+                assert!(WIDTHS.contains(&last.0) && last.0 <= widest);
+                assert!(last.1 == last.0 || last.1 > last.0 / 2 || last.0 == 2);
+                assert_eq!(groups.iter().map(|g| g.1).sum::<usize>(), n);
             }
-            Isa::Avx2 => {
-                if let Some(simd) = pulp::x86::V3::try_new() {
-                    return pulp::Simd::vectorize(simd, batch);
-                }
-            }
-            Isa::Baseline => {}
         }
     }
-    pulp::WithSimd::with_simd(batch, pulp::Scalar::new())
 }

@@ -373,7 +373,7 @@ pub fn run_samples(
 }
 
 /// Samples per parallel task of [`run_samples_with`]: a multiple of every lane width.
-const SAMPLES_PER_TASK: usize = 8;
+const SAMPLES_PER_TASK: usize = 32;
 
 /// [`run_samples`] with the lanes and dispatch level given: tasks of
 /// [`SAMPLES_PER_TASK`] consecutive samples in parallel, each design evaluating a task's

@@ -270,12 +270,12 @@ impl<T: Lane, const N: usize> XL<T, N> {
     }
 }
 
-/// Reference position/velocity (the same in every lane) and each lane's disturbance at one
-/// stage time.
+/// Reference position/velocity (the same in every lane, so stored once) and each lane's
+/// disturbance at one stage time.
 #[derive(Debug, Clone, Copy)]
 struct Exo<T, const N: usize> {
-    q: LVec<T, N>,
-    qd: LVec<T, N>,
+    q: Vector<N>,
+    qd: Vector<N>,
     w: LVec<T, N>,
 }
 
@@ -284,6 +284,8 @@ struct Loop<'a, A, T, const N: usize, const P: usize> {
     arm: &'a A,
     motors: &'a Motors<N>,
     params: LVec<T, P>,
+    /// `1/L` per joint.
+    inv_inductance: Vector<N>,
     q1sq: f64,
     q2sq: f64,
 }
@@ -296,15 +298,21 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Loop<'_, A, T, N, P>
         let mut tau = LVec::<T, N>::zeros();
         let mut di = LVec::<T, N>::zeros();
         for j in 0..N {
-            // K_N I − w and L⁻¹ (v − R I − K_e θ̇), as `Motors` computes them.
+            // K_N I − w and L⁻¹ (v − R I − K_e θ̇), as `Motors` computes them (L⁻¹ as a
+            // product: a division per joint and stage was a third of the divider's load).
             tau[j] = x.i[j] * m.torque_constant[j] - exo.w[j];
-            di[j] = (v[j] - x.i[j] * m.resistance[j] - x.qd[j] * m.back_emf[j]) / m.inductance[j];
+            di[j] = (v[j] - x.i[j] * m.resistance[j] - x.qd[j] * m.back_emf[j])
+                * self.inv_inductance[j];
         }
         let (qdd, ok) = self
             .arm
             .forward_dynamics_lanes(&self.params, &x.q, &x.qd, &tau);
-        let e = x.q - exo.q;
-        let ed = x.qd - exo.qd;
+        let mut e = LVec::<T, N>::zeros();
+        let mut ed = LVec::<T, N>::zeros();
+        for j in 0..N {
+            e[j] = x.q[j] - exo.q[j];
+            ed[j] = x.qd[j] - exo.qd[j];
+        }
         (
             XL {
                 q: x.qd,
@@ -415,6 +423,7 @@ pub fn open_loop<A: Arm<N, P>, const N: usize, const P: usize>(
         arm: &plant.arm,
         motors: &plant.motors,
         params: LVec::splat(&plant.params),
+        inv_inductance: plant.motors.inductance.map(|l| 1.0 / l),
         q1sq: 0.0,
         q2sq: 0.0,
     };
@@ -433,8 +442,8 @@ pub fn open_loop<A: Arm<N, P>, const N: usize, const P: usize>(
     for k in 0..periods {
         dist.torque_grid((k * substeps) as f64 * h, 0.5 * h, &mut w_grid);
         let exo = |j: usize| Exo {
-            q: LVec::zeros(),
-            qd: LVec::zeros(),
+            q: Vector::<N>::zeros(),
+            qd: Vector::<N>::zeros(),
             w: LVec::splat(&w_grid[j]),
         };
         for j in 0..substeps {
@@ -523,6 +532,7 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
         arm: &plants[0].arm,
         motors: &plants[0].motors,
         params,
+        inv_inductance: plants[0].motors.inductance.map(|l| 1.0 / l),
         q1sq: gains.q1 * gains.q1,
         q2sq: gains.q2 * gains.q2,
     };
@@ -650,9 +660,9 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
     let mut w_grids = vec![vec![Vector::<N>::zeros(); n_grid]; width];
     let mut exo = vec![
         Exo {
-            q: LVec::<T, N>::zeros(),
-            qd: LVec::zeros(),
-            w: LVec::zeros(),
+            q: Vector::<N>::zeros(),
+            qd: Vector::<N>::zeros(),
+            w: LVec::<T, N>::zeros(),
         };
         n_grid
     ];
@@ -666,8 +676,7 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
             }
         }
         for (j, e) in exo.iter_mut().enumerate() {
-            e.q = LVec::splat(&pv_grid[j].0);
-            e.qd = LVec::splat(&pv_grid[j].1);
+            (e.q, e.qd) = pv_grid[j];
             for (l, wg) in w_grids.iter().enumerate() {
                 e.w.set_lane(l, &wg[j]);
             }
