@@ -4,7 +4,7 @@
 //! [`Exec::detect`] (the default) is the best level the CPU supports at the width that runs
 //! the most trajectories per second there ([`Isa::lanes`]): 32 lanes with AVX-512 (four
 //! `zmm` registers per value, so that four independent dependency chains hide the
-//! latency), 8 with AVX2, 4 otherwise. A batch runs in groups of that width, its last group
+//! latency), 16 with AVX2 (four `ymm`), 4 otherwise. A batch runs in groups of that width, its last group
 //! at the narrowest width that holds the rest. The results never depend on either choice:
 //! lane arithmetic is per-lane
 //! IEEE arithmetic without fused multiply-adds and the one transcendental function is
@@ -62,7 +62,7 @@ impl Isa {
     pub fn lanes(self) -> usize {
         match self {
             Isa::Baseline => 4,
-            Isa::Avx2 => 8,
+            Isa::Avx2 => 16,
             Isa::Avx512 => 32,
         }
     }
