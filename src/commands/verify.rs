@@ -77,7 +77,7 @@ pub struct VerifyArgs {
     #[arg(long, value_name = "N", value_parser = super::parse_threads, allow_hyphen_values = true)]
     pub threads: Option<usize>,
     /// Most runs simulated together in SIMD lanes: 1, 2, 4, 8, 16 or 32 (default: the
-    /// fastest for the CPU: 32 with AVX-512, 8 with AVX2, else 4); the report does not
+    /// fastest for the CPU: 32 with AVX-512, 16 with AVX2, else 4); the report does not
     /// depend on it.
     #[arg(long, value_name = "N", value_parser = parse_lanes, allow_hyphen_values = true)]
     pub lanes: Option<usize>,

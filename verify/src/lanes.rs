@@ -4,13 +4,13 @@
 //! [`Exec::detect`] (the default) is the best level the CPU supports at the width that runs
 //! the most trajectories per second there ([`Isa::lanes`]): 32 lanes with AVX-512 (four
 //! `zmm` registers per value, so that four independent dependency chains hide the
-//! latency), 16 with AVX2 (four `ymm`), 4 otherwise. A batch runs in groups of that width, its last group
-//! at the narrowest width that holds the rest. The results never depend on either choice:
-//! lane arithmetic is per-lane
-//! IEEE arithmetic without fused multiply-adds and the one transcendental function is
-//! written out ([`rled_synth::lanes`]), so every width and every dispatch level gives the
-//! bits of the one-sample run (tests check it). `unsafe` stays out of this workspace:
-//! `pulp` does the feature detection and the `#[target_feature]` call.
+//! latency), 16 with AVX2 (four `ymm`), 4 otherwise. A batch runs in groups of that width,
+//! its last group at the narrowest width that holds the rest. The results never depend on
+//! either choice: lane arithmetic is per-lane IEEE arithmetic without fused multiply-adds
+//! and the one transcendental function is written out ([`rled_synth::lanes`]), so every
+//! width and every dispatch level gives the bits of the one-sample run (tests check it).
+//! `unsafe` stays out of this workspace: `pulp` does the feature detection and the
+//! `#[target_feature]` call.
 //!
 //! `RLED_SIMD=baseline|avx2|avx512` caps the dispatch level (for tests of exactly that
 //! claim); `--lanes` on `rled verify` sets the width.
@@ -261,7 +261,7 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
     let mut out = Vec::with_capacity(n);
     let mut start = 0;
     while start < n {
-        let w = group_width(n - start, exec.lanes);
+        let w = group_width(n - start, exec.lanes.min(WIDTHS[WIDTHS.len() - 1]));
         let end = (start + w).min(n);
         out.extend(match w {
             2 => at::<A, Lanes<2>, N, P>(exec.isa, batch, start, end),

@@ -299,7 +299,8 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Loop<'_, A, T, N, P>
         let mut di = LVec::<T, N>::zeros();
         for j in 0..N {
             // K_N I − w and L⁻¹ (v − R I − K_e θ̇), as `Motors` computes them (L⁻¹ as a
-            // product: a division per joint and stage was a third of the divider's load).
+            // product: a division per joint and stage was over half of the divisions and
+            // square roots, which share one divider that does not pipeline).
             tau[j] = x.i[j] * m.torque_constant[j] - exo.w[j];
             di[j] = (v[j] - x.i[j] * m.resistance[j] - x.qd[j] * m.back_emf[j])
                 * self.inv_inductance[j];
