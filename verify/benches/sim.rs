@@ -99,34 +99,43 @@ fn bench_closed_loop_lanes(c: &mut Criterion) {
     let mut g = c.benchmark_group("closed loop 10 s, 32 trajectories");
     g.sample_size(10);
     g.throughput(Throughput::Elements(32));
-    let mut levels = vec![Isa::Baseline];
-    levels.extend(
-        [Isa::Avx2, Isa::Avx512]
-            .into_iter()
-            .filter(|&l| l <= Isa::detected()),
-    );
-    for isa in levels {
-        for lanes in [1, 2, 4, 8, 16, 32] {
-            if lanes == 1 && isa != Isa::Baseline {
-                continue; // one lane is the scalar simulator, never dispatched
-            }
-            let exec = Exec { lanes, isa };
-            g.bench_function(format!("{lanes} lanes, {isa:?}"), |b| {
-                b.iter(|| {
-                    simulate_batch(
-                        &exec,
-                        &plants,
-                        &law,
-                        &traj,
-                        &dists,
-                        black_box(&settings),
-                        RunOptions::default(),
-                    )
-                })
-            });
-        }
-    }
+    // One lane is the scalar simulator, never dispatched.
+    let runs: Vec<(usize, Isa)> = [Isa::Baseline, Isa::Avx2, Isa::Avx512]
+        .into_iter()
+        .flat_map(|isa| [1, 2, 4, 8, 16, 32].map(|lanes| (lanes, isa)))
+        .filter(|&(lanes, isa)| lanes > 1 || isa == Isa::Baseline)
+        .collect();
+    bench_batches(&mut g, &runs, &plants, &law, &traj, &dists, &settings);
     g.finish();
+}
+
+/// One benchmark per `(lanes, isa)` of `runs` (those the CPU can dispatch): the whole
+/// batch through [`simulate_batch`].
+fn bench_batches<A: rled_synth::Arm<N, P>, const N: usize, const P: usize>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    runs: &[(usize, Isa)],
+    plants: &[Plant<A, N, P>],
+    law: &VoltageLaw<A, N, P>,
+    traj: &dyn rled_synth::Trajectory<N>,
+    dists: &[&dyn rled_verify::Disturbance<N>],
+    settings: &SimSettings,
+) {
+    for &(lanes, isa) in runs.iter().filter(|&&(_, l)| l <= Isa::detected()) {
+        let exec = Exec { lanes, isa };
+        g.bench_function(format!("{lanes} lanes, {isa:?}"), |b| {
+            b.iter(|| {
+                simulate_batch(
+                    &exec,
+                    plants,
+                    law,
+                    traj,
+                    dists,
+                    black_box(settings),
+                    RunOptions::default(),
+                )
+            })
+        });
+    }
 }
 
 type Chain6 = rled_synth::chain::SerialChain<6, 66>;
@@ -224,28 +233,15 @@ fn bench_closed_loop_6_lanes(c: &mut Criterion) {
     let mut g = c.benchmark_group("closed loop 10 s, 6 joints, 8 trajectories");
     g.sample_size(10);
     g.throughput(Throughput::Elements(8));
-    let mut runs = vec![(1, Isa::Baseline), (2, Isa::Baseline), (4, Isa::Baseline)];
-    runs.extend(
-        [(4, Isa::Avx2), (8, Isa::Avx2), (8, Isa::Avx512)]
-            .into_iter()
-            .filter(|&(_, l)| l <= Isa::detected()),
-    );
-    for (lanes, isa) in runs {
-        let exec = Exec { lanes, isa };
-        g.bench_function(format!("{lanes} lanes, {isa:?}"), |b| {
-            b.iter(|| {
-                simulate_batch(
-                    &exec,
-                    &plants,
-                    &law,
-                    &traj,
-                    &dists,
-                    black_box(&settings),
-                    RunOptions::default(),
-                )
-            })
-        });
-    }
+    let runs = [
+        (1, Isa::Baseline),
+        (2, Isa::Baseline),
+        (4, Isa::Baseline),
+        (4, Isa::Avx2),
+        (8, Isa::Avx2),
+        (8, Isa::Avx512),
+    ];
+    bench_batches(&mut g, &runs, &plants, &law, &traj, &dists, &settings);
     g.finish();
 }
 
