@@ -69,6 +69,104 @@ fn sines_group<T: Lane>(
     }
 }
 
+/// The lanes of one chunk of a sum of sines ([`sine_sum_on_grid`]).
+const CHUNK: usize = 8;
+
+/// `Σ_k a_k sin(θ_k + j·δ_k)` for `j = 0 … n−1`, given to `set(j, ·)`; `terms(k)` gives
+/// `(a_k, θ_k, δ_k)`. Each term as in [`sines_on_grid`]; the sum is *defined* by this
+/// order: term `k` goes to lane `k mod 8` of chunk `k div 8`; the chunks are added lane by
+/// lane, in order, onto `+0`; then the 8 lanes are added by halving (lane `l` plus lane
+/// `l + 4`, then `l + 2`, then `l + 1`). Fewer than 5 terms run in 4, 2 or 1 lanes: the
+/// lanes past the last term would hold `+0` and `x + 0 = x` for every partial sum (none is
+/// `−0`, having started at `+0`), so the value is the same bits. It depends on the terms
+/// alone, never on the SIMD level, and costs one lane addition per chunk and point instead
+/// of one scalar addition per term and point.
+#[inline(always)]
+fn sine_sum_on_grid(
+    count: usize,
+    terms: impl Fn(usize) -> (f64, f64, f64),
+    n: usize,
+    set: impl FnMut(usize, f64),
+) {
+    match count {
+        0 => {
+            let mut set = set;
+            for j in 0..n {
+                set(j, 0.0);
+            }
+        }
+        1 => sine_chunks::<f64>(count, &terms, n, set),
+        2 => sine_chunks::<Lanes<2>>(count, &terms, n, set),
+        3 | 4 => sine_chunks::<Lanes<4>>(count, &terms, n, set),
+        _ => sine_chunks::<Lanes<CHUNK>>(count, &terms, n, set),
+    }
+}
+
+/// [`sine_sum_on_grid`] in chunks of `T::WIDTH` (≤ [`CHUNK`]) lanes: the chunks' partial
+/// sums per point first (vector additions only), then each point's lanes by halving (kept
+/// out of the recurrence's loop, where the compiler would split every lane value into
+/// the pairs the halving adds).
+#[inline(always)]
+fn sine_chunks<T: Lane>(
+    count: usize,
+    terms: &impl Fn(usize) -> (f64, f64, f64),
+    n: usize,
+    mut set: impl FnMut(usize, f64),
+) {
+    // The partial sums of each point, on the stack for the grids of up to 23 substeps.
+    const STACK: usize = 48;
+    let mut stack = [T::splat(0.0); STACK];
+    let mut heap = Vec::new();
+    let acc: &mut [T] = if n <= STACK {
+        &mut stack[..n]
+    } else {
+        heap.resize(n, T::splat(0.0));
+        &mut heap
+    };
+    let w = T::WIDTH;
+    let mut start = 0;
+    while start < count {
+        let m = (count - start).min(w);
+        let (mut a, mut th, mut de) = (T::splat(0.0), T::splat(0.0), T::splat(0.0));
+        for l in 0..m {
+            let (al, tl, dl) = terms(start + l);
+            a.set_lane(l, al);
+            th.set_lane(l, tl);
+            de.set_lane(l, dl);
+        }
+        let (mut s, mut c) = sin_cos(th);
+        let (sd, cd) = sin_cos(de);
+        for sum in acc.iter_mut() {
+            *sum += s * a;
+            let s1 = s * cd + c * sd;
+            c = c * cd - s * sd;
+            s = s1;
+        }
+        start += m;
+    }
+    for (j, sum) in acc.iter().enumerate() {
+        set(j, halve(*sum));
+    }
+}
+
+/// The lanes of `x` added by halving: lane `l` plus lane `l + W/2` for `l < W/2`, and so
+/// on down to one lane.
+#[inline(always)]
+fn halve<T: Lane>(x: T) -> f64 {
+    let mut v = [0.0; CHUNK];
+    for (l, e) in v.iter_mut().enumerate().take(T::WIDTH) {
+        *e = x.lane(l);
+    }
+    let mut w = T::WIDTH;
+    while w > 1 {
+        w /= 2;
+        for l in 0..w {
+            v[l] += v[l + w];
+        }
+    }
+    v[0]
+}
+
 /// `sin` of the project's [`sin_cos`] (the disturbances' only trigonometry).
 #[inline]
 fn sin(x: f64) -> f64 {
@@ -353,6 +451,54 @@ impl Signal {
         }
     }
 
+    /// [`Signal::value`] at every time of `t` (into `out`, the same length): bit for bit
+    /// the pointwise values, computed [`CHUNK`] times at once for sines and chirps (whose
+    /// `sin` is the lane routine), under the SIMD level of [`crate::lanes::dispatch`].
+    pub fn values(&self, t: &[f64], out: &mut [f64]) {
+        assert_eq!(t.len(), out.len(), "one value per time");
+        crate::lanes::dispatch(Values { s: self, t, out })
+    }
+
+    /// [`Signal::value`] in lanes (each lane the scalar operations, in their order).
+    #[inline(always)]
+    fn value_lanes(&self, t: Lanes<CHUNK>) -> Lanes<CHUNK> {
+        type L = Lanes<CHUNK>;
+        match self {
+            Signal::Sines {
+                amplitude,
+                frequency_hz,
+                phase,
+            } => {
+                let mut s = L::splat(0.0);
+                for k in 0..amplitude.len() {
+                    let x = L::splat(TAU * frequency_hz[k]) * t + L::splat(phase[k]);
+                    s += L::splat(amplitude[k]) * sin_cos(x).0;
+                }
+                s
+            }
+            Signal::Chirp {
+                amplitude,
+                f0_hz,
+                f1_hz,
+                sweep,
+                phase,
+            } => {
+                // `chirp_angle`'s operations, in its order.
+                let arg =
+                    L::splat(*f0_hz) * t + L::splat(f1_hz - f0_hz) * t * t / L::splat(2.0 * sweep);
+                let x = L::splat(TAU) * arg + L::splat(*phase);
+                L::splat(*amplitude) * sin_cos(x).0
+            }
+            _ => {
+                let mut v = t;
+                for e in v.0.iter_mut() {
+                    *e = self.value(*e);
+                }
+                v
+            }
+        }
+    }
+
     /// Which piece of a piecewise-constant signal `t` falls in, non-decreasing in `t`
     /// (`Signal::value` is a function of it); `None` for other signals.
     #[inline(always)]
@@ -493,6 +639,27 @@ impl<const N: usize> Disturbance<N> for PerJoint<N> {
     }
 }
 
+/// [`Signal::values`]' arguments, for [`crate::lanes::dispatch`].
+struct Values<'a> {
+    s: &'a Signal,
+    t: &'a [f64],
+    out: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Values<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        for (t, out) in self.t.chunks(CHUNK).zip(self.out.chunks_mut(CHUNK)) {
+            // A short last chunk is padded with its last time (values dropped).
+            let mut x = Lanes([t[t.len() - 1]; CHUNK]);
+            x.0[..t.len()].copy_from_slice(t);
+            let v = self.s.value_lanes(x);
+            out.copy_from_slice(&v.0[..t.len()]);
+        }
+    }
+}
+
 /// [`PerJoint::torque_grid`]'s arguments, for [`crate::lanes::dispatch`].
 struct Grid<'a, const N: usize> {
     d: &'a PerJoint<N>,
@@ -521,14 +688,11 @@ impl<const N: usize> PerJoint<N> {
                     frequency_hz,
                     phase,
                 } => {
-                    for o in out.iter_mut() {
-                        o[i] = 0.0;
-                    }
                     let term = |k: usize| {
                         let om = TAU * frequency_hz[k];
                         (amplitude[k], om * t0 + phase[k], om * dt)
                     };
-                    sines_on_grid(amplitude.len(), term, n, |j, _, v| out[j][i] += v);
+                    sine_sum_on_grid(amplitude.len(), term, n, |j, v| out[j][i] = v);
                 }
                 // A chirp point by point (its angle is quadratic in t), GROUP points at a
                 // time: the values of `Signal::value`, bit for bit.
@@ -614,6 +778,41 @@ mod tests {
     }
 
     #[test]
+    fn batched_values_are_the_pointwise_values() {
+        // `Signal::values` (8 times per lane group, the last group short) against
+        // `Signal::value` one time at a time, bit for bit, for every kind of signal.
+        let signals = [
+            Signal::Zero,
+            sines(1),
+            sines(5),
+            sines(16),
+            Signal::Chirp {
+                amplitude: 0.7,
+                f0_hz: 0.5,
+                f1_hz: 9.0,
+                sweep: 4.0,
+                phase: 0.3,
+            },
+            Signal::Steps {
+                times: vec![0.5, 2.0],
+                levels: vec![1.0, -2.0],
+            },
+            Signal::PiecewiseConstant {
+                segment: 0.25,
+                values: vec![0.1, -0.7, 0.3],
+            },
+        ];
+        let t: Vec<f64> = (0..37).map(|k| -0.1 + 0.0917 * k as f64).collect();
+        for s in &signals {
+            let mut v = vec![f64::NAN; t.len()];
+            s.values(&t, &mut v);
+            for (ti, vi) in t.iter().zip(&v) {
+                assert_eq!(vi.to_bits(), s.value(*ti).to_bits(), "{s:?} at {ti}");
+            }
+        }
+    }
+
+    #[test]
     fn piecewise_constant_grids_are_the_pointwise_values() {
         // Grids inside one piece, across a switch, before the first and after the last.
         let steps = Signal::Steps {
@@ -640,39 +839,55 @@ mod tests {
     }
 
     #[test]
-    fn terms_do_not_depend_on_their_grouping() {
-        // Term k's values are the same whether it is evaluated with others (as term 5 of
-        // 6, in the second group) or alone: the grid of the sum is the sum, in order, of
-        // the one-term grids.
-        let all = sines(6);
-        let Signal::Sines {
-            amplitude,
-            frequency_hz,
-            phase,
-        } = &all
-        else {
-            unreachable!()
-        };
-        let d = PerJoint::<1>::new(std::slice::from_ref(&all), None).unwrap();
-        let mut g = vec![Vector::<1>::zeros(); 21];
-        d.torque_grid(1.25, 5e-5, &mut g);
-        let mut sum = [0.0; 21];
-        for k in 0..6 {
-            let one = Signal::Sines {
-                amplitude: vec![amplitude[k]],
-                frequency_hz: vec![frequency_hz[k]],
-                phase: vec![phase[k]],
+    fn sums_of_sines_are_added_in_the_documented_order() {
+        // A K-term grid is its one-term grids (each term alone, `0 + a·sin` by the
+        // recurrence) added as `sine_sum_on_grid` defines: lane k mod 8 of chunk k div 8,
+        // the chunks lane by lane onto +0, then the 8 lanes by halving. The reference is
+        // written out with 8 lanes for every K, so the sums of fewer terms, which run in
+        // 1, 2 or 4 lanes, are checked against the padded definition too.
+        for k in [2, 3, 4, 5, 7, 8, 9, 16, 17] {
+            let all = sines(k);
+            let Signal::Sines {
+                amplitude,
+                frequency_hz,
+                phase,
+            } = &all
+            else {
+                unreachable!()
             };
-            let mut gk = vec![Vector::<1>::zeros(); 21];
-            PerJoint::<1>::new(&[one], None)
-                .unwrap()
-                .torque_grid(1.25, 5e-5, &mut gk);
+            let d = PerJoint::<1>::new(std::slice::from_ref(&all), None).unwrap();
+            let mut g = vec![Vector::<1>::zeros(); 21];
+            d.torque_grid(1.25, 5e-5, &mut g);
+            let one: Vec<Vec<f64>> = (0..k)
+                .map(|i| {
+                    let term = Signal::Sines {
+                        amplitude: vec![amplitude[i]],
+                        frequency_hz: vec![frequency_hz[i]],
+                        phase: vec![phase[i]],
+                    };
+                    let mut gi = vec![Vector::<1>::zeros(); 21];
+                    PerJoint::<1>::new(&[term], None)
+                        .unwrap()
+                        .torque_grid(1.25, 5e-5, &mut gi);
+                    gi.iter().map(|w| w[0]).collect()
+                })
+                .collect();
             for j in 0..21 {
-                sum[j] += gk[j][0];
+                let mut lanes = [0.0f64; 8];
+                for (i, gi) in one.iter().enumerate() {
+                    lanes[i % 8] += gi[j];
+                }
+                for half in [4, 2, 1] {
+                    for l in 0..half {
+                        lanes[l] += lanes[l + half];
+                    }
+                }
+                assert_eq!(
+                    g[j][0].to_bits(),
+                    lanes[0].to_bits(),
+                    "{k} terms, point {j}"
+                );
             }
-        }
-        for j in 0..21 {
-            assert_eq!(g[j][0].to_bits(), sum[j].to_bits(), "point {j}");
         }
     }
 

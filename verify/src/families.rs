@@ -174,10 +174,21 @@ fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
 pub fn signal_energy(s: &Signal, horizon: f64) -> f64 {
     let m = 4096;
     let dt = horizon / m as f64;
-    (0..m)
-        .map(|k| s.value((k as f64 + 0.5) * dt).powi(2))
-        .sum::<f64>()
-        * dt
+    // The values in blocks (on the stack), the squares added in order.
+    const BLOCK: usize = 256;
+    let mut sum = 0.0;
+    for b in (0..m).step_by(BLOCK) {
+        let mut t = [0.0; BLOCK];
+        for (i, t) in t.iter_mut().enumerate() {
+            *t = ((b + i) as f64 + 0.5) * dt;
+        }
+        let mut v = [0.0; BLOCK];
+        s.values(&t, &mut v);
+        for x in v {
+            sum += x.powi(2);
+        }
+    }
+    sum * dt
 }
 
 fn scale(s: &mut Signal, k: f64) {

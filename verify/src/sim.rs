@@ -524,6 +524,10 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
         plants.len() == width && dists.len() == width,
         "one plant and one disturbance per lane"
     );
+    assert!(
+        width <= 64,
+        "at most 64 lanes (the lane sets below are u64 bits)"
+    );
     let gains = law.gains();
     let mut params = LVec::<T, P>::zeros();
     for (l, p) in plants.iter().enumerate() {
@@ -659,6 +663,20 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
     let n_grid = 2 * n_sub + 1;
     let mut pv_grid = vec![(Vector::<N>::zeros(), Vector::<N>::zeros()); n_grid];
     let mut w_grids = vec![vec![Vector::<N>::zeros(); n_grid]; width];
+    // Lanes given the same disturbance (one object: the benchmarks' and the sensitivity
+    // re-runs' shared `w`) share its grid, lane `shared[l]`'s, computed once.
+    let shared: Vec<usize> = (0..width)
+        .map(|l| {
+            (0..l)
+                .find(|&m| std::ptr::addr_eq(dists[m], dists[l]))
+                .unwrap_or(l)
+        })
+        .collect();
+    // The lanes that read lane l's grid, as bits.
+    let mut readers = vec![0u64; width];
+    for (l, &r) in shared.iter().enumerate() {
+        readers[r] |= 1 << l;
+    }
     let mut exo = vec![
         Exo {
             q: Vector::<N>::zeros(),
@@ -671,15 +689,16 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
     'periods: for k in 0..periods {
         let t_k = (k * n_sub) as f64 * h;
         traj.position_velocity_grid(t_k, 0.5 * h, &mut pv_grid);
+        let alive_bits = (0..width).fold(0u64, |b, l| b | (u64::from(alive.test(l)) << l));
         for l in 0..width {
-            if alive.test(l) {
+            if readers[l] & alive_bits != 0 {
                 dists[l].torque_grid(t_k, 0.5 * h, &mut w_grids[l]);
             }
         }
         for (j, e) in exo.iter_mut().enumerate() {
             (e.q, e.qd) = pv_grid[j];
-            for (l, wg) in w_grids.iter().enumerate() {
-                e.w.set_lane(l, &wg[j]);
+            for l in 0..width {
+                e.w.set_lane(l, &w_grids[shared[l]][j]);
             }
         }
         let r = traj.reference(t_k);
@@ -741,7 +760,7 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
                     row.extend(xl.i.iter());
                     row.extend(out.eta.lane(l).iter());
                     row.extend(v_lanes.lane(l).iter());
-                    row.extend(w_grids[l][0].iter());
+                    row.extend(w_grids[shared[l]][0].iter());
                     if kind == ControllerKind::Ral {
                         row.extend(lstate.a_hat.iter());
                     }
@@ -749,7 +768,7 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
                 }
                 // Dissipation bookkeeping at the start of the period.
                 if check_dissipation {
-                    s.v2_prev = exact_eval(l, t_k, &xl, &lstate, &w_grids[l][0]).1;
+                    s.v2_prev = exact_eval(l, t_k, &xl, &lstate, &w_grids[shared[l]][0]).1;
                     (s.zz0, s.ww0) = (xl.zz, xl.ww);
                     s.v2_start = s.v2_prev;
                     s.period_int = 0.0;
@@ -806,7 +825,7 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
                         a_hat: a_hat.lane(l),
                     };
                     let (o, v2, id_rate, df) =
-                        exact_eval(l, t1, &xl, &lstate, &w_grids[l][2 * j + 2]);
+                        exact_eval(l, t1, &xl, &lstate, &w_grids[shared[l]][2 * j + 2]);
                     // ∫ −2αV2 by the trapezoid rule; ∫ 2ε e^{−βt} exactly.
                     s.period_int += -alpha * (s.v2_prev + v2) * h
                         + 2.0 * eps / beta * ((-beta * t0).exp() - (-beta * t1).exp());
@@ -885,7 +904,7 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
             };
             if check_dissipation {
                 // V2 at the end of the period with the advanced estimate (RAL's ã jumps here).
-                let v2_end = exact_eval(l, t_end, &xl, &lstate, &w_grids[l][2 * n_sub]).1;
+                let v2_end = exact_eval(l, t_end, &xl, &lstate, &w_grids[shared[l]][2 * n_sub]).1;
                 let g2 = gamma.unwrap_or(0.0).powi(2);
                 s.period_int += g2 * (xl.ww - s.ww0) - (xl.zz - s.zz0);
                 let excess = (v2_end - s.v2_start) - s.period_int;

@@ -212,7 +212,21 @@ where
                 j += 1;
             }
             let group = &inputs[i..j];
-            let built: Vec<_> = group.iter().map(|g| g.w.build::<N>().ok()).collect();
+            // Equal disturbances are built once, so that the batch computes their grid
+            // once (the sensitivity re-runs share one witness `w`). Equal as written out
+            // (JSON keeps every bit of a finite number, the sign of a zero included).
+            let keys: Vec<_> = group.iter().map(|g| serde_json::to_vec(g.w).ok()).collect();
+            let first: Vec<usize> = (0..group.len())
+                .map(|k| (0..k).find(|&m| keys[m] == keys[k]).unwrap_or(k))
+                .collect();
+            let own: Vec<_> = (0..group.len())
+                .map(|k| {
+                    (first[k] == k)
+                        .then(|| group[k].w.build::<N>().ok())
+                        .flatten()
+                })
+                .collect();
+            let built: Vec<_> = first.iter().map(|&m| own[m].as_ref()).collect();
             let ok: Vec<usize> = (0..group.len()).filter(|&k| built[k].is_some()).collect();
             let plants: Vec<Plant<A, N, P>> = ok
                 .iter()

@@ -58,10 +58,21 @@ fn fingerprint(r: &(rled_verify::RunSummary, Option<rled_verify::Trace>)) -> Str
     )
 }
 
+/// The disturbances as the batch takes them; with `share`, sample `i` gets sample `i mod 3`'s
+/// (one object for several lanes, which then share its grid).
+fn refs<const N: usize>(
+    dists: &[Box<dyn Disturbance<N>>],
+    share: bool,
+) -> Vec<&dyn Disturbance<N>> {
+    (0..dists.len())
+        .map(|i| dists[if share { i % 3 } else { i }].as_ref())
+        .collect()
+}
+
 fn check(
     law: &VoltageLaw<Arm, 2, 5>,
     plants: &[Plant<Arm, 2, 5>],
-    dists: &[Box<dyn Disturbance<2>>],
+    dists: &[&dyn Disturbance<2>],
     s: &SimSettings,
     opts: RunOptions,
 ) -> Vec<Outcome> {
@@ -72,7 +83,7 @@ fn check(
 fn check_on<A: rled_synth::Arm<N, P>, const N: usize, const P: usize>(
     law: &VoltageLaw<A, N, P>,
     plants: &[Plant<A, N, P>],
-    dists: &[Box<dyn Disturbance<N>>],
+    dists: &[&dyn Disturbance<N>],
     traj: &dyn Trajectory<N>,
     s: &SimSettings,
     opts: RunOptions,
@@ -80,13 +91,12 @@ fn check_on<A: rled_synth::Arm<N, P>, const N: usize, const P: usize>(
     let one: Vec<String> = plants
         .iter()
         .zip(dists)
-        .map(|(p, d)| fingerprint(&simulate(p, law, traj, d.as_ref(), s, opts)))
+        .map(|(p, d)| fingerprint(&simulate(p, law, traj, *d, s, opts)))
         .collect();
-    let refs: Vec<&dyn Disturbance<N>> = dists.iter().map(|d| d.as_ref()).collect();
     for isa in levels() {
         for lanes in WIDTHS {
             let exec = Exec { lanes, isa };
-            let runs = simulate_batch(&exec, plants, law, traj, &refs, s, opts);
+            let runs = simulate_batch(&exec, plants, law, traj, dists, s, opts);
             assert_eq!(runs.len(), plants.len());
             for (i, r) in runs.iter().enumerate() {
                 assert_eq!(
@@ -100,7 +110,7 @@ fn check_on<A: rled_synth::Arm<N, P>, const N: usize, const P: usize>(
     plants
         .iter()
         .zip(dists)
-        .map(|(p, d)| simulate(p, law, traj, d.as_ref(), s, opts).0.outcome)
+        .map(|(p, d)| simulate(p, law, traj, *d, s, opts).0.outcome)
         .collect()
 }
 
@@ -121,7 +131,7 @@ fn every_width_and_level_gives_the_one_sample_bits() {
         check(
             &law(kind, gains),
             &plants,
-            &dists,
+            &refs(&dists, false),
             &s,
             RunOptions::default(),
         );
@@ -131,9 +141,17 @@ fn every_width_and_level_gives_the_one_sample_bits() {
 /// Samples that stop at different times share registers with samples that go on: the
 /// divergence bound on the tracking error is the tightest of a few that makes some but not
 /// all of the 13 runs diverge; the measured velocity is filtered and the voltage limited.
+/// Then again with three disturbance objects shared by the 13 lanes (a lane whose grid
+/// others read may stop before them).
 #[test]
 fn lanes_that_diverge_leave_the_others_alone() {
-    let (plants, dists) = samples(13, 9);
+    let (plants, own) = samples(13, 9);
+    for share in [false, true] {
+        diverging_lanes(&plants, &refs(&own, share));
+    }
+}
+
+fn diverging_lanes(plants: &[Plant<Arm, 2, 5>], dists: &[&dyn Disturbance<2>]) {
     let mut s = SimSettings {
         horizon: 3.0,
         measurement: MeasurementSettings {
@@ -148,16 +166,16 @@ fn lanes_that_diverge_leave_the_others_alone() {
         s.divergence.max_error = bound;
         let diverged = plants
             .iter()
-            .zip(&dists)
+            .zip(dists)
             .filter(|(p, d)| {
-                simulate(p, &law, &traj, d.as_ref(), &s, RunOptions::default())
+                simulate(p, &law, &traj, **d, &s, RunOptions::default())
                     .0
                     .outcome
                     == Outcome::Diverged
             })
             .count();
         if diverged > 0 && diverged < plants.len() {
-            check(&law, &plants, &dists, &s, RunOptions::default());
+            check(&law, plants, dists, &s, RunOptions::default());
             return;
         }
     }
@@ -180,17 +198,24 @@ fn non_finite_voltage_in_every_lane() {
     let outcomes = check(
         &law(ControllerKind::Rbl, gains),
         &plants,
-        &dists,
+        &refs(&dists, false),
         &s,
         RunOptions::default(),
     );
     assert!(outcomes.iter().all(|&o| o == Outcome::Diverged));
 }
 
-/// The trace and the dissipation check, which run per sample inside a batch.
+/// The trace and the dissipation check, which run per sample inside a batch, also where
+/// lanes share a disturbance object.
 #[test]
 fn trace_and_dissipation_match_too() {
     let (plants, dists) = samples(5, 3);
+    for share in [false, true] {
+        trace_and_dissipation(&plants, &refs(&dists, share));
+    }
+}
+
+fn trace_and_dissipation(plants: &[Plant<Arm, 2, 5>], dists: &[&dyn Disturbance<2>]) {
     let s = SimSettings {
         horizon: 2.5,
         trace_every: 7,
@@ -202,8 +227,8 @@ fn trace_and_dissipation_match_too() {
     };
     check(
         &law(ControllerKind::Ral, paper::gains()),
-        &plants,
-        &dists,
+        plants,
+        dists,
         &s,
         opts,
     );
@@ -269,7 +294,14 @@ fn six_joint_chain_gives_the_one_sample_bits() {
             ..paper::gains()
         };
         let law = VoltageLaw::new(kind, arm.chain.clone(), motors, arm.params, gains).unwrap();
-        let outcomes = check_on(&law, &plants, &dists, &traj, &s, RunOptions::default());
+        let outcomes = check_on(
+            &law,
+            &plants,
+            &refs(&dists, false),
+            &traj,
+            &s,
+            RunOptions::default(),
+        );
         // RBL completes every run; RAL with these gains diverges in every lane, at
         // different times, which exercises the masks.
         if kind == ControllerKind::Rbl {
