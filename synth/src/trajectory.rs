@@ -1,7 +1,7 @@
 //! Reference trajectories `θd(t)` with their first three derivatives (Assumption 1 asks
 //! for a bounded third derivative).
 
-use crate::arm::Vector;
+use crate::arm::{Vector, sin_cos};
 use crate::error::{SynthError, finite, positive};
 
 /// `θd`, `θ̇d`, `θ̈d`, `θd⁽³⁾` at one instant.
@@ -44,8 +44,8 @@ pub trait Trajectory<const N: usize>: Send + Sync + std::fmt::Debug {
 /// re-anchored at every call.
 #[inline]
 pub fn rotations(theta0: f64, delta: f64, n: usize, mut f: impl FnMut(usize, f64, f64)) {
-    let (mut s, mut c) = theta0.sin_cos();
-    let (sd, cd) = delta.sin_cos();
+    let (mut s, mut c) = sin_cos(theta0);
+    let (sd, cd) = sin_cos(delta);
     for j in 0..n {
         f(j, s, c);
         let s1 = s * cd + c * sd;
@@ -89,7 +89,7 @@ impl<const N: usize> Sinusoid<N> {
 impl<const N: usize> Trajectory<N> for Sinusoid<N> {
     #[inline]
     fn reference(&self, t: f64) -> Reference<N> {
-        let (s, c) = (self.omega * t).sin_cos();
+        let (s, c) = sin_cos(self.omega * t);
         let w = self.omega;
         Reference {
             q: self.offset + self.amplitude * s,
@@ -101,7 +101,7 @@ impl<const N: usize> Trajectory<N> for Sinusoid<N> {
 
     #[inline]
     fn position_velocity(&self, t: f64) -> (Vector<N>, Vector<N>) {
-        let (s, c) = (self.omega * t).sin_cos();
+        let (s, c) = sin_cos(self.omega * t);
         (
             self.offset + self.amplitude * s,
             self.amplitude * (self.omega * c),

@@ -11,7 +11,7 @@
 //! with `j1 = m1 s1² + m2 l1² + I1`, `j2 = m2 s2² + I2`, `j3 = m2 l1 s2` (kg·m²) and the
 //! viscous friction coefficients `d1`, `d2` (N·m·s/rad). The regressor is (56).
 
-use crate::arm::{Arm, InertiaStructure, Matrix, Params, Regressor, Terms, Vector};
+use crate::arm::{Arm, InertiaStructure, Matrix, Params, Regressor, Terms, Vector, sin_cos};
 use crate::lanes::{LVec, Lane};
 
 /// The horizontal two-link arm of the paper's experiment. It has no fields: its
@@ -37,12 +37,12 @@ impl TwoLinkHorizontal {
 impl Arm<2, 5> for TwoLinkHorizontal {
     #[inline]
     fn mass_matrix(&self, a: &Params<5>, q: &Vector<2>) -> Matrix<2> {
-        Self::mass_from_cos(a, q[1].cos())
+        Self::mass_from_cos(a, sin_cos(q[1]).1)
     }
 
     #[inline]
     fn coriolis_matrix(&self, a: &Params<5>, q: &Vector<2>, qd: &Vector<2>) -> Matrix<2> {
-        Self::coriolis_from_sin(a, q[1].sin(), qd)
+        Self::coriolis_from_sin(a, sin_cos(q[1]).0, qd)
     }
 
     #[inline]
@@ -82,7 +82,7 @@ impl Arm<2, 5> for TwoLinkHorizontal {
     /// `Ṁ = −j3 sin θ2 θ̇2 [2 1; 1 0]`.
     #[inline]
     fn mass_matrix_rate(&self, a: &Params<5>, q: &Vector<2>, qd: &Vector<2>) -> Matrix<2> {
-        let k = -a[2] * q[1].sin() * qd[1];
+        let k = -a[2] * sin_cos(q[1]).0 * qd[1];
         Matrix::<2>::new(2.0 * k, k, k, 0.0)
     }
 

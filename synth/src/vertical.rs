@@ -9,7 +9,7 @@
 //! and `a = [j1, j2, j3, d1, d2, g1, g2]` (kg·m², N·m·s/rad, N·m): Property 3 holds with
 //! two more regressor columns `[cos θ1, 0]ᵀ` and `[cos(θ1+θ2), cos(θ1+θ2)]ᵀ`.
 
-use crate::arm::{Arm, InertiaStructure, Matrix, Params, Regressor, Terms, Vector};
+use crate::arm::{Arm, InertiaStructure, Matrix, Params, Regressor, Terms, Vector, sin_cos};
 use crate::two_link::TwoLinkHorizontal;
 use nalgebra::Vector3;
 
@@ -74,8 +74,8 @@ impl Arm<2, 7> for TwoLinkVertical {
 
     #[inline]
     fn gravity_torque(&self, a: &Params<7>, q: &Vector<2>) -> Vector<2> {
-        let c12 = (q[0] + q[1]).cos();
-        Vector::<2>::new(a[5] * q[0].cos() + a[6] * c12, a[6] * c12)
+        let c12 = sin_cos(q[0] + q[1]).1;
+        Vector::<2>::new(a[5] * sin_cos(q[0]).1 + a[6] * c12, a[6] * c12)
     }
 
     fn regressor(
@@ -86,10 +86,10 @@ impl Arm<2, 7> for TwoLinkVertical {
         psi: &Vector<2>,
     ) -> Regressor<2, 7> {
         let h = TwoLinkHorizontal.regressor(q, qd, phi, psi);
-        let c12 = (q[0] + q[1]).cos();
+        let c12 = sin_cos(q[0] + q[1]).1;
         let mut out = Regressor::<2, 7>::zeros();
         out.fixed_columns_mut::<5>(0).copy_from(&h);
-        out[(0, 5)] = q[0].cos();
+        out[(0, 5)] = sin_cos(q[0]).1;
         out[(0, 6)] = c12;
         out[(1, 6)] = c12;
         out
@@ -119,8 +119,8 @@ impl Arm<2, 7> for TwoLinkVertical {
 
     /// `Ġ = −[g1 sin θ1 θ̇1 + g2 sin(θ1+θ2)(θ̇1+θ̇2), g2 sin(θ1+θ2)(θ̇1+θ̇2)]`.
     fn gravity_torque_rate(&self, a: &Params<7>, q: &Vector<2>, qd: &Vector<2>) -> Vector<2> {
-        let s12 = (q[0] + q[1]).sin() * (qd[0] + qd[1]);
-        Vector::<2>::new(-a[5] * q[0].sin() * qd[0] - a[6] * s12, -a[6] * s12)
+        let s12 = sin_cos(q[0] + q[1]).0 * (qd[0] + qd[1]);
+        Vector::<2>::new(-a[5] * sin_cos(q[0]).0 * qd[0] - a[6] * s12, -a[6] * s12)
     }
 
     fn inertia_structure(&self) -> InertiaStructure {
