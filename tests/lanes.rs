@@ -7,13 +7,25 @@ use std::path::PathBuf;
 use std::process::{Command, Output};
 
 fn rled(args: &[&str], simd: Option<&str>) -> Output {
+    rled_env(args, simd, &[])
+}
+
+fn rled_env(args: &[&str], simd: Option<&str>, env: &[(&str, &str)]) -> Output {
     let mut c = Command::new(env!("CARGO_BIN_EXE_rled"));
     c.args(args);
     if let Some(s) = simd {
         c.env("RLED_SIMD", s);
     }
+    c.envs(env.iter().copied());
     c.output().expect("the rled binary runs")
 }
+
+/// glibc chooses its `exp`, `log`, `sin` and `cos` by CPU at load time, and its FMA
+/// versions round some results differently (about 7 in 10 000 arguments here): this makes
+/// it use the versions of a CPU without AVX2 and FMA (ignored elsewhere). No result may
+/// depend on it, so the project computes every result with its own `sin_cos` and the
+/// `libm` crate.
+const GLIBC_WITHOUT_FMA: (&str, &str) = ("GLIBC_TUNABLES", "glibc.cpu.hwcaps=-AVX2,-FMA");
 
 fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("rled-lanes-{}-{name}", std::process::id()));
@@ -61,7 +73,7 @@ fn reports_do_not_depend_on_lanes_or_dispatch() {
     let d = tmpdir("widths");
     let cfg = d.join("small.toml");
     std::fs::write(&cfg, SMALL).unwrap();
-    let run = |name: &str, lanes: Option<&str>, simd: Option<&str>| {
+    let run = |name: &str, lanes: Option<&str>, simd: Option<&str>, env: &[(&str, &str)]| {
         let out = d.join(format!("{name}.json"));
         let mut args = vec![
             "verify",
@@ -73,7 +85,7 @@ fn reports_do_not_depend_on_lanes_or_dispatch() {
         if let Some(l) = lanes {
             args.extend(["--lanes", l]);
         }
-        let o = rled(&args, simd);
+        let o = rled_env(&args, simd, env);
         assert!(
             o.status.code().is_some_and(|c| c <= 1),
             "{name}: {}",
@@ -81,20 +93,48 @@ fn reports_do_not_depend_on_lanes_or_dispatch() {
         );
         std::fs::read(&out).unwrap()
     };
-    let one = run("lanes1", Some("1"), None);
-    for (name, lanes, simd) in [
-        ("lanes4", Some("4"), None),
-        ("lanes8", Some("8"), None),
-        ("lanes32", Some("32"), None),
-        ("default", None, None),
-        ("baseline2", Some("2"), Some("baseline")),
-        ("baseline8", Some("8"), Some("baseline")),
+    let one = run("lanes1", Some("1"), None, &[]);
+    let no_fma = [GLIBC_WITHOUT_FMA];
+    for (name, lanes, simd, env) in [
+        ("lanes4", Some("4"), None, &[][..]),
+        ("lanes8", Some("8"), None, &[]),
+        ("lanes32", Some("32"), None, &[]),
+        ("default", None, None, &[]),
+        ("baseline2", Some("2"), Some("baseline"), &[]),
+        ("baseline8", Some("8"), Some("baseline"), &[]),
+        (
+            "baseline4-glibc-without-fma",
+            Some("4"),
+            Some("baseline"),
+            &no_fma,
+        ),
     ] {
         assert!(
-            one == run(name, lanes, simd),
+            one == run(name, lanes, simd, env),
             "{name} differs from --lanes 1"
         );
     }
+}
+
+/// One run of the built-in scenario (the trace too) writes the same bytes whichever
+/// versions of its functions glibc picked.
+#[test]
+fn a_run_does_not_depend_on_glibc_s_choice_of_functions() {
+    let d = tmpdir("glibc");
+    let run = |name: &str, env: &[(&str, &str)]| {
+        let out = d.join(name);
+        let o = rled_env(&["simulate", "--out", out.to_str().unwrap()], None, env);
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        (
+            std::fs::read(out.join("summary.json")).unwrap(),
+            std::fs::read(out.join("trace.csv")).unwrap(),
+        )
+    };
+    assert!(run("default", &[]) == run("without-fma", &[GLIBC_WITHOUT_FMA]));
 }
 
 #[test]

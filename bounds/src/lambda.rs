@@ -185,7 +185,7 @@ pub struct LambdaBounds {
 /// `[min, max]` of `cos θ` over `[lo, hi]`.
 pub fn cos_range(lo: f64, hi: f64) -> (f64, f64) {
     use std::f64::consts::PI;
-    let (a, b) = (lo.cos(), hi.cos());
+    let (a, b) = (libm::cos(lo), libm::cos(hi));
     let (mut cmin, mut cmax) = (a.min(b), a.max(b));
     // Interior multiples of π: even ones are maxima (cos = 1), odd ones minima (cos = −1).
     let k0 = (lo / PI).ceil() as i64;

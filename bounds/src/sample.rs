@@ -84,7 +84,7 @@ fn direction(rng: &mut ChaCha8Rng, out: &mut [f64]) {
             // Box–Muller (rand 0.10 has no normal distribution without rand_distr).
             let u1: f64 = 1.0 - rng.random::<f64>();
             let u2: f64 = rng.random();
-            *x = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+            *x = (-2.0 * libm::log(u1)).sqrt() * libm::cos(std::f64::consts::TAU * u2);
             n2 += *x * *x;
         }
         if n2 > 1e-300 {

@@ -420,8 +420,8 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
         let a1 = g.alpha1;
         // The shared scalars first: a call (libm's `exp`) amid the lane arithmetic would
         // spill every live vector register.
-        let decay1 = g.eps1 * (-g.beta1 * t).exp();
-        let decay2 = g.eps2 * (-g.beta2 * t).exp();
+        let decay1 = g.eps1 * libm::exp(-g.beta1 * t);
+        let decay2 = g.eps2 * libm::exp(-g.beta2 * t);
         let mut e = LVec::<T, N>::zeros();
         let mut ed = LVec::<T, N>::zeros();
         let mut y = LVec::<T, N>::zeros();
@@ -633,7 +633,7 @@ mod tests {
             };
             // ρId needs ‖η‖, which needs I_d, which needs all of u1: the order below matters.
             let rho_df = self.rho_df(s);
-            let den1 = y_norm * rho_df + g.eps1 * (-g.beta1 * t).exp();
+            let den1 = y_norm * rho_df + g.eps1 * libm::exp(-g.beta1 * t);
             u1 -= y * (rho_df * rho_df / den1);
 
             let m = &self.motors;
@@ -641,7 +641,7 @@ mod tests {
             let eta = meas.current - i_d;
             let rho_id = self.rho_id(s, eta.norm());
             let l_eta = m.inductance.component_mul(&eta);
-            let den2 = l_eta.norm() * rho_id + g.eps2 * (-g.beta2 * t).exp();
+            let den2 = l_eta.norm() * rho_id + g.eps2 * libm::exp(-g.beta2 * t);
             let u2 = m.resistance.component_mul(&eta) + m.back_emf.component_mul(&ed)
                 - m.torque_constant.component_mul(&y)
                 - l_eta * g.alpha3

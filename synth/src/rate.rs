@@ -94,7 +94,7 @@ pub fn desired_current_rate<A: Arm<N, P>, const N: usize, const P: usize>(
     let rho_rate = (2.0 * z[2] * s + z[1]) * s_rate;
 
     // The robust term R = y g and its rate.
-    let eps = g.eps1 * (-g.beta1 * t).exp();
+    let eps = g.eps1 * libm::exp(-g.beta1 * t);
     let eps_rate = -g.beta1 * eps;
     let y_norm = y.norm();
     let y_norm_rate = if y_norm > 0.0 {

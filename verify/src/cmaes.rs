@@ -17,7 +17,7 @@ pub fn uniform(rng: &mut ChaCha8Rng) -> f64 {
 pub fn normal(rng: &mut ChaCha8Rng) -> f64 {
     let u1 = 1.0 - uniform(rng); // (0, 1]
     let u2 = uniform(rng);
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    (-2.0 * libm::log(u1)).sqrt() * libm::cos(std::f64::consts::TAU * u2)
 }
 
 /// CMA-ES state.
@@ -60,7 +60,7 @@ impl Cmaes {
             .max(2);
         let mu = lambda / 2;
         let raw: Vec<f64> = (0..mu)
-            .map(|i| ((lambda as f64 + 1.0) / 2.0).ln() - ((i + 1) as f64).ln())
+            .map(|i| libm::log((lambda as f64 + 1.0) / 2.0) - libm::log((i + 1) as f64))
             .collect();
         let sum: f64 = raw.iter().sum();
         let weights: Vec<f64> = raw.iter().map(|w| w / sum).collect();
@@ -73,7 +73,7 @@ impl Cmaes {
         // Ranks μ + 1 … λ: w'_i = ln((λ + 1)/2) − ln i < 0, scaled to sum to
         // −min(α_μ⁻, α_μeff⁻, α_posdef⁻) (tutorial, Eq. 53).
         let neg_raw: Vec<f64> = (mu..lambda)
-            .map(|i| ((lambda as f64 + 1.0) / 2.0).ln() - ((i + 1) as f64).ln())
+            .map(|i| libm::log((lambda as f64 + 1.0) / 2.0) - libm::log((i + 1) as f64))
             .collect();
         let neg_sum: f64 = neg_raw.iter().map(|w| w.abs()).sum();
         let mueff_neg = if neg_raw.is_empty() {
@@ -279,7 +279,7 @@ impl Cmaes {
         self.c = &self.c * (1.0 - self.c1 - self.cmu * wsum + self.c1 * delta)
             + &self.pc * self.pc.transpose() * self.c1
             + rank_mu * self.cmu;
-        self.sigma *= ((self.cs / self.damps) * (psn / self.chin - 1.0)).exp();
+        self.sigma *= libm::exp((self.cs / self.damps) * (psn / self.chin - 1.0));
         // Re-factor C = B diag(d²) Bᵀ (symmetrised first).
         let sym = (&self.c + self.c.transpose()) * 0.5;
         let eig = sym.clone().symmetric_eigen();
@@ -398,7 +398,7 @@ mod tests {
         let es = Cmaes::new(vec![0.0; 10], 1.0, Some(10));
         let (n, lambda, mu) = (10.0_f64, 10usize, 5usize);
         let wp: Vec<f64> = (1..=lambda)
-            .map(|i| (5.5f64).ln() - (i as f64).ln())
+            .map(|i| libm::log(5.5) - libm::log(i as f64))
             .collect();
         let pos: f64 = wp[..mu].iter().sum();
         let mueff = pos * pos / wp[..mu].iter().map(|w| w * w).sum::<f64>();

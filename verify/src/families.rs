@@ -166,7 +166,7 @@ pub fn rng_for(seed: u64, domain: u64, index: u64) -> ChaCha8Rng {
 }
 
 fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
-    (lo.ln() + uniform(rng) * (hi.ln() - lo.ln())).exp()
+    libm::exp(libm::log(lo) + uniform(rng) * (libm::log(hi) - libm::log(lo)))
 }
 
 /// `∫₀^H s(t)² dt` by the midpoint rule on 4096 points (the target energy is met to the

@@ -945,8 +945,8 @@ mod tests {
         assert!(g < 0.6 && g > 0.59, "{g}");
         // One segment of length T, tail 0: x(t) = (b/a)(1 − e^{−at}), ‖z‖² = c² ∫ x².
         let (aa, t) = (5.0f64, 1.0f64);
-        let int = (t - 2.0 * (1.0 - (-aa * t).exp()) / aa
-            + (1.0 - (-2.0 * aa * t).exp()) / (2.0 * aa))
+        let int = (t - 2.0 * (1.0 - libm::exp(-aa * t)) / aa
+            + (1.0 - libm::exp(-2.0 * aa * t)) / (2.0 * aa))
             * (2.0f64 / aa).powi(2)
             * 1.5f64.powi(2);
         let g1 = window_optimum(&a, &b, &c, &d, 1, t, t);

@@ -591,7 +591,7 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
     let filter_gain = match settings.measurement.velocity {
         VelocityMeasurement::Exact => None,
         VelocityMeasurement::BackwardDifference { cutoff_hz } => {
-            Some(1.0 - (-2.0 * std::f64::consts::PI * cutoff_hz * ts).exp())
+            Some(1.0 - libm::exp(-2.0 * std::f64::consts::PI * cutoff_hz * ts))
         }
     };
 
@@ -828,7 +828,7 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
                         exact_eval(l, t1, &xl, &lstate, &w_grids[shared[l]][2 * j + 2]);
                     // ∫ −2αV2 by the trapezoid rule; ∫ 2ε e^{−βt} exactly.
                     s.period_int += -alpha * (s.v2_prev + v2) * h
-                        + 2.0 * eps / beta * ((-beta * t0).exp() - (-beta * t1).exp());
+                        + 2.0 * eps / beta * (libm::exp(-beta * t0) - libm::exp(-beta * t1));
                     // Premise (3): ‖Δf‖ ≤ ρΔf.
                     let sn = (o.e.norm_squared() + o.ed.norm_squared()).sqrt();
                     let df_ex = df - law.rho_df(sn);

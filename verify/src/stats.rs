@@ -9,18 +9,18 @@ fn binomial_cdf(k: u64, n: u64, p: f64) -> f64 {
     if p >= 1.0 {
         return if k >= n { 1.0 } else { 0.0 };
     }
-    let (lp, lq) = (p.ln(), (-p).ln_1p());
+    let (lp, lq) = (libm::log(p), libm::log1p(-p));
     // log C(n, j) by the recurrence C(n, j) = C(n, j−1)·(n − j + 1)/j.
     let mut log_c = 0.0f64;
     let mut terms = Vec::with_capacity(k as usize + 1);
     for j in 0..=k.min(n) {
         if j > 0 {
-            log_c += ((n - j + 1) as f64).ln() - (j as f64).ln();
+            log_c += libm::log((n - j + 1) as f64) - libm::log(j as f64);
         }
         terms.push(log_c + j as f64 * lp + (n - j) as f64 * lq);
     }
     let m = terms.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    (m + terms.iter().map(|t| (t - m).exp()).sum::<f64>().ln()).exp()
+    libm::exp(m + libm::log(terms.iter().map(|t| libm::exp(t - m)).sum::<f64>()))
 }
 
 /// The one-sided Clopper–Pearson upper bound on a probability from `k` events in `n`
@@ -31,7 +31,7 @@ pub fn clopper_pearson_upper(k: u64, n: u64, beta: f64) -> f64 {
         return 1.0;
     }
     if k == 0 {
-        return -(beta.ln() / n as f64).exp_m1();
+        return -libm::expm1(libm::log(beta) / n as f64);
     }
     // P(X ≤ k | p) decreases in p: bisect.
     let (mut lo, mut hi) = (0.0f64, 1.0f64);
@@ -52,7 +52,7 @@ pub fn clopper_pearson_upper(k: u64, n: u64, beta: f64) -> f64 {
 /// The smallest `N` with which `k = 0` violations show a violation rate below `eps` at
 /// confidence `1 − beta`: `N ≥ ln(1/β) / ln(1/(1 − ε))`.
 pub fn samples_for_rate(eps: f64, beta: f64) -> u64 {
-    let n = (1.0 / beta).ln() / (1.0 / (1.0 - eps)).ln();
+    let n = libm::log(1.0 / beta) / libm::log(1.0 / (1.0 - eps));
     // Guard the ceiling against a product that lands a hair above an integer.
     let c = n.ceil();
     if c - n > 1.0 - 1e-9 {

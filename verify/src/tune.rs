@@ -55,14 +55,12 @@ pub struct FreeGain {
 
 impl FreeGain {
     fn unit_of(&self, x: f64) -> f64 {
-        let (l, u) = (self.lower.ln(), self.upper.ln());
-        ((x.clamp(self.lower, self.upper).ln() - l) / (u - l)).clamp(0.0, 1.0)
+        let (l, u) = (libm::log(self.lower), libm::log(self.upper));
+        ((libm::log(x.clamp(self.lower, self.upper)) - l) / (u - l)).clamp(0.0, 1.0)
     }
     fn at_unit(&self, y: f64) -> f64 {
-        let (l, u) = (self.lower.ln(), self.upper.ln());
-        (l + y.clamp(0.0, 1.0) * (u - l))
-            .exp()
-            .clamp(self.lower, self.upper)
+        let (l, u) = (libm::log(self.lower), libm::log(self.upper));
+        libm::exp(l + y.clamp(0.0, 1.0) * (u - l)).clamp(self.lower, self.upper)
     }
 }
 
