@@ -1179,7 +1179,7 @@ impl LinePlot {
             // the plot height (about 420 px at the figure's size).
             let f = ((CROSS_TOP + CROSS_ROW * top_rows as f64) / 420.0).min(0.5);
             ys.hi = if ys.log {
-                ys.lo * (ys.hi / ys.lo).powf(1.0 / (1.0 - f))
+                ys.lo * libm::pow(ys.hi / ys.lo, 1.0 / (1.0 - f))
             } else {
                 ys.lo + (ys.hi - ys.lo) / (1.0 - f)
             };
@@ -1326,7 +1326,7 @@ pub fn bins(values: &[f64], n: usize) -> Option<Bins> {
         if i == n {
             hi
         } else if log {
-            lo * (hi / lo).powf(f)
+            lo * libm::pow(hi / lo, f)
         } else {
             lo + (hi - lo) * f
         }
@@ -1335,7 +1335,7 @@ pub fn bins(values: &[f64], n: usize) -> Option<Bins> {
     let mut counts = vec![0usize; n];
     for x in &data {
         let f = if log {
-            (x / lo).ln() / (hi / lo).ln()
+            libm::log(x / lo) / libm::log(hi / lo)
         } else {
             (x - lo) / (hi - lo)
         };

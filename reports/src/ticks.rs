@@ -27,7 +27,7 @@ impl Scale {
     /// Where `v` falls, 0 at `lo` and 1 at `hi`.
     pub fn frac(&self, v: f64) -> f64 {
         if self.log {
-            (v.ln() - self.lo.ln()) / (self.hi.ln() - self.lo.ln())
+            (libm::log(v) - libm::log(self.lo)) / (libm::log(self.hi) - libm::log(self.lo))
         } else {
             (v - self.lo) / (self.hi - self.lo)
         }
@@ -52,7 +52,7 @@ impl Scale {
         }
         let (lo2, hi2) = if log {
             if hi > lo {
-                let f = (hi / lo).powf(pad);
+                let f = libm::pow(hi / lo, pad);
                 (lo / f, hi * f)
             } else {
                 (lo / 2.0, hi * 2.0)
@@ -135,7 +135,7 @@ pub fn linear(lo: f64, hi: f64, integer: bool, max_count: usize, fits: Fits<'_>)
     if span.is_nan() || span <= 0.0 || !span.is_finite() {
         return Ticks::default();
     }
-    let mut e = (span / max_count.max(2) as f64).log10().floor() as i32 - 1;
+    let mut e = libm::log10(span / max_count.max(2) as f64).floor() as i32 - 1;
     let mut best: Option<Vec<(f64, String)>> = None;
     for _ in 0..40 {
         for m in [1i64, 2, 5] {
@@ -190,8 +190,8 @@ pub fn log(lo: f64, hi: f64, fits: Fits<'_>) -> Ticks {
     if !(lo > 0.0 && hi > lo && hi.is_finite()) {
         return Ticks::default();
     }
-    let k0 = lo.log10().floor() as i32;
-    let k1 = hi.log10().ceil() as i32;
+    let k0 = libm::log10(lo).floor() as i32;
+    let k1 = libm::log10(hi).ceil() as i32;
     // (value, label, priority)
     let mut cand: Vec<(f64, String, u8)> = Vec::new();
     for k in k0..=k1 {
