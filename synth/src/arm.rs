@@ -47,11 +47,20 @@ pub fn solve_spd_lanes<T: Lane, const N: usize>(
     m: &SMatrix<T, N, N>,
     b: &LVec<T, N>,
 ) -> (LVec<T, N>, T::Mask) {
+    cholesky_solve(|i, j| m[(i, j)], b)
+}
+
+/// [`solve_spd_lanes`] with `M`'s lower triangle read through `m(i, j)`, `i ≥ j`.
+#[inline(always)]
+pub(crate) fn cholesky_solve<T: Lane, const N: usize>(
+    m: impl Fn(usize, usize) -> T,
+    b: &LVec<T, N>,
+) -> (LVec<T, N>, T::Mask) {
     let mut l = [[T::splat(0.0); N]; N];
     let mut inv_diag = [T::splat(0.0); N];
     let mut ok = T::Mask::splat(true);
     for j in 0..N {
-        let mut d = m[(j, j)];
+        let mut d = m(j, j);
         for k in 0..j {
             d -= l[j][k] * l[j][k];
         }
@@ -63,7 +72,7 @@ pub fn solve_spd_lanes<T: Lane, const N: usize>(
         inv_diag[j] = inv;
         l[j][j] = ljj;
         for i in j + 1..N {
-            let mut v = m[(i, j)];
+            let mut v = m(i, j);
             for k in 0..j {
                 v -= l[i][k] * l[j][k];
             }
@@ -328,6 +337,12 @@ pub trait Arm<const N: usize, const P: usize>: Clone + Send + Sync + std::fmt::D
     /// than one scalar call per lane. The simulator batches samples into SIMD lanes only
     /// for such arms: for the others a batch would cost code size and no time.
     const LANE_ARITHMETIC: bool = false;
+
+    /// The narrowest and the widest lane groups a batch of this arm runs in (powers of two
+    /// from 2 to 32): each width is one more copy of the batch loop per instruction set,
+    /// which an arm with a large loop body (the chains, seven sizes) cannot afford at
+    /// every width.
+    const LANE_WIDTHS: (usize, usize) = (2, 32);
 
     /// [`Arm::forward_dynamics`] for `T::WIDTH` samples at once (parameters and state per
     /// lane), with the mask of the lanes where `M` is positive-definite; elsewhere the

@@ -494,7 +494,7 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
     /// Off: the chain on lanes below is bit-exact but measured slower than one sample at a
     /// time (README, "Where the lanes' time goes"), so batches of chains run the scalar
     /// simulator.
-    const LANE_ARITHMETIC: bool = false;
+    const LANE_ARITHMETIC: bool = true;
 
     /// [`Arm::forward_dynamics`]'s recursions on lanes: the same generic code, so lane `i`
     /// is bit for bit the scalar call. Out of line, compiled once per chain size and width
@@ -510,18 +510,28 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
         qd: &LVec<T, N>,
         tau: &LVec<T, N>,
     ) -> (LVec<T, N>, T::Mask) {
-        let qv = SVector::<T, N>::from(q.0);
-        let qdv = SVector::<T, N>::from(qd.0);
-        let x = self.poses(&qv);
-        let z = SVector::<T, N>::zeros();
-        let ne = self.newton_euler(a, &x, &qdv, &z, None, true);
-        let m = self.mass_matrix_at(a, &x);
-        // τ − (C θ̇ + G + D θ̇), as the scalar `tau - bias`.
-        let mut rhs = LVec::<T, N>::zeros();
-        for j in 0..N {
-            rhs[j] = tau[j] - (ne[j] + a[10 * N + j] * qd[j]);
+        if T::WIDTH == 1 {
+            // The scalar path: the generic nalgebra code at `f64`.
+            let qv = SVector::<T, N>::from(q.0);
+            let qdv = SVector::<T, N>::from(qd.0);
+            let x = self.poses(&qv);
+            let z = SVector::<T, N>::zeros();
+            let ne = self.newton_euler(a, &x, &qdv, &z, None, true);
+            let m = self.mass_matrix_at(a, &x);
+            // τ − (C θ̇ + G + D θ̇), as the scalar `tau - bias`.
+            let mut rhs = LVec::<T, N>::zeros();
+            for j in 0..N {
+                rhs[j] = tau[j] - (ne[j] + a[10 * N + j] * qd[j]);
+            }
+            return solve_spd_lanes(&m, &rhs);
         }
-        solve_spd_lanes(&m, &rhs)
+        crate::lanes::dispatch(ForwardDynamics {
+            chain: self,
+            a,
+            q,
+            qd,
+            tau,
+        })
     }
 
     /// [`Arm::torque_terms`]' Newton–Euler pass on lanes (out of line, as above).
@@ -563,4 +573,293 @@ pub fn chain_params<const N: usize, const P: usize>(
         a[10 * N + i] = friction[i];
     }
     a
+}
+
+/// The chain's forward dynamics on lanes over plain arrays (3-vectors, twists, 3×3
+/// rotations), so that every value stays a register or a stack slot of `Lanes<W>` instead
+/// of passing through nalgebra's generic matrix code. Each operation is the one the
+/// scalar path's nalgebra code performs, in its order and association (matrix × vector
+/// as `(a₀x₀ + a₁x₁) + a₂x₂`, a 6-vector dot product from `0`, the products by the zero
+/// entries of a joint's unit twist included), so lane `i` is bit for bit
+/// [`Arm::forward_dynamics`] on lane `i`'s inputs (tested at every width and level).
+mod flat {
+    use super::SerialChain;
+    use crate::lanes::{LVec, Lane};
+
+    pub(super) type V3<T> = [T; 3];
+    pub(super) type Tw<T> = [T; 6];
+    /// Row-major.
+    pub(super) type M3<T> = [[T; 3]; 3];
+
+    #[inline(always)]
+    fn cross<T: Lane>(a: &V3<T>, b: &V3<T>) -> V3<T> {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    }
+
+    /// `a × p` for a constant `p`.
+    #[inline(always)]
+    fn cross_c<T: Lane>(a: &V3<T>, p: &[f64; 3]) -> V3<T> {
+        [
+            a[1] * p[2] - a[2] * p[1],
+            a[2] * p[0] - a[0] * p[2],
+            a[0] * p[1] - a[1] * p[0],
+        ]
+    }
+
+    /// `p × b` for a constant `p`.
+    #[inline(always)]
+    fn c_cross<T: Lane>(p: &[f64; 3], b: &V3<T>) -> V3<T> {
+        [
+            b[2] * p[1] - b[1] * p[2],
+            b[0] * p[2] - b[2] * p[0],
+            b[1] * p[0] - b[0] * p[1],
+        ]
+    }
+
+    #[inline(always)]
+    fn add3<T: Lane>(a: &V3<T>, b: &V3<T>) -> V3<T> {
+        [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+    }
+
+    #[inline(always)]
+    fn ang<T: Lane>(v: &Tw<T>) -> V3<T> {
+        [v[0], v[1], v[2]]
+    }
+
+    #[inline(always)]
+    fn lin<T: Lane>(v: &Tw<T>) -> V3<T> {
+        [v[3], v[4], v[5]]
+    }
+
+    #[inline(always)]
+    fn join<T: Lane>(a: V3<T>, b: V3<T>) -> Tw<T> {
+        [a[0], a[1], a[2], b[0], b[1], b[2]]
+    }
+
+    /// `R x`.
+    #[inline(always)]
+    fn mul<T: Lane>(r: &M3<T>, x: &V3<T>) -> V3<T> {
+        std::array::from_fn(|i| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2])
+    }
+
+    /// `Rᵀ x`.
+    #[inline(always)]
+    fn mul_t<T: Lane>(r: &M3<T>, x: &V3<T>) -> V3<T> {
+        std::array::from_fn(|i| r[0][i] * x[0] + r[1][i] * x[1] + r[2][i] * x[2])
+    }
+
+    /// [`crate::spatial::Pose::twist_to_child`].
+    #[inline(always)]
+    fn twist_to_child<T: Lane>(r: &M3<T>, p: &[f64; 3], v: &Tw<T>) -> Tw<T> {
+        let w = ang(v);
+        join(mul_t(r, &w), mul_t(r, &add3(&lin(v), &cross_c(&w, p))))
+    }
+
+    /// [`crate::spatial::Pose::wrench_to_parent`].
+    #[inline(always)]
+    fn wrench_to_parent<T: Lane>(r: &M3<T>, p: &[f64; 3], f: &Tw<T>) -> Tw<T> {
+        let fp = mul(r, &lin(f));
+        join(add3(&mul(r, &ang(f)), &c_cross(p, &fp)), fp)
+    }
+
+    /// [`crate::spatial::ad`].
+    #[inline(always)]
+    fn ad<T: Lane>(v: &Tw<T>, w: &Tw<T>) -> Tw<T> {
+        let (a, b) = (ang(v), lin(v));
+        let (c, d) = (ang(w), lin(w));
+        join(cross(&a, &c), add3(&cross(&a, &d), &cross(&b, &c)))
+    }
+
+    /// [`crate::spatial::ad_t`].
+    #[inline(always)]
+    fn ad_t<T: Lane>(v: &Tw<T>, f: &Tw<T>) -> Tw<T> {
+        let (w, u) = (ang(v), lin(v));
+        let (n, g) = (ang(f), lin(f));
+        join(add3(&cross(&n, &w), &cross(&g, &u)), cross(&g, &w))
+    }
+
+    /// [`crate::spatial::inertia_times_of`].
+    #[inline(always)]
+    fn inertia_times<T: Lane>(c: &[T; 10], x: &Tw<T>) -> Tw<T> {
+        let m = c[0];
+        let h = [c[1], c[2], c[3]];
+        let (w, v) = (ang(x), lin(x));
+        let io = [[c[4], c[5], c[6]], [c[5], c[7], c[8]], [c[6], c[8], c[9]]];
+        let hw = cross(&h, &w);
+        join(
+            add3(&mul(&io, &w), &cross(&h, &v)),
+            [v[0] * m - hw[0], v[1] * m - hw[1], v[2] * m - hw[2]],
+        )
+    }
+
+    /// A joint's unit twist `(axis, 0)` as lanes.
+    #[inline(always)]
+    fn unit<T: Lane>(axis: &[f64; 3]) -> Tw<T> {
+        let z = T::splat(0.0);
+        [T::splat(axis[0]), T::splat(axis[1]), T::splat(axis[2]), z, z, z]
+    }
+
+    /// `s · f` as nalgebra's 6-vector `dot`: accumulated from `0` in index order.
+    #[inline(always)]
+    fn dot6<T: Lane>(s: &Tw<T>, f: &Tw<T>) -> T {
+        let mut r = T::splat(0.0);
+        for k in 0..6 {
+            r += s[k] * f[k];
+        }
+        r
+    }
+
+    /// `s q` entry by entry.
+    #[inline(always)]
+    fn scale<T: Lane>(s: &Tw<T>, q: T) -> Tw<T> {
+        std::array::from_fn(|k| s[k] * q)
+    }
+
+    #[inline(always)]
+    fn add6<T: Lane>(a: &Tw<T>, b: &Tw<T>) -> Tw<T> {
+        std::array::from_fn(|k| a[k] + b[k])
+    }
+
+    /// [`crate::spatial::inertial_in_parent_of`].
+    #[inline(always)]
+    fn inertial_in_parent<T: Lane>(pi: &[T; 10], r: &M3<T>, p: &[f64; 3]) -> [T; 10] {
+        let m = pi[0];
+        let io = [
+            [pi[4], pi[5], pi[6]],
+            [pi[5], pi[7], pi[8]],
+            [pi[6], pi[8], pi[9]],
+        ];
+        let t: M3<T> = std::array::from_fn(|i| {
+            std::array::from_fn(|j| r[i][0] * io[0][j] + r[i][1] * io[1][j] + r[i][2] * io[2][j])
+        });
+        let rir = |i: usize, j: usize| t[i][0] * r[j][0] + t[i][1] * r[j][1] + t[i][2] * r[j][2];
+        let hr = mul(r, &[pi[1], pi[2], pi[3]]);
+        let pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+        let diag = m * pp + (hr[0] * p[0] + hr[1] * p[1] + hr[2] * p[2]) * 2.0;
+        let shift = |i: usize, j: usize| {
+            let d = if i == j { diag } else { T::splat(0.0) };
+            d - m * p[i] * p[j] - (hr[j] * p[i] + hr[i] * p[j])
+        };
+        [
+            m,
+            hr[0] + m * p[0],
+            hr[1] + m * p[1],
+            hr[2] + m * p[2],
+            rir(0, 0) + shift(0, 0),
+            rir(0, 1) + shift(0, 1),
+            rir(0, 2) + shift(0, 2),
+            rir(1, 1) + shift(1, 1),
+            rir(1, 2) + shift(1, 2),
+            rir(2, 2) + shift(2, 2),
+        ]
+    }
+
+    impl<const N: usize, const P: usize> SerialChain<N, P> {
+        /// Link rotations `F + sin θ B + cos θ C` per lane.
+        #[inline(always)]
+        fn flat_rotations<T: Lane>(&self, q: &LVec<T, N>) -> [M3<T>; N] {
+            std::array::from_fn(|i| {
+                let (s, c) = q[i].sin_cos();
+                let [f, b, cn] = &self.rotation[i];
+                std::array::from_fn(|r| {
+                    std::array::from_fn(|k| (s * b[(r, k)] + f[(r, k)]) + c * cn[(r, k)])
+                })
+            })
+        }
+
+        /// [`Arm::forward_dynamics`](crate::Arm::forward_dynamics) on arrays of lanes.
+        #[inline(always)]
+        pub(super) fn flat_forward_dynamics<T: Lane>(
+            &self,
+            a: &LVec<T, P>,
+            q: &LVec<T, N>,
+            qd: &LVec<T, N>,
+            tau: &LVec<T, N>,
+        ) -> (LVec<T, N>, T::Mask) {
+            let r = self.flat_rotations(q);
+            let p: [[f64; 3]; N] = std::array::from_fn(|i| self.origin[i].p.into());
+            let axis: [[f64; 3]; N] = std::array::from_fn(|i| self.axis[i].into());
+            let params = |i: usize| -> [T; 10] { std::array::from_fn(|k| a[10 * i + k]) };
+            let z = T::splat(0.0);
+            // C θ̇ + G: Newton–Euler with θ̈ = 0 (its products by 0 kept: they set signs of
+            // zeros as in the scalar call).
+            let mut f: [Tw<T>; N] = [[z; 6]; N];
+            let mut v: Tw<T> = [z; 6];
+            let g = self.gravity;
+            let mut al: Tw<T> = [
+                z,
+                z,
+                z,
+                T::splat(-g[0]),
+                T::splat(-g[1]),
+                T::splat(-g[2]),
+            ];
+            for i in 0..N {
+                let s = unit::<T>(&axis[i]);
+                let sq = scale(&s, qd[i]);
+                v = add6(&twist_to_child(&r[i], &p[i], &v), &sq);
+                let sphi = scale(&s, z);
+                al = add6(
+                    &add6(&twist_to_child(&r[i], &p[i], &al), &sphi),
+                    &ad(&v, &sq),
+                );
+                let pi = params(i);
+                let iv = inertia_times(&pi, &v);
+                let ia = inertia_times(&pi, &al);
+                let adt = ad_t(&v, &iv);
+                f[i] = std::array::from_fn(|k| ia[k] - adt[k]);
+            }
+            let mut rhs = LVec::<T, N>::zeros();
+            for i in (0..N).rev() {
+                let ne = dot6(&unit::<T>(&axis[i]), &f[i]);
+                rhs[i] = tau[i] - (ne + a[10 * N + i] * qd[i]);
+                if i > 0 {
+                    let fp = wrench_to_parent(&r[i], &p[i], &f[i]);
+                    f[i - 1] = add6(&f[i - 1], &fp);
+                }
+            }
+            // M by the composite-rigid-body algorithm (lower triangle: what Cholesky reads).
+            let mut ic: [[T; 10]; N] = std::array::from_fn(params);
+            for i in (1..N).rev() {
+                let moved = inertial_in_parent(&ic[i], &r[i], &p[i]);
+                ic[i - 1] = std::array::from_fn(|k| ic[i - 1][k] + moved[k]);
+            }
+            let mut m = [[z; N]; N];
+            for i in 0..N {
+                let s = unit::<T>(&axis[i]);
+                let mut fi = inertia_times(&ic[i], &s);
+                m[i][i] = dot6(&s, &fi);
+                let mut j = i;
+                while j > 0 {
+                    fi = wrench_to_parent(&r[j], &p[j], &fi);
+                    j -= 1;
+                    m[i][j] = dot6(&unit::<T>(&axis[j]), &fi);
+                }
+            }
+            crate::arm::cholesky_solve(|i, j| m[i][j], &rhs)
+        }
+    }
+}
+
+/// [`Arm::forward_dynamics_lanes`]'s body, compiled for the instruction set
+/// [`crate::lanes::dispatch`] picks.
+struct ForwardDynamics<'a, T, const N: usize, const P: usize> {
+    chain: &'a SerialChain<N, P>,
+    a: &'a LVec<T, P>,
+    q: &'a LVec<T, N>,
+    qd: &'a LVec<T, N>,
+    tau: &'a LVec<T, N>,
+}
+
+impl<T: Lane, const N: usize, const P: usize> pulp::WithSimd for ForwardDynamics<'_, T, N, P> {
+    type Output = (LVec<T, N>, T::Mask);
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
+        self.chain
+            .flat_forward_dynamics(self.a, self.q, self.qd, self.tau)
+    }
 }

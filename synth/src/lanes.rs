@@ -562,6 +562,67 @@ impl<T, const N: usize> std::ops::IndexMut<usize> for LVec<T, N> {
     }
 }
 
+/// The instruction set that out-of-line lane code ([`dispatch`]: the chain's forward
+/// dynamics) is compiled for on this thread. The batch loop of `rled_verify::lanes` is
+/// compiled for its level by inlining; a function too large to inline into every stage of
+/// every loop dispatches itself through this. Like the batch, its results do not depend
+/// on the level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default)]
+pub enum Level {
+    /// What the build targets (x86-64: SSE2).
+    #[default]
+    Baseline,
+    /// AVX2 and FMA (x86-64-v3).
+    Avx2,
+    /// AVX-512 (x86-64-v4).
+    Avx512,
+}
+
+thread_local! {
+    static LEVEL: std::cell::Cell<Level> = const { std::cell::Cell::new(Level::Baseline) };
+}
+
+/// `f()` with [`dispatch`] at `level` on this thread (the previous level restored after,
+/// also if `f` panics).
+pub fn at_level<R>(level: Level, f: impl FnOnce() -> R) -> R {
+    struct Restore(Level);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            LEVEL.with(|l| l.set(self.0));
+        }
+    }
+    let _restore = Restore(LEVEL.with(|l| l.replace(level)));
+    f()
+}
+
+/// This thread's [`Level`] (baseline unless inside [`at_level`]).
+pub fn level() -> Level {
+    LEVEL.with(|l| l.get())
+}
+
+/// `op` compiled for this thread's [`level`] (never above what the CPU supports: below
+/// it, the baseline). `pulp` does the feature detection and the `#[target_feature]` call.
+#[inline(always)]
+pub fn dispatch<Op: pulp::WithSimd>(op: Op) -> Op::Output {
+    #[cfg(target_arch = "x86_64")]
+    {
+        match level() {
+            Level::Avx512 => {
+                if let Some(simd) = pulp::x86::V4::try_new() {
+                    return pulp::Simd::vectorize(simd, op);
+                }
+            }
+            Level::Avx2 => {
+                if let Some(simd) = pulp::x86::V3::try_new() {
+                    return pulp::Simd::vectorize(simd, op);
+                }
+            }
+            Level::Baseline => {}
+        }
+    }
+    op.with_simd(pulp::Scalar::new())
+}
+
 // fdlibm's (musl's) constants, written as in its source: π/2 split into 33-bit pieces and
 // tails (`__rem_pio2`), and the minimax polynomials of `__sin` and `__cos` on [−π/4, π/4]
 // (|error| < 2⁻⁵⁸). Each literal rounds to the double fdlibm uses.

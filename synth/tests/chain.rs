@@ -511,6 +511,38 @@ fn desired_current_rate_on_a_chain_matches_difference() {
 fn lanes_equal_scalar<T: Lane, const N: usize, const P: usize>(seed: u64) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (chain, a0) = random_chain::<N, P>(&mut rng);
+    lanes_equal_scalar_on::<T, N, P>(&chain, &a0, &mut rng);
+    // The same links on joints as URDF files have them: axes along a frame axis, origins
+    // without rotation, so that most products of the recursions are by exact zeros.
+    let joints = chain
+        .joints()
+        .iter()
+        .enumerate()
+        .map(|(i, j)| {
+            let mut axis = Vector3::zeros();
+            axis[i % 3] = if i % 2 == 0 { 1.0 } else { -1.0 };
+            let mut p = j.origin.p;
+            p[(i + 1) % 3] = 0.0;
+            RevoluteJoint {
+                origin: Pose {
+                    r: Matrix3::identity(),
+                    p,
+                },
+                axis,
+                ..j.clone()
+            }
+        })
+        .collect();
+    let aligned = SerialChain::<N, P>::new(joints, chain.gravity()).unwrap();
+    lanes_equal_scalar_on::<T, N, P>(&aligned, &a0, &mut rng);
+}
+
+fn lanes_equal_scalar_on<T: Lane, const N: usize, const P: usize>(
+    chain: &SerialChain<N, P>,
+    a0: &Params<P>,
+    rng: &mut ChaCha8Rng,
+) {
+    let a0 = *a0;
     let w = T::WIDTH;
     for trial in 0..40 {
         let mut params: Vec<Params<P>> = (0..w)
@@ -529,15 +561,32 @@ fn lanes_equal_scalar<T: Lane, const N: usize, const P: usize>(seed: u64) {
                 params[b][k] = -params[b][k];
             }
         }
+        // Every fourth trial has entries of exactly ±0 (a robot at rest, a joint at its
+        // zero), where the products by the unit twists' zeros decide the signs of zeros.
+        let zeros = trial % 4 == 2;
         let draw = |rng: &mut ChaCha8Rng, r: f64| -> Vec<Vector<N>> {
-            (0..w).map(|_| rand_vec::<N>(rng, r)).collect()
+            (0..w)
+                .map(|_| {
+                    let mut v = rand_vec::<N>(rng, r);
+                    if zeros {
+                        for x in v.iter_mut() {
+                            match rng.random_range(0..3) {
+                                0 => *x = 0.0,
+                                1 => *x = -0.0,
+                                _ => {}
+                            }
+                        }
+                    }
+                    v
+                })
+                .collect()
         };
         let (q, qd, tau) = (
-            draw(&mut rng, 3.0),
-            draw(&mut rng, 2.0),
-            draw(&mut rng, 5.0),
+            draw(rng, 3.0),
+            draw(rng, 2.0),
+            draw(rng, 5.0),
         );
-        let (phi, psi) = (draw(&mut rng, 4.0), draw(&mut rng, 2.0));
+        let (phi, psi) = (draw(rng, 4.0), draw(rng, 2.0));
         let al = LVec::<T, P>::from_lanes(&params);
         let lv = |v: &[Vector<N>]| LVec::<T, N>::from_lanes(v);
         let (qdd, ok) = chain.forward_dynamics_lanes(&al, &lv(&q), &lv(&qd), &lv(&tau));
@@ -575,4 +624,23 @@ fn chain_on_lanes_is_the_scalar_chain_bit_for_bit() {
     lanes_equal_scalar::<Lanes<8>, 6, 66>(34);
     lanes_equal_scalar::<Lanes<8>, 3, 33>(35);
     lanes_equal_scalar::<Lanes<4>, 7, 77>(36);
+}
+
+/// The same with the chain's forward dynamics dispatched to each instruction set (where
+/// the CPU has it; below, `dispatch` runs the baseline code, which the test above covers
+/// too), at the widths batches of chains use and at one and two joints.
+#[test]
+fn chain_on_lanes_is_the_scalar_chain_at_every_dispatch_level() {
+    use rled_synth::lanes::{Level, at_level};
+    for level in [Level::Baseline, Level::Avx2, Level::Avx512] {
+        at_level(level, || {
+            lanes_equal_scalar::<Lanes<4>, 6, 66>(41);
+            lanes_equal_scalar::<Lanes<8>, 6, 66>(42);
+            lanes_equal_scalar::<Lanes<16>, 6, 66>(43);
+            lanes_equal_scalar::<Lanes<8>, 1, 11>(44);
+            lanes_equal_scalar::<Lanes<8>, 2, 22>(45);
+            lanes_equal_scalar::<Lanes<4>, 7, 77>(46);
+        });
+        assert_eq!(rled_synth::lanes::level(), Level::Baseline, "restored");
+    }
 }

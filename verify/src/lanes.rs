@@ -57,6 +57,15 @@ impl Isa {
         }
     }
 
+    /// The same level for [`rled_synth::lanes::dispatch`].
+    pub fn level(self) -> rled_synth::lanes::Level {
+        match self {
+            Isa::Baseline => rled_synth::lanes::Level::Baseline,
+            Isa::Avx2 => rled_synth::lanes::Level::Avx2,
+            Isa::Avx512 => rled_synth::lanes::Level::Avx512,
+        }
+    }
+
     /// The lane width that runs the most trajectories per second at this level
     /// (README, Performance: measured at every width).
     pub fn lanes(self) -> usize {
@@ -155,11 +164,11 @@ type Runs = Vec<(RunSummary, Option<Trace>)>;
 /// The width of the next group of a batch when `left` runs remain and `widest` is the
 /// most allowed: `widest` while it fills, then the narrowest width that holds the rest
 /// (a group costs about its width whatever it holds).
-fn group_width(left: usize, widest: usize) -> usize {
+fn group_width(left: usize, widest: usize, narrowest: usize) -> usize {
     if left >= widest {
         widest
     } else {
-        left.next_power_of_two().max(2)
+        left.next_power_of_two().max(narrowest)
     }
 }
 
@@ -255,20 +264,31 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
             end,
             lanes: std::marker::PhantomData,
         };
-        vectorize_at(isa, group)
+        // The arm's out-of-line lane code (the chains) dispatches itself at this level.
+        rled_synth::lanes::at_level(isa.level(), || vectorize_at(isa, group))
     }
     let n = plants.len();
     let mut out = Vec::with_capacity(n);
     let mut start = 0;
     while start < n {
-        let w = group_width(n - start, exec.lanes.min(WIDTHS[WIDTHS.len() - 1]));
+        let (narrowest, widest) = A::LANE_WIDTHS;
+        let w = group_width(n - start, exec.lanes.clamp(narrowest, widest), narrowest);
         let end = (start + w).min(n);
-        out.extend(match w {
-            2 => at::<A, Lanes<2>, N, P>(exec.isa, batch, start, end),
-            4 => at::<A, Lanes<4>, N, P>(exec.isa, batch, start, end),
-            8 => at::<A, Lanes<8>, N, P>(exec.isa, batch, start, end),
-            16 => at::<A, Lanes<16>, N, P>(exec.isa, batch, start, end),
-            _ => at::<A, Lanes<32>, N, P>(exec.isa, batch, start, end),
+        // Only the arm's widths are compiled (`const` conditions: the others are never
+        // instantiated).
+        let isa = exec.isa;
+        out.extend(if w == 2 && const { A::LANE_WIDTHS.0 <= 2 } {
+            at::<A, Lanes<2>, N, P>(isa, batch, start, end)
+        } else if w == 4 && const { A::LANE_WIDTHS.0 <= 4 && A::LANE_WIDTHS.1 >= 4 } {
+            at::<A, Lanes<4>, N, P>(isa, batch, start, end)
+        } else if w == 8 && const { A::LANE_WIDTHS.0 <= 8 && A::LANE_WIDTHS.1 >= 8 } {
+            at::<A, Lanes<8>, N, P>(isa, batch, start, end)
+        } else if w == 16 && const { A::LANE_WIDTHS.0 <= 16 && A::LANE_WIDTHS.1 >= 16 } {
+            at::<A, Lanes<16>, N, P>(isa, batch, start, end)
+        } else if const { A::LANE_WIDTHS.1 >= 32 } {
+            at::<A, Lanes<32>, N, P>(isa, batch, start, end)
+        } else {
+            unreachable!("group width {w} outside the arm's {:?}", A::LANE_WIDTHS)
         });
         start = end;
     }
@@ -287,7 +307,7 @@ mod tests {
             for n in 1..=3 * widest + 1 {
                 let (mut start, mut groups) = (0, Vec::new());
                 while start < n {
-                    let w = group_width(n - start, widest);
+                    let w = group_width(n - start, widest, 2);
                     groups.push((w, (start + w).min(n) - start));
                     start += w.min(n - start);
                 }
