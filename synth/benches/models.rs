@@ -105,5 +105,73 @@ fn bench_models(c: &mut Criterion) {
     bench_arm(c, "7-joint chain", &c7, &p7);
 }
 
-criterion_group!(benches, bench_models);
+/// The 6-joint forward dynamics on lanes at the widths and dispatch levels batches use
+/// (issue 16): throughput is samples per second.
+fn bench_lanes(c: &mut Criterion) {
+    use rled_synth::lanes::{LVec, Lane, Lanes, Level, at_level};
+    fn run<T: Lane>(
+        g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+        level: Level,
+        arm: &SerialChain<6, 66>,
+        a: &Params<66>,
+    ) {
+        let w = T::WIDTH;
+        let per = |f: &dyn Fn(usize) -> Vector<6>| -> LVec<T, 6> {
+            LVec::from_lanes(&(0..w).map(f).collect::<Vec<_>>())
+        };
+        let q = per(&|l| Vector::<6>::from_fn(|i, _| 0.3 + 0.1 * i as f64 + 0.01 * l as f64));
+        let qd = per(&|l| Vector::<6>::from_fn(|i, _| 0.5 - 0.2 * i as f64 + 0.01 * l as f64));
+        let tau = per(&|l| Vector::<6>::from_fn(|i, _| 0.1 * i as f64 - 0.2 * l as f64));
+        let al = LVec::<T, 66>::splat(a);
+        g.throughput(criterion::Throughput::Elements(w as u64));
+        g.bench_function(format!("{w} lanes, {level:?}"), |b| {
+            at_level(level, || {
+                b.iter(|| {
+                    arm.forward_dynamics_lanes(
+                        black_box(&al),
+                        black_box(&q),
+                        black_box(&qd),
+                        black_box(&tau),
+                    )
+                })
+            })
+        });
+    }
+    let a6 = rled_synth::urdf::load::<6, 66>(&example("arm6.urdf"), Vector3::new(0.0, 0.0, -9.81))
+        .expect("arm6.urdf");
+    let mut g = c.benchmark_group("6-joint chain forward dynamics on lanes");
+    run::<f64>(&mut g, Level::Baseline, &a6.chain, &a6.params);
+    for level in [Level::Baseline, Level::Avx2, Level::Avx512] {
+        run::<Lanes<4>>(&mut g, level, &a6.chain, &a6.params);
+        run::<Lanes<8>>(&mut g, level, &a6.chain, &a6.params);
+        run::<Lanes<16>>(&mut g, level, &a6.chain, &a6.params);
+    }
+    g.finish();
+}
+
+fn bench_sincos(c: &mut Criterion) {
+    use rled_synth::lanes::{Lanes, Level, at_level, dispatch, sin_cos};
+    struct Op([Lanes<8>; 6]);
+    impl pulp::WithSimd for Op {
+        type Output = [(Lanes<8>, Lanes<8>); 6];
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _s: S) -> Self::Output {
+            let mut out = [(Lanes([0.0; 8]), Lanes([0.0; 8])); 6];
+            for i in 0..6 {
+                out[i] = sin_cos(self.0[i]);
+            }
+            out
+        }
+    }
+    #[inline(never)]
+    fn run(x: [Lanes<8>; 6]) -> [(Lanes<8>, Lanes<8>); 6] {
+        dispatch(Op(x))
+    }
+    let x: [Lanes<8>; 6] = std::array::from_fn(|i| Lanes(std::array::from_fn(|l| 0.1 * (i + l) as f64)));
+    c.bench_function("sincos 6x8 avx512", |b| {
+        at_level(Level::Avx512, || b.iter(|| run(black_box(x))))
+    });
+}
+
+criterion_group!(benches, bench_models, bench_lanes, bench_sincos);
 criterion_main!(benches);

@@ -496,6 +496,11 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
     /// simulator.
     const LANE_ARITHMETIC: bool = true;
 
+    /// 4 and 8 lanes: 8 runs the most trajectories per second at every level, 16 spills
+    /// (README, Performance), and every width is seven more batch loops per instruction
+    /// set to compile.
+    const LANE_WIDTHS: (usize, usize) = (4, 8);
+
     /// [`Arm::forward_dynamics`]'s recursions on lanes: the same generic code, so lane `i`
     /// is bit for bit the scalar call. Out of line, compiled once per chain size and width
     /// for the baseline instruction set: inlined into each RK4 stage of each dispatched
@@ -640,16 +645,25 @@ mod flat {
         [a[0], a[1], a[2], b[0], b[1], b[2]]
     }
 
+    // No loops over the entries of a vector or matrix here, and no `std::array::from_fn`:
+    // with the lanes' own loops unrolled, the compiler vectorised such loops across the
+    // entries (masked loads, scatters into the lanes) instead of across the lanes, and the
+    // closures of `from_fn` were not always inlined (a call out of the dispatched function
+    // runs baseline code). Loops over joints either carry a dependency from one joint to
+    // the next or hold a call, which keeps them from being vectorised.
+
     /// `R x`.
     #[inline(always)]
     fn mul<T: Lane>(r: &M3<T>, x: &V3<T>) -> V3<T> {
-        std::array::from_fn(|i| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2])
+        let row = |i: usize| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2];
+        [row(0), row(1), row(2)]
     }
 
     /// `Rᵀ x`.
     #[inline(always)]
     fn mul_t<T: Lane>(r: &M3<T>, x: &V3<T>) -> V3<T> {
-        std::array::from_fn(|i| r[0][i] * x[0] + r[1][i] * x[1] + r[2][i] * x[2])
+        let col = |i: usize| r[0][i] * x[0] + r[1][i] * x[1] + r[2][i] * x[2];
+        [col(0), col(1), col(2)]
     }
 
     /// [`crate::spatial::Pose::twist_to_child`].
@@ -706,22 +720,43 @@ mod flat {
     /// `s · f` as nalgebra's 6-vector `dot`: accumulated from `0` in index order.
     #[inline(always)]
     fn dot6<T: Lane>(s: &Tw<T>, f: &Tw<T>) -> T {
-        let mut r = T::splat(0.0);
-        for k in 0..6 {
-            r += s[k] * f[k];
-        }
-        r
+        T::splat(0.0)
+            + s[0] * f[0]
+            + s[1] * f[1]
+            + s[2] * f[2]
+            + s[3] * f[3]
+            + s[4] * f[4]
+            + s[5] * f[5]
     }
 
     /// `s q` entry by entry.
     #[inline(always)]
     fn scale<T: Lane>(s: &Tw<T>, q: T) -> Tw<T> {
-        std::array::from_fn(|k| s[k] * q)
+        [s[0] * q, s[1] * q, s[2] * q, s[3] * q, s[4] * q, s[5] * q]
     }
 
     #[inline(always)]
     fn add6<T: Lane>(a: &Tw<T>, b: &Tw<T>) -> Tw<T> {
-        std::array::from_fn(|k| a[k] + b[k])
+        [
+            a[0] + b[0],
+            a[1] + b[1],
+            a[2] + b[2],
+            a[3] + b[3],
+            a[4] + b[4],
+            a[5] + b[5],
+        ]
+    }
+
+    #[inline(always)]
+    fn sub6<T: Lane>(a: &Tw<T>, b: &Tw<T>) -> Tw<T> {
+        [
+            a[0] - b[0],
+            a[1] - b[1],
+            a[2] - b[2],
+            a[3] - b[3],
+            a[4] - b[4],
+            a[5] - b[5],
+        ]
     }
 
     /// [`crate::spatial::inertial_in_parent_of`].
@@ -733,9 +768,12 @@ mod flat {
             [pi[5], pi[7], pi[8]],
             [pi[6], pi[8], pi[9]],
         ];
-        let t: M3<T> = std::array::from_fn(|i| {
-            std::array::from_fn(|j| r[i][0] * io[0][j] + r[i][1] * io[1][j] + r[i][2] * io[2][j])
-        });
+        let e = |i: usize, j: usize| r[i][0] * io[0][j] + r[i][1] * io[1][j] + r[i][2] * io[2][j];
+        let t = [
+            [e(0, 0), e(0, 1), e(0, 2)],
+            [e(1, 0), e(1, 1), e(1, 2)],
+            [e(2, 0), e(2, 1), e(2, 2)],
+        ];
         let rir = |i: usize, j: usize| t[i][0] * r[j][0] + t[i][1] * r[j][1] + t[i][2] * r[j][2];
         let hr = mul(r, &[pi[1], pi[2], pi[3]]);
         let pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
@@ -759,16 +797,16 @@ mod flat {
     }
 
     impl<const N: usize, const P: usize> SerialChain<N, P> {
-        /// Link rotations `F + sin θ B + cos θ C` per lane.
+        /// Link `i`'s rotation `F + sin θ B + cos θ C` per lane.
         #[inline(always)]
-        fn flat_rotations<T: Lane>(&self, q: &LVec<T, N>) -> [M3<T>; N] {
-            std::array::from_fn(|i| {
-                let (s, c) = q[i].sin_cos();
-                let [f, b, cn] = &self.rotation[i];
-                std::array::from_fn(|r| {
-                    std::array::from_fn(|k| (s * b[(r, k)] + f[(r, k)]) + c * cn[(r, k)])
-                })
-            })
+        fn flat_rotation<T: Lane>(&self, i: usize, (s, c): (T, T)) -> M3<T> {
+            let [f, b, cn] = &self.rotation[i];
+            let e = |r: usize, k: usize| (s * b[(r, k)] + f[(r, k)]) + c * cn[(r, k)];
+            [
+                [e(0, 0), e(0, 1), e(0, 2)],
+                [e(1, 0), e(1, 1), e(1, 2)],
+                [e(2, 0), e(2, 1), e(2, 2)],
+            ]
         }
 
         /// [`Arm::forward_dynamics`](crate::Arm::forward_dynamics) on arrays of lanes.
@@ -780,11 +818,20 @@ mod flat {
             qd: &LVec<T, N>,
             tau: &LVec<T, N>,
         ) -> (LVec<T, N>, T::Mask) {
-            let r = self.flat_rotations(q);
-            let p: [[f64; 3]; N] = std::array::from_fn(|i| self.origin[i].p.into());
-            let axis: [[f64; 3]; N] = std::array::from_fn(|i| self.axis[i].into());
-            let params = |i: usize| -> [T; 10] { std::array::from_fn(|k| a[10 * i + k]) };
+            let mut p = [[0.0; 3]; N];
+            let mut axis = [[0.0; 3]; N];
+            for i in 0..N {
+                for k in 0..3 {
+                    p[i][k] = self.origin[i].p[k];
+                    axis[i][k] = self.axis[i][k];
+                }
+            }
             let z = T::splat(0.0);
+            let params = |i: usize| -> [T; 10] {
+                let mut pi = [z; 10];
+                pi.copy_from_slice(&a.0[10 * i..10 * i + 10]);
+                pi
+            };
             // C θ̇ + G: Newton–Euler with θ̈ = 0 (its products by 0 kept: they set signs of
             // zeros as in the scalar call).
             let mut f: [Tw<T>; N] = [[z; 6]; N];
@@ -798,7 +845,19 @@ mod flat {
                 T::splat(-g[1]),
                 T::splat(-g[2]),
             ];
+            // The rotations are computed in this loop, whose iterations depend on each
+            // other: in a loop of their own, the compiler vectorised across the joints
+            // (scatters into the lanes) instead of across the lanes.
+            // `sin_cos` in a loop of its own (its rarely taken call to musl keeps the
+            // compiler from vectorising that loop across joints; inside the next one, it was
+            // compiled one lane at a time).
+            let mut sc = [(z, z); N];
             for i in 0..N {
+                sc[i] = q[i].sin_cos();
+            }
+            let mut r = [[[z; 3]; 3]; N];
+            for i in 0..N {
+                r[i] = self.flat_rotation(i, sc[i]);
                 let s = unit::<T>(&axis[i]);
                 let sq = scale(&s, qd[i]);
                 v = add6(&twist_to_child(&r[i], &p[i], &v), &sq);
@@ -811,7 +870,7 @@ mod flat {
                 let iv = inertia_times(&pi, &v);
                 let ia = inertia_times(&pi, &al);
                 let adt = ad_t(&v, &iv);
-                f[i] = std::array::from_fn(|k| ia[k] - adt[k]);
+                f[i] = sub6(&ia, &adt);
             }
             let mut rhs = LVec::<T, N>::zeros();
             for i in (0..N).rev() {
@@ -823,10 +882,26 @@ mod flat {
                 }
             }
             // M by the composite-rigid-body algorithm (lower triangle: what Cholesky reads).
-            let mut ic: [[T; 10]; N] = std::array::from_fn(params);
+            let mut ic = [[z; 10]; N];
+            for (i, c) in ic.iter_mut().enumerate() {
+                *c = params(i);
+            }
             for i in (1..N).rev() {
                 let moved = inertial_in_parent(&ic[i], &r[i], &p[i]);
-                ic[i - 1] = std::array::from_fn(|k| ic[i - 1][k] + moved[k]);
+                let c = &ic[i - 1];
+                let e = |k: usize| c[k] + moved[k];
+                ic[i - 1] = [
+                    e(0),
+                    e(1),
+                    e(2),
+                    e(3),
+                    e(4),
+                    e(5),
+                    e(6),
+                    e(7),
+                    e(8),
+                    e(9),
+                ];
             }
             let mut m = [[z; N]; N];
             for i in 0..N {
