@@ -496,10 +496,13 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
     /// simulator.
     const LANE_ARITHMETIC: bool = true;
 
-    /// 4 and 8 lanes: 8 runs the most trajectories per second at every level, 16 spills
-    /// (README, Performance), and every width is seven more batch loops per instruction
-    /// set to compile.
-    const LANE_WIDTHS: (usize, usize) = (4, 8);
+    /// 8 lanes only: the most trajectories per second at every level, also for a last
+    /// group of 4 (16 spills; README, Performance), and every width is seven more batch
+    /// loops and 21 more forward dynamics to compile.
+    const LANE_WIDTHS: (usize, usize) = (8, 8);
+
+    /// The forward dynamics dispatch themselves; the loop around them is baseline code.
+    const LANE_LOOP_DISPATCH: bool = false;
 
     /// [`Arm::forward_dynamics`]'s recursions on lanes: the same generic code, so lane `i`
     /// is bit for bit the scalar call. Out of line, compiled once per chain size and width

@@ -233,14 +233,11 @@ fn bench_closed_loop_6_lanes(c: &mut Criterion) {
     let mut g = c.benchmark_group("closed loop 10 s, 6 joints, 8 trajectories");
     g.sample_size(10);
     g.throughput(Throughput::Elements(8));
-    // Chains run 4 or 8 lanes (`SerialChain::LANE_WIDTHS`).
+    // Chains run 8 lanes (`SerialChain::LANE_WIDTHS`).
     let runs = [
         (1, Isa::Baseline),
-        (4, Isa::Baseline),
         (8, Isa::Baseline),
-        (4, Isa::Avx2),
         (8, Isa::Avx2),
-        (4, Isa::Avx512),
         (8, Isa::Avx512),
     ];
     bench_batches(&mut g, &runs, &plants, &law, &traj, &dists, &settings);

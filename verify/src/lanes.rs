@@ -264,8 +264,15 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
             end,
             lanes: std::marker::PhantomData,
         };
-        // The arm's out-of-line lane code (the chains) dispatches itself at this level.
-        rled_synth::lanes::at_level(isa.level(), || vectorize_at(isa, group))
+        // The arm's out-of-line lane code (the chains) dispatches itself at this level;
+        // the loop around it is then compiled once (`Arm::LANE_LOOP_DISPATCH`).
+        rled_synth::lanes::at_level(isa.level(), || {
+            if const { A::LANE_LOOP_DISPATCH } {
+                vectorize_at(isa, group)
+            } else {
+                pulp::WithSimd::with_simd(group, pulp::Scalar::new())
+            }
+        })
     }
     let n = plants.len();
     let mut out = Vec::with_capacity(n);
