@@ -149,3 +149,66 @@ fn lanes_must_be_a_width() {
         );
     }
 }
+
+/// The same for a chain (`examples/arm6.toml`, whose batches run 8 lanes with the forward
+/// dynamics dispatched by themselves): 9 samples of 0.5 s at 1 kHz (a full group and a
+/// padded one), a small search and sensitivity pass.
+#[test]
+fn chain_reports_do_not_depend_on_lanes_or_dispatch() {
+    let d = tmpdir("chain");
+    let examples = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples");
+    std::fs::copy(examples.join("arm6.urdf"), d.join("arm6.urdf")).unwrap();
+    let base = std::fs::read_to_string(examples.join("arm6.toml")).unwrap();
+    let head = &base[..base
+        .find("[simulation]")
+        .expect("arm6.toml has [simulation]")];
+    let cfg = d.join("arm6.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "{head}{}",
+            SMALL
+                .replace("horizon = 3.0", "horizon = 0.5\nts = 0.001")
+                .replace(
+                    r#"controllers = ["rb", "rbl", "ral"]"#,
+                    r#"controllers = ["rbl"]"#
+                )
+                .replace("samples = 13", "samples = 9")
+                .replace("horizon = 2.5", "horizon = 0.4")
+                .replace("tail = 0.5", "tail = 0.1")
+                .replace("samples = 5", "samples = 3")
+        ),
+    )
+    .unwrap();
+    let run = |name: &str, lanes: &str, simd: Option<&str>| {
+        let out = d.join(format!("{name}.json"));
+        let args = [
+            "verify",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--lanes",
+            lanes,
+        ];
+        let o = rled(&args, simd);
+        assert!(
+            o.status.code().is_some_and(|c| c <= 1),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        std::fs::read(&out).unwrap()
+    };
+    let one = run("lanes1", "1", None);
+    for (name, lanes, simd) in [
+        ("lanes8", "8", None),
+        ("lanes32", "32", None),
+        ("avx2", "8", Some("avx2")),
+        ("baseline", "8", Some("baseline")),
+    ] {
+        assert!(
+            one == run(name, lanes, simd),
+            "{name} differs from --lanes 1"
+        );
+    }
+}

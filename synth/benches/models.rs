@@ -167,7 +167,8 @@ fn bench_sincos(c: &mut Criterion) {
     fn run(x: [Lanes<8>; 6]) -> [(Lanes<8>, Lanes<8>); 6] {
         dispatch(Op(x))
     }
-    let x: [Lanes<8>; 6] = std::array::from_fn(|i| Lanes(std::array::from_fn(|l| 0.1 * (i + l) as f64)));
+    let x: [Lanes<8>; 6] =
+        std::array::from_fn(|i| Lanes(std::array::from_fn(|l| 0.1 * (i + l) as f64)));
     c.bench_function("sincos 6x8 avx512", |b| {
         at_level(Level::Avx512, || b.iter(|| run(black_box(x))))
     });

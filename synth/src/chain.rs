@@ -717,7 +717,14 @@ mod flat {
     #[inline(always)]
     fn unit<T: Lane>(axis: &[f64; 3]) -> Tw<T> {
         let z = T::splat(0.0);
-        [T::splat(axis[0]), T::splat(axis[1]), T::splat(axis[2]), z, z, z]
+        [
+            T::splat(axis[0]),
+            T::splat(axis[1]),
+            T::splat(axis[2]),
+            z,
+            z,
+            z,
+        ]
     }
 
     /// `s · f` as nalgebra's 6-vector `dot`: accumulated from `0` in index order.
@@ -840,14 +847,7 @@ mod flat {
             let mut f: [Tw<T>; N] = [[z; 6]; N];
             let mut v: Tw<T> = [z; 6];
             let g = self.gravity;
-            let mut al: Tw<T> = [
-                z,
-                z,
-                z,
-                T::splat(-g[0]),
-                T::splat(-g[1]),
-                T::splat(-g[2]),
-            ];
+            let mut al: Tw<T> = [z, z, z, T::splat(-g[0]), T::splat(-g[1]), T::splat(-g[2])];
             // The rotations are computed in this loop, whose iterations depend on each
             // other: in a loop of their own, the compiler vectorised across the joints
             // (scatters into the lanes) instead of across the lanes.
@@ -893,18 +893,7 @@ mod flat {
                 let moved = inertial_in_parent(&ic[i], &r[i], &p[i]);
                 let c = &ic[i - 1];
                 let e = |k: usize| c[k] + moved[k];
-                ic[i - 1] = [
-                    e(0),
-                    e(1),
-                    e(2),
-                    e(3),
-                    e(4),
-                    e(5),
-                    e(6),
-                    e(7),
-                    e(8),
-                    e(9),
-                ];
+                ic[i - 1] = [e(0), e(1), e(2), e(3), e(4), e(5), e(6), e(7), e(8), e(9)];
             }
             let mut m = [[z; N]; N];
             for i in 0..N {

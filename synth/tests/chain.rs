@@ -581,11 +581,7 @@ fn lanes_equal_scalar_on<T: Lane, const N: usize, const P: usize>(
                 })
                 .collect()
         };
-        let (q, qd, tau) = (
-            draw(rng, 3.0),
-            draw(rng, 2.0),
-            draw(rng, 5.0),
-        );
+        let (q, qd, tau) = (draw(rng, 3.0), draw(rng, 2.0), draw(rng, 5.0));
         let (phi, psi) = (draw(rng, 4.0), draw(rng, 2.0));
         let al = LVec::<T, P>::from_lanes(&params);
         let lv = |v: &[Vector<N>]| LVec::<T, N>::from_lanes(v);

@@ -234,9 +234,11 @@ fn trace_and_dissipation(plants: &[Plant<Arm, 2, 5>], dists: &[&dyn Disturbance<
     );
 }
 
-/// The 6-joint URDF arm of `examples/arm6.toml` (a chain, whose batches run one sample at
-/// a time while `LANE_ARITHMETIC` is off for chains): 7 samples with payloads of 0–1.2 kg on the last link and
-/// their own disturbance phases, RBL and RAL, 1 s each, at every width and level.
+/// The 6-joint URDF arm of `examples/arm6.toml` (a chain: 8 lanes whatever the width asked
+/// for, the forward dynamics dispatched by themselves, the loop around them baseline code):
+/// 9 samples (a full group and a padded one) with payloads of 0–1.6 kg on the last link
+/// and their own disturbance phases, RBL and RAL (which diverges on this arm), 1 s each, at
+/// every width and level.
 #[test]
 fn six_joint_chain_gives_the_one_sample_bits() {
     let text = std::fs::read_to_string(
@@ -262,7 +264,7 @@ fn six_joint_chain_gives_the_one_sample_bits() {
     .unwrap();
     let mut plants = Vec::new();
     let mut dists: Vec<Box<dyn Disturbance<6>>> = Vec::new();
-    for i in 0..7 {
+    for i in 0..9 {
         // A point payload of m kg at the last link's origin: mass only.
         let mut params = arm.params;
         params[50] += 0.2 * i as f64;
