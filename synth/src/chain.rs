@@ -491,9 +491,8 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
         solve_spd(&m, &(tau - bias))
     }
 
-    /// Off: the chain on lanes below is bit-exact but measured slower than one sample at a
-    /// time (README, "Where the lanes' time goes"), so batches of chains run the scalar
-    /// simulator.
+    /// On: the chain's forward dynamics on lanes below are lane arithmetic, 8 lanes of them
+    /// 2–4.7× the trajectories per second of one lane (README, "The chain on lanes").
     const LANE_ARITHMETIC: bool = true;
 
     /// 8 lanes only: the most trajectories per second at every level, also for a last
@@ -504,12 +503,11 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
     /// The forward dynamics dispatch themselves; the loop around them is baseline code.
     const LANE_LOOP_DISPATCH: bool = false;
 
-    /// [`Arm::forward_dynamics`]'s recursions on lanes: the same generic code, so lane `i`
-    /// is bit for bit the scalar call. Out of line, compiled once per chain size and width
-    /// for the baseline instruction set: inlined into each RK4 stage of each dispatched
-    /// batch loop (4 stages × 3 widths × 3 levels × 7 chain sizes) it made the `rled`
-    /// crate take over half an hour to compile. Not used by the simulator while
-    /// [`Arm::LANE_ARITHMETIC`] is off; tested against the scalar call.
+    /// [`Arm::forward_dynamics`] on lanes: at one lane the scalar code itself; wider, the
+    /// array version (`flat`), whose lane `i` is the scalar call bit for bit, compiled for
+    /// the level [`crate::lanes::dispatch`] picks. Out of line (one function per chain
+    /// size and width): inlined into each RK4 stage of each dispatched batch loop it made
+    /// the `rled` crate take over half an hour to compile.
     #[inline(never)]
     fn forward_dynamics_lanes<T: Lane>(
         &self,
@@ -542,7 +540,8 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
         })
     }
 
-    /// [`Arm::torque_terms`]' Newton–Euler pass on lanes (out of line, as above).
+    /// [`Arm::torque_terms`]' Newton–Euler pass on lanes: the generic nalgebra code on lanes,
+    /// baseline, out of line (once per period: about 2 % of a batch).
     #[inline(never)]
     fn torque_terms_lanes<T: Lane>(
         &self,
