@@ -4,8 +4,9 @@
 //! [`Exec::detect`] (the default) is the best level the CPU supports at the width that runs
 //! the most trajectories per second there ([`Isa::lanes`]): 32 lanes with AVX-512 (four
 //! `zmm` registers per value, so that four independent dependency chains hide the
-//! latency), 16 with AVX2 (four `ymm`), 4 otherwise. A batch runs in groups of that width,
-//! its last group at the narrowest width that holds the rest. The results never depend on
+//! latency), 16 with AVX2 (four `ymm`), 4 otherwise, within the widths the arm allows
+//! ([`Arm::LANE_WIDTHS`]: 8 for chains). A batch runs in groups of that width, its last
+//! group at the narrowest allowed width that holds the rest. The results never depend on
 //! either choice: lane arithmetic is per-lane IEEE arithmetic without fused multiply-adds
 //! and the one transcendental function is written out ([`rled_synth::lanes`]), so every
 //! width and every dispatch level gives the bits of the one-sample run (tests check it).
