@@ -116,25 +116,34 @@ fn reports_do_not_depend_on_lanes_or_dispatch() {
     }
 }
 
-/// One run of the built-in scenario (the trace too) writes the same bytes whichever
-/// versions of its functions glibc picked.
+/// One run of the built-in scenario and of the 6-joint URDF arm (whose link frames come
+/// from roll-pitch-yaw angles) writes the same bytes, the trace too, whichever versions
+/// of its functions glibc picked.
 #[test]
 fn a_run_does_not_depend_on_glibc_s_choice_of_functions() {
     let d = tmpdir("glibc");
-    let run = |name: &str, env: &[(&str, &str)]| {
-        let out = d.join(name);
-        let o = rled_env(&["simulate", "--out", out.to_str().unwrap()], None, env);
+    let arm6 = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/arm6.toml");
+    for (scenario, config) in [("paper", None), ("arm6", Some(arm6))] {
+        let run = |name: &str, env: &[(&str, &str)]| {
+            let out = d.join(format!("{scenario}-{name}"));
+            let mut args = vec!["simulate", "--out", out.to_str().unwrap()];
+            args.extend(config.map(|c| ["--config", c]).iter().flatten());
+            let o = rled_env(&args, None, env);
+            assert!(
+                o.status.success(),
+                "{name}: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            (
+                std::fs::read(out.join("summary.json")).unwrap(),
+                std::fs::read(out.join("trace.csv")).unwrap(),
+            )
+        };
         assert!(
-            o.status.success(),
-            "{name}: {}",
-            String::from_utf8_lossy(&o.stderr)
+            run("default", &[]) == run("without-fma", &[GLIBC_WITHOUT_FMA]),
+            "{scenario}"
         );
-        (
-            std::fs::read(out.join("summary.json")).unwrap(),
-            std::fs::read(out.join("trace.csv")).unwrap(),
-        )
-    };
-    assert!(run("default", &[]) == run("without-fma", &[GLIBC_WITHOUT_FMA]));
+    }
 }
 
 #[test]

@@ -225,9 +225,9 @@ pub fn inertial_in_parent_of<T: Real>(pi: &SVector<T, 10>, pose: &Pose<T>) -> SV
 
 /// Rotation from URDF roll-pitch-yaw: `R = Rz(yaw) Ry(pitch) Rx(roll)`.
 pub fn rpy(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
-    let (sr, cr) = roll.sin_cos();
-    let (sp, cp) = pitch.sin_cos();
-    let (sy, cy) = yaw.sin_cos();
+    let (sr, cr) = crate::arm::sin_cos(roll);
+    let (sp, cp) = crate::arm::sin_cos(pitch);
+    let (sy, cy) = crate::arm::sin_cos(yaw);
     let rx = Matrix3::new(1.0, 0.0, 0.0, 0.0, cr, -sr, 0.0, sr, cr);
     let ry = Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp);
     let rz = Matrix3::new(cy, -sy, 0.0, sy, cy, 0.0, 0.0, 0.0, 1.0);

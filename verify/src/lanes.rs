@@ -279,6 +279,13 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
     let mut out = Vec::with_capacity(n);
     let mut start = 0;
     while start < n {
+        if n - start == 1 {
+            // A last run alone: the scalar simulator, not a group padded to the arm's
+            // narrowest width (8 for a chain: 4.6 times one run at baseline).
+            let (p, d) = (&plants[start], dists[start]);
+            out.push(crate::sim::simulate(p, law, traj, d, settings, opts));
+            break;
+        }
         let (narrowest, widest) = A::LANE_WIDTHS;
         let w = group_width(n - start, exec.lanes.clamp(narrowest, widest), narrowest);
         let end = (start + w).min(n);
