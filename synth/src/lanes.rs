@@ -601,12 +601,19 @@ pub fn level() -> Level {
 }
 
 /// `op` compiled for this thread's [`level`] (never above what the CPU supports: below
-/// it, the baseline). `pulp` does the feature detection and the `#[target_feature]` call.
+/// it, the baseline).
 #[inline(always)]
 pub fn dispatch<Op: pulp::WithSimd>(op: Op) -> Op::Output {
+    vectorize_at(level(), op)
+}
+
+/// `op` compiled for `level` (never above what the CPU supports: below it, the
+/// baseline). `pulp` does the feature detection and the `#[target_feature]` call.
+#[inline(always)]
+pub fn vectorize_at<Op: pulp::WithSimd>(level: Level, op: Op) -> Op::Output {
     #[cfg(target_arch = "x86_64")]
     {
-        match level() {
+        match level {
             Level::Avx512 => {
                 if let Some(simd) = pulp::x86::V4::try_new() {
                     return pulp::Simd::vectorize(simd, op);

@@ -38,7 +38,8 @@ fn sines_on_grid(
     }
 }
 
-/// Terms `start … start + m − 1` of [`sines_on_grid`] in the lanes of one `T`.
+/// Terms `start … start + m − 1` of [`sines_on_grid`] in the lanes of one `T`, handed on
+/// in term order.
 #[inline(always)]
 fn sines_group<T: Lane>(
     start: usize,
@@ -46,6 +47,25 @@ fn sines_group<T: Lane>(
     terms: &impl Fn(usize) -> (f64, f64, f64),
     n: usize,
     add: &mut impl FnMut(usize, usize, f64),
+) {
+    sine_lanes::<T>(start, m, terms, n, |j, v| {
+        for l in 0..m {
+            add(j, start + l, v.lane(l));
+        }
+    });
+}
+
+/// `each(j, a_k sin(θ_k + j·δ_k))` for `j = 0 … n−1`, terms `start … start + m − 1` in
+/// the lanes of one `T` (lanes past `m`: zero terms): `(sin, cos)` of `θ_k` and `δ_k` by
+/// [`sin_cos`], then the angle-addition recurrence, `a_k · sin` of every term in one
+/// product (the same bits as term by term).
+#[inline(always)]
+fn sine_lanes<T: Lane>(
+    start: usize,
+    m: usize,
+    terms: &impl Fn(usize) -> (f64, f64, f64),
+    n: usize,
+    mut each: impl FnMut(usize, T),
 ) {
     let (mut a, mut th, mut de) = (T::splat(0.0), T::splat(0.0), T::splat(0.0));
     for l in 0..m {
@@ -57,12 +77,7 @@ fn sines_group<T: Lane>(
     let (mut s, mut c) = sin_cos(th);
     let (sd, cd) = sin_cos(de);
     for j in 0..n {
-        // `a_k · sin` of every term in one product (the same bits as term by term), then
-        // handed on in term order.
-        let v = s * a;
-        for l in 0..m {
-            add(j, start + l, v.lane(l));
-        }
+        each(j, s * a);
         let s1 = s * cd + c * sd;
         c = c * cd - s * sd;
         s = s1;
@@ -73,7 +88,7 @@ fn sines_group<T: Lane>(
 const CHUNK: usize = 8;
 
 /// `Σ_k a_k sin(θ_k + j·δ_k)` for `j = 0 … n−1`, given to `set(j, ·)`; `terms(k)` gives
-/// `(a_k, θ_k, δ_k)`. Each term as in [`sines_on_grid`]; the sum is *defined* by this
+/// `(a_k, θ_k, δ_k)`. Each term as in [`sine_lanes`]; the sum is *defined* by this
 /// order: term `k` goes to lane `k mod 8` of chunk `k div 8`; the chunks are added lane by
 /// lane, in order, onto `+0`; then the 8 lanes are added by halving (lane `l` plus lane
 /// `l + 4`, then `l + 2`, then `l + 1`). Fewer than 5 terms run in 4, 2 or 1 lanes: the
@@ -123,25 +138,10 @@ fn sine_chunks<T: Lane>(
         heap.resize(n, T::splat(0.0));
         &mut heap
     };
-    let w = T::WIDTH;
     let mut start = 0;
     while start < count {
-        let m = (count - start).min(w);
-        let (mut a, mut th, mut de) = (T::splat(0.0), T::splat(0.0), T::splat(0.0));
-        for l in 0..m {
-            let (al, tl, dl) = terms(start + l);
-            a.set_lane(l, al);
-            th.set_lane(l, tl);
-            de.set_lane(l, dl);
-        }
-        let (mut s, mut c) = sin_cos(th);
-        let (sd, cd) = sin_cos(de);
-        for sum in acc.iter_mut() {
-            *sum += s * a;
-            let s1 = s * cd + c * sd;
-            c = c * cd - s * sd;
-            s = s1;
-        }
+        let m = (count - start).min(T::WIDTH);
+        sine_lanes::<T>(start, m, terms, n, |j, v| acc[j] += v);
         start += m;
     }
     for (j, sum) in acc.iter().enumerate() {

@@ -205,23 +205,7 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
 /// `op` compiled for `isa` (never above what the CPU supports: below it, the baseline).
 #[inline(always)]
 fn vectorize_at<Op: pulp::WithSimd>(isa: Isa, op: Op) -> Op::Output {
-    #[cfg(target_arch = "x86_64")]
-    {
-        match isa {
-            Isa::Avx512 => {
-                if let Some(simd) = pulp::x86::V4::try_new() {
-                    return pulp::Simd::vectorize(simd, op);
-                }
-            }
-            Isa::Avx2 => {
-                if let Some(simd) = pulp::x86::V3::try_new() {
-                    return pulp::Simd::vectorize(simd, op);
-                }
-            }
-            Isa::Baseline => {}
-        }
-    }
-    op.with_simd(pulp::Scalar::new())
+    rled_synth::lanes::vectorize_at(isa.level(), op)
 }
 
 /// [`crate::sim::simulate`] of every `(plants[i], dists[i])`, batched by `exec`: groups of
