@@ -333,6 +333,56 @@ pub trait Arm<const N: usize, const P: usize>: Clone + Send + Sync + std::fmt::D
         (pa, pty)
     }
 
+    /// `M(θ) v` for `T::WIDTH` samples at once, in nalgebra's order (`mass_matrix * v`):
+    /// the storage function's `yᵀ M y` needs it. Lane `i` is bit for bit the scalar product
+    /// on lane `i`'s inputs; the default makes one scalar call per lane.
+    #[inline(always)]
+    fn mass_products_lanes<T: Lane>(
+        &self,
+        a: &LVec<T, P>,
+        q: &LVec<T, N>,
+        v: &LVec<T, N>,
+    ) -> LVec<T, N> {
+        let mut out = LVec::<T, N>::zeros();
+        for i in 0..T::WIDTH {
+            out.set_lane(i, &(self.mass_matrix(&a.lane(i), &q.lane(i)) * v.lane(i)));
+        }
+        out
+    }
+
+    /// `Φ̇ a` with `Φ̇` = [`Arm::regressor_rate`], for `T::WIDTH` samples at once, in
+    /// nalgebra's order (`regressor_rate * a`): the exact `İ_d` needs it. Lane `i` is bit
+    /// for bit the scalar product on lane `i`'s inputs; the default makes one scalar call
+    /// per lane.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn regressor_rate_products_lanes<T: Lane>(
+        &self,
+        q: &LVec<T, N>,
+        qd: &LVec<T, N>,
+        qdd: &LVec<T, N>,
+        phi: &LVec<T, N>,
+        phi_rate: &LVec<T, N>,
+        psi: &LVec<T, N>,
+        psi_rate: &LVec<T, N>,
+        a: &LVec<T, P>,
+    ) -> LVec<T, N> {
+        let mut out = LVec::<T, N>::zeros();
+        for i in 0..T::WIDTH {
+            let rate = self.regressor_rate(
+                &q.lane(i),
+                &qd.lane(i),
+                &qdd.lane(i),
+                &phi.lane(i),
+                &phi_rate.lane(i),
+                &psi.lane(i),
+                &psi_rate.lane(i),
+            );
+            out.set_lane(i, &(rate * a.lane(i)));
+        }
+        out
+    }
+
     /// Whether [`Arm::forward_dynamics_lanes`] is lane arithmetic (the closed forms) rather
     /// than one scalar call per lane. The simulator batches samples into SIMD lanes only
     /// for such arms: for the others a batch would cost code size and no time.

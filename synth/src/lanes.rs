@@ -458,26 +458,26 @@ impl<T: Lane, const N: usize> LVec<T, N> {
         s
     }
 
-    /// `‖v‖²` in the order nalgebra's `Vector::norm_squared` adds (`0 + dot`, and its
-    /// `dot`: pairs for `N = 2, 3`, `(v0² + v2²) + (v1² + v3²)` for `N = 4`, otherwise eight
-    /// accumulators over blocks of eight and the rest in order), so that a law written over
-    /// lanes gives the bits of the same law written with nalgebra.
+    /// `Σ_j a_j b_j` in the order nalgebra's `Vector::dot` adds: pairs for `N = 2, 3`,
+    /// `(a0b0 + a2b2) + (a1b1 + a3b3)` for `N = 4`, otherwise eight accumulators over
+    /// blocks of eight and the rest in order, so that a law written over lanes gives the
+    /// bits of the same law written with nalgebra.
     #[inline(always)]
-    pub fn norm_squared_na(&self) -> T {
-        let v = &self.0;
-        let sq = |j: usize| v[j] * v[j];
+    pub fn dot_na(&self, o: &Self) -> T {
+        let (a, b) = (&self.0, &o.0);
+        let p = |j: usize| a[j] * b[j];
         let zero = T::splat(0.0);
-        let dot = match N {
-            2 => sq(0) + sq(1),
-            3 => sq(0) + sq(1) + sq(2),
-            4 => (sq(0) + sq(2)) + (sq(1) + sq(3)),
+        match N {
+            2 => p(0) + p(1),
+            3 => p(0) + p(1) + p(2),
+            4 => (p(0) + p(2)) + (p(1) + p(3)),
             _ => {
                 let mut res = zero;
                 let mut acc = [zero; 8];
                 let mut i = 0;
                 while N - i >= 8 {
-                    for (k, a) in acc.iter_mut().enumerate() {
-                        *a += sq(i + k);
+                    for (k, s) in acc.iter_mut().enumerate() {
+                        *s += p(i + k);
                     }
                     i += 8;
                 }
@@ -486,12 +486,18 @@ impl<T: Lane, const N: usize> LVec<T, N> {
                 res += acc[2] + acc[6];
                 res += acc[3] + acc[7];
                 for k in i..N {
-                    res += sq(k);
+                    res += p(k);
                 }
                 res
             }
-        };
-        zero + dot
+        }
+    }
+
+    /// `‖v‖²` in the order nalgebra's `Vector::norm_squared` adds: `0 +` [`LVec::dot_na`]
+    /// of `v` with itself.
+    #[inline(always)]
+    pub fn norm_squared_na(&self) -> T {
+        T::splat(0.0) + self.dot_na(self)
     }
 
     /// `‖v‖` as nalgebra's `Vector::norm` computes it: `√` of [`LVec::norm_squared_na`].
@@ -716,15 +722,32 @@ pub fn sin_cos<T: Lane>(x: T) -> (T, T) {
     let mut cos = T::select(odd_pos | half, -b, b);
     let reduced = x.abs().le(T::splat(SIN_COS_REDUCED_MAX));
     if !reduced.all() {
-        for i in 0..T::WIDTH {
-            if !reduced.test(i) {
-                let (si, ci) = libm::sincos(x.lane(i));
-                sin.set_lane(i, si);
-                cos.set_lane(i, ci);
-            }
-        }
+        beyond_the_reduced_range(x, reduced, &mut sin, &mut cos);
     }
     (sin, cos)
+}
+
+/// [`sin_cos`]'s lanes that are not [`reduced`](SIN_COS_REDUCED_MAX): musl's `sincos`,
+/// and for a non-finite lane (a diverged sample's, every stage until its batch ends)
+/// musl's result without the call, `x − x` in both. Out of line and cold, so that the
+/// caller's values stay whole vectors (inlined, the per-lane branches made the compiler
+/// build the recurrences of the disturbance grids lane by lane).
+#[cold]
+#[inline(never)]
+fn beyond_the_reduced_range<T: Lane>(x: T, reduced: T::Mask, sin: &mut T, cos: &mut T) {
+    for i in 0..T::WIDTH {
+        if !reduced.test(i) {
+            let xi = x.lane(i);
+            #[allow(clippy::eq_op)] // musl's NaN for a non-finite argument: `x − x`.
+            let (si, ci) = if xi.is_finite() {
+                libm::sincos(xi)
+            } else {
+                (xi - xi, xi - xi)
+            };
+            sin.set_lane(i, si);
+            cos.set_lane(i, ci);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -786,9 +809,28 @@ mod tests {
         for x in [1e6, -3.3e12, 1e300, f64::MAX] {
             assert_eq!(sin_cos(x), libm::sincos(x));
         }
-        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        // Non-finite inputs skip the call but give musl's NaN, bit for bit.
+        let payload = f64::from_bits(0x7ff8_0000_dead_beef);
+        for x in [
+            f64::NAN,
+            -f64::NAN,
+            payload,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ] {
             let (s, c) = sin_cos(x);
+            let (ls, lc) = libm::sincos(x);
             assert!(s.is_nan() && c.is_nan());
+            assert_eq!(
+                (s.to_bits(), c.to_bits()),
+                (ls.to_bits(), lc.to_bits()),
+                "{x}"
+            );
+            let (s4, c4) = sin_cos(Lanes([0.5, x, 1e7, x]));
+            assert_eq!(
+                (s4.0[1].to_bits(), c4.0[3].to_bits()),
+                (ls.to_bits(), lc.to_bits())
+            );
         }
     }
 
@@ -832,7 +874,15 @@ mod tests {
                 // Wide magnitudes, so that a different order of the sum would show.
                 (rng.random::<f64>() * 2.0 - 1.0) * 10f64.powi(rng.random_range(-8..8))
             });
+            let u = SVector::<f64, N>::from_fn(|_, _| {
+                (rng.random::<f64>() * 2.0 - 1.0) * 10f64.powi(rng.random_range(-8..8))
+            });
             let l = LVec::<f64, N>::splat(&v);
+            assert_eq!(
+                l.dot_na(&LVec::splat(&u)).to_bits(),
+                v.dot(&u).to_bits(),
+                "dot, N = {N}"
+            );
             assert_eq!(
                 l.norm_squared_na().to_bits(),
                 v.norm_squared().to_bits(),
@@ -843,7 +893,7 @@ mod tests {
     }
 
     #[test]
-    fn norms_are_nalgebras_bit_for_bit() {
+    fn dots_and_norms_are_nalgebras_bit_for_bit() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         norms_in_nalgebra_order::<1>(&mut rng);
         norms_in_nalgebra_order::<2>(&mut rng);

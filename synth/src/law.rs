@@ -554,6 +554,7 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
     /// evaluated with the exact state. `M` is the model the proof's error equation uses:
     /// the nominal `M` for RB/RBL (whose model error is `Δf`), the true `M` for RAL
     /// (whose model error is `ã`); `a_true` supplies the true parameters.
+    /// [`VoltageLaw::storage_lanes`] with one lane.
     pub fn storage(
         &self,
         q: &Vector<N>,
@@ -561,20 +562,59 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
         state: &LawState<P>,
         a_true: &Params<P>,
     ) -> f64 {
+        let o = LaneLawOutput::<f64, N, P> {
+            v: LVec::splat(&out.v),
+            i_d: LVec::splat(&out.i_d),
+            eta: LVec::splat(&out.eta),
+            e: LVec::splat(&out.e),
+            ed: LVec::splat(&out.ed),
+            y: LVec::splat(&out.y),
+            rho_df: out.rho_df,
+            rho_id: out.rho_id,
+            a_hat_rate: LVec::splat(&out.a_hat_rate),
+        };
+        self.storage_lanes(
+            &LVec::splat(q),
+            &o,
+            &LVec::splat(&state.a_hat),
+            &LVec::splat(a_true),
+        )
+    }
+
+    /// The storage function `V2` for `T::WIDTH` samples at once (state, estimate and true
+    /// parameters per lane): lane `i` is bit for bit the one-lane call, and in the order of
+    /// the nalgebra formulation it replaced (kept in the tests as the reference).
+    #[inline(always)]
+    pub fn storage_lanes<T: Lane>(
+        &self,
+        q: &LVec<T, N>,
+        out: &LaneLawOutput<T, N, P>,
+        a_hat: &LVec<T, P>,
+        a_true: &LVec<T, P>,
+    ) -> T {
         let g = &self.gains;
         let a1 = g.alpha1;
         let c0 = (a1 + g.q1 * g.q1 + a1 * a1 * g.q2 * g.q2) / (2.0 * a1);
-        let a_m = match self.kind {
-            ControllerKind::Ral => a_true,
-            _ => &self.nominal,
+        let my = match self.kind {
+            ControllerKind::Ral => self.arm.mass_products_lanes(a_true, q, &out.y),
+            _ => self
+                .arm
+                .mass_products_lanes(&LVec::splat(&self.nominal), q, &out.y),
         };
-        let m = self.arm.mass_matrix(a_m, q);
-        let mut v2 = c0 * out.e.norm_squared()
-            + 0.5 * out.y.dot(&(m * out.y))
-            + 0.5 * out.eta.dot(&self.motors.inductance.component_mul(&out.eta));
+        let mut l_eta = out.eta;
+        for j in 0..N {
+            l_eta[j] = out.eta[j] * self.motors.inductance[j];
+        }
+        let mut v2 =
+            out.e.norm_squared_na() * c0 + out.y.dot_na(&my) * 0.5 + out.eta.dot_na(&l_eta) * 0.5;
         if self.kind == ControllerKind::Ral {
-            let a_tilde = state.a_hat - a_true;
-            v2 += 0.5 * a_tilde.component_div(&self.adaptation).dot(&a_tilde);
+            let mut a_tilde = *a_hat;
+            let mut scaled = *a_hat;
+            for i in 0..P {
+                a_tilde[i] = a_hat[i] - a_true[i];
+                scaled[i] = a_tilde[i] / self.adaptation[i];
+            }
+            v2 += scaled.dot_na(&a_tilde) * 0.5;
         }
         v2
     }
@@ -589,6 +629,33 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
+        /// The storage function as it was written before lanes, with nalgebra's
+        /// operations: the reference the lane formulation must reproduce bit for bit.
+        fn reference_storage(
+            &self,
+            q: &Vector<N>,
+            out: &LawOutput<N, P>,
+            state: &LawState<P>,
+            a_true: &Params<P>,
+        ) -> f64 {
+            let g = &self.gains;
+            let a1 = g.alpha1;
+            let c0 = (a1 + g.q1 * g.q1 + a1 * a1 * g.q2 * g.q2) / (2.0 * a1);
+            let a_m = match self.kind {
+                ControllerKind::Ral => a_true,
+                _ => &self.nominal,
+            };
+            let m = self.arm.mass_matrix(a_m, q);
+            let mut v2 = c0 * out.e.norm_squared()
+                + 0.5 * out.y.dot(&(m * out.y))
+                + 0.5 * out.eta.dot(&self.motors.inductance.component_mul(&out.eta));
+            if self.kind == ControllerKind::Ral {
+                let a_tilde = state.a_hat - a_true;
+                v2 += 0.5 * a_tilde.component_div(&self.adaptation).dot(&a_tilde);
+            }
+            v2
+        }
+
         /// The law as it was written before lanes, with nalgebra's vector operations: the
         /// reference the lane formulation must reproduce bit for bit.
         fn reference_step(
@@ -675,9 +742,10 @@ mod tests {
             && bits(&a.a_hat_rate) == bits(&b.a_hat_rate)
     }
 
-    /// Random states around the reference; every law on `arm`: the one-lane law equals the
-    /// nalgebra formulation, and lane `i` of an 8- and a 4-wide evaluation equals the
-    /// one-lane law on lane `i`'s inputs, all bit for bit (advance too).
+    /// Random states around the reference; every law on `arm`: the one-lane law, its exact
+    /// `İ_d` (RAL's projection acting on some entries) and `V2` equal the nalgebra
+    /// formulations, and lane `i` of an 8- and a 4-wide evaluation equals the one-lane call
+    /// on lane `i`'s inputs, all bit for bit (advance too).
     fn check<A: Arm<N, P>, const N: usize, const P: usize>(arm: A, a: Params<P>, seed: u64) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         fn rand_vec<const N: usize>(rng: &mut ChaCha8Rng, s: f64) -> Vector<N> {
@@ -697,6 +765,7 @@ mod tests {
             param_max: a.iter().map(|x| x + 0.3 * x.abs() + 0.01).collect(),
             ..crate::paper::gains()
         };
+        let mut projected = 0;
         for kind in ControllerKind::ALL {
             let law = VoltageLaw::new(kind, arm.clone(), motors, a, gains.clone()).unwrap();
             for _ in 0..40 {
@@ -714,12 +783,22 @@ mod tests {
                             qd: r.qd + rand_vec(&mut rng, 1.0),
                             current: rand_vec(&mut rng, 2.0),
                         };
+                        // Some entries on the box's faces, where RAL's projection acts.
                         let a_hat = Params::<P>::from_fn(|i, _| {
                             let (lo, hi) = (gains.param_min[i], gains.param_max[i]);
-                            lo + (hi - lo) * rng.random::<f64>()
+                            match rng.random_range(0..6) {
+                                0 => lo,
+                                1 => hi,
+                                _ => lo + (hi - lo) * rng.random::<f64>(),
+                            }
                         });
                         (m, LawState { a_hat })
                     })
+                    .collect();
+                // The plant's acceleration and true parameters, per lane.
+                let qdds: Vec<Vector<N>> = (0..8).map(|_| rand_vec(&mut rng, 8.0)).collect();
+                let a_trues: Vec<Params<P>> = (0..8)
+                    .map(|_| a.map(|x| x * (1.0 + 0.2 * (rng.random::<f64>() - 0.5))))
                     .collect();
                 let lanes8 = |f: &dyn Fn(&(Measurement<N>, LawState<P>)) -> Vector<N>| {
                     LVec::<Lanes<8>, N>::from_lanes(&ins.iter().map(f).collect::<Vec<_>>())
@@ -736,6 +815,18 @@ mod tests {
                     &a8,
                 );
                 let adv8 = law.advance_lanes(&a8, &o8, 1e-3);
+                let rate8 = crate::rate::desired_current_rate_lanes(
+                    &law,
+                    t,
+                    &lanes8(&|i| i.0.q),
+                    &lanes8(&|i| i.0.qd),
+                    &lanes8(&|i| i.0.current),
+                    &r,
+                    &a8,
+                    &LVec::from_lanes(&qdds),
+                );
+                let true8 = LVec::<Lanes<8>, P>::from_lanes(&a_trues);
+                let v2_8 = law.storage_lanes(&lanes8(&|i| i.0.q), &o8, &a8, &true8);
                 let first4 = &ins[..4];
                 let l4 = |f: &dyn Fn(&(Measurement<N>, LawState<P>)) -> Vector<N>| {
                     LVec::<Lanes<4>, N>::from_lanes(&first4.iter().map(f).collect::<Vec<_>>())
@@ -771,9 +862,47 @@ mod tests {
                     }
                     let adv = law.advance(st, &one, 1e-3);
                     assert_eq!(bits(&adv8.lane(l)), bits(&adv.a_hat), "{kind}: advance");
+                    // The exact İ_d and the storage function, likewise.
+                    let rate = crate::rate::desired_current_rate(&law, t, m, &r, st, &qdds[l]);
+                    let rate_ref =
+                        crate::rate::reference::desired_current_rate(&law, t, m, &r, st, &qdds[l]);
+                    assert!(same(&rate.out, &rate_ref.out), "{kind}: rate's law output");
+                    assert_eq!(
+                        bits(&rate.i_d_rate),
+                        bits(&rate_ref.i_d_rate),
+                        "{kind}: İ_d, one lane vs nalgebra"
+                    );
+                    assert_eq!(
+                        bits(&rate.a_hat_rate),
+                        bits(&rate_ref.a_hat_rate),
+                        "{kind}: projected rate, one lane vs nalgebra"
+                    );
+                    assert_eq!(
+                        bits(&rate8.i_d_rate.lane(l)),
+                        bits(&rate.i_d_rate),
+                        "{kind}: İ_d, lane {l} of 8"
+                    );
+                    assert_eq!(
+                        bits(&rate8.a_hat_rate.lane(l)),
+                        bits(&rate.a_hat_rate),
+                        "{kind}: projected rate, lane {l} of 8"
+                    );
+                    let v2 = law.storage(&m.q, &one, st, &a_trues[l]);
+                    let v2_ref = law.reference_storage(&m.q, &one, st, &a_trues[l]);
+                    assert_eq!(v2.to_bits(), v2_ref.to_bits(), "{kind}: V2 vs nalgebra");
+                    assert_eq!(v2_8.lane(l).to_bits(), v2.to_bits(), "{kind}: V2, lane {l}");
+                    if kind == ControllerKind::Ral {
+                        projected += (0..P)
+                            .filter(|&i| rate.a_hat_rate[i] == 0.0 && one.a_hat_rate[i] != 0.0)
+                            .count();
+                    }
                 }
             }
         }
+        assert!(
+            projected > 20,
+            "the projection must act in some lanes ({projected})"
+        );
     }
 
     #[test]

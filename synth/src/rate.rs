@@ -33,7 +33,8 @@
 //! dynamics at the state and current (what `rled-bounds` uses).
 
 use crate::arm::{Arm, Params, Vector};
-use crate::law::{ControllerKind, LawOutput, LawState, Measurement, VoltageLaw};
+use crate::lanes::{LVec, Lane};
+use crate::law::{ControllerKind, LaneLawOutput, LawOutput, LawState, Measurement, VoltageLaw};
 use crate::trajectory::Reference;
 
 /// The law's output at a state together with the exact `İ_d` there.
@@ -64,9 +65,20 @@ pub fn project<const P: usize>(
     })
 }
 
+/// [`desired_current_rate`] for `T::WIDTH` samples at once.
+#[derive(Debug, Clone, Copy)]
+pub struct LaneCurrentRate<T, const N: usize, const P: usize> {
+    /// What [`VoltageLaw::step_lanes`] returns at these states.
+    pub out: LaneLawOutput<T, N, P>,
+    /// `İ_d`, A/s.
+    pub i_d_rate: LVec<T, N>,
+    /// `dâ/dt = Proj(â, −Γ Φᵀ y)` (zero for RB and RBL).
+    pub a_hat_rate: LVec<T, P>,
+}
+
 /// `İ_d` at time `t` for the exact state `meas` (with `meas.current` the plant's current),
 /// the reference `r` (its `qddd` is used), the controller state `state` and the plant's
-/// acceleration `qdd`.
+/// acceleration `qdd`: [`desired_current_rate_lanes`] with one lane.
 pub fn desired_current_rate<A: Arm<N, P>, const N: usize, const P: usize>(
     law: &VoltageLaw<A, N, P>,
     t: f64,
@@ -75,74 +87,246 @@ pub fn desired_current_rate<A: Arm<N, P>, const N: usize, const P: usize>(
     state: &LawState<P>,
     qdd: &Vector<N>,
 ) -> DesiredCurrentRate<N, P> {
-    let out = law.step(t, meas, r, state);
+    let rate = desired_current_rate_lanes::<f64, A, N, P>(
+        law,
+        t,
+        &LVec::splat(&meas.q),
+        &LVec::splat(&meas.qd),
+        &LVec::splat(&meas.current),
+        r,
+        &LVec::splat(&state.a_hat),
+        &LVec::splat(qdd),
+    );
+    let o = &rate.out;
+    DesiredCurrentRate {
+        out: LawOutput {
+            v: o.v.lane(0),
+            i_d: o.i_d.lane(0),
+            eta: o.eta.lane(0),
+            e: o.e.lane(0),
+            ed: o.ed.lane(0),
+            y: o.y.lane(0),
+            rho_df: o.rho_df,
+            rho_id: o.rho_id,
+            a_hat_rate: o.a_hat_rate.lane(0),
+        },
+        i_d_rate: rate.i_d_rate.lane(0),
+        a_hat_rate: rate.a_hat_rate.lane(0),
+    }
+}
+
+/// `İ_d` for `T::WIDTH` samples at once (state, estimate and acceleration per lane; the
+/// time and the reference shared): lane `i` is bit for bit the one-lane call on lane `i`'s
+/// inputs, whatever the width. Written with lane operations in the order of the nalgebra
+/// formulation it replaced (dots by [`LVec::dot_na`], products as
+/// [`Arm::regressor_rate_products_lanes`] and [`Arm::regressor_products_lanes`] say),
+/// which the tests keep as the reference. Where `‖y‖ = 0` or `s = 0` the one-sided terms
+/// are 0 by a select (the unselected quotient may be NaN; nothing traps).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn desired_current_rate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
+    law: &VoltageLaw<A, N, P>,
+    t: f64,
+    q: &LVec<T, N>,
+    qd: &LVec<T, N>,
+    current: &LVec<T, N>,
+    r: &Reference<N>,
+    a_hat: &LVec<T, P>,
+    qdd: &LVec<T, N>,
+) -> LaneCurrentRate<T, N, P> {
     let g = &law.gains;
     let a1 = g.alpha1;
-    let (e, ed, y) = (out.e, out.ed, out.y);
-    let edd = qdd - r.qdd;
-    let yd = edd + ed * a1;
-
-    // ρΔf and its rate.
-    let s = (e.norm_squared() + ed.norm_squared()).sqrt();
-    let s_rate = if s > 0.0 {
-        (e.dot(&ed) + ed.dot(&edd)) / s
-    } else {
-        0.0
-    };
-    let z = &g.zeta;
-    let rho = law.rho_df(s);
-    let rho_rate = (2.0 * z[2] * s + z[1]) * s_rate;
-
-    // The robust term R = y g and its rate.
+    // The shared scalars first (a call amid the lane arithmetic would spill it).
     let eps = g.eps1 * libm::exp(-g.beta1 * t);
     let eps_rate = -g.beta1 * eps;
-    let y_norm = y.norm();
-    let y_norm_rate = if y_norm > 0.0 {
-        y.dot(&yd) / y_norm
-    } else {
-        0.0
-    };
+    let out = law.step_lanes(t, q, qd, current, r, a_hat);
+    let (e, ed, y) = (&out.e, &out.ed, &out.y);
+    let zero = T::splat(0.0);
+    let mut edd = LVec::<T, N>::zeros();
+    let mut yd = LVec::<T, N>::zeros();
+    for j in 0..N {
+        edd[j] = qdd[j] - r.qdd[j];
+        yd[j] = edd[j] + ed[j] * a1;
+    }
+
+    // ρΔf and its rate (ρΔf is the law's: the same `s`, the same polynomial).
+    let s = (e.norm_squared_na() + ed.norm_squared_na()).sqrt();
+    let s_rate = T::select(s.gt(zero), (e.dot_na(ed) + ed.dot_na(&edd)) / s, zero);
+    let z = &g.zeta;
+    let rho = out.rho_df;
+    let rho_rate = (s * (2.0 * z[2]) + z[1]) * s_rate;
+
+    // The robust term R = y g and its rate.
+    let y_norm = y.norm_na();
+    let y_norm_rate = T::select(y_norm.gt(zero), y.dot_na(&yd) / y_norm, zero);
     let den = y_norm * rho + eps;
     let gain = rho * rho / den;
-    let gain_rate = (2.0 * rho * rho_rate * den
+    let gain_rate = (rho * 2.0 * rho_rate * den
         - rho * rho * (y_norm_rate * rho + y_norm * rho_rate + eps_rate))
         / (den * den);
-    let robust_rate = yd * gain + y * gain_rate;
 
     // φ, ψ and their rates; the parameters the law uses; u̇1'.
-    let psi = r.qd - e * a1;
-    let psi_rate = r.qdd - ed * a1;
-    let mut phi = r.qdd - ed * a1;
-    let mut phi_rate = r.qddd - edd * a1;
-    let mut u1_rate = -(ed * law.k_e) - yd * law.k_y - robust_rate;
+    let mut psi = LVec::<T, N>::zeros();
+    let mut psi_rate = LVec::<T, N>::zeros();
+    let mut phi = LVec::<T, N>::zeros();
+    let mut phi_rate = LVec::<T, N>::zeros();
+    let mut u1_rate = LVec::<T, N>::zeros();
+    for j in 0..N {
+        let robust_rate = yd[j] * gain + y[j] * gain_rate;
+        psi[j] = T::splat(r.qd[j]) - e[j] * a1;
+        psi_rate[j] = T::splat(r.qdd[j]) - ed[j] * a1;
+        phi[j] = psi_rate[j];
+        phi_rate[j] = T::splat(r.qddd[j]) - edd[j] * a1;
+        u1_rate[j] = -(ed[j] * law.k_e) - yd[j] * law.k_y - robust_rate;
+    }
     let (a, a_hat_rate) = match law.kind {
         ControllerKind::Rb | ControllerKind::Rbl => {
-            phi -= y * g.alpha2;
-            phi_rate -= yd * g.alpha2;
-            (law.nominal, Params::<P>::zeros())
+            for j in 0..N {
+                phi[j] -= y[j] * g.alpha2;
+                phi_rate[j] -= yd[j] * g.alpha2;
+            }
+            (LVec::splat(&law.nominal), LVec::<T, P>::zeros())
         }
         ControllerKind::Ral => {
-            u1_rate -= yd * (g.alpha2 * g.lambda_max);
-            let rate = project(
-                &state.a_hat,
-                &out.a_hat_rate,
-                &law.param_min,
-                &law.param_max,
-            );
-            (state.a_hat, rate)
+            let damp = g.alpha2 * g.lambda_max;
+            for j in 0..N {
+                u1_rate[j] -= yd[j] * damp;
+            }
+            (
+                *a_hat,
+                project_lanes(a_hat, &out.a_hat_rate, &law.param_min, &law.param_max),
+            )
         }
     };
-    let phi_dot = law
+    let mut torque_rate = law
         .arm
-        .regressor_rate(&meas.q, &meas.qd, qdd, &phi, &phi_rate, &psi, &psi_rate);
-    let mut torque_rate = phi_dot * a + u1_rate;
-    if law.kind == ControllerKind::Ral {
-        torque_rate += law.arm.regressor(&meas.q, &meas.qd, &phi, &psi) * a_hat_rate;
+        .regressor_rate_products_lanes(q, qd, qdd, &phi, &phi_rate, &psi, &psi_rate, &a);
+    for j in 0..N {
+        torque_rate[j] += u1_rate[j];
     }
-    DesiredCurrentRate {
+    if law.kind == ControllerKind::Ral {
+        let (pa, _) = law
+            .arm
+            .regressor_products_lanes(q, qd, &phi, &psi, &a_hat_rate, y);
+        for j in 0..N {
+            torque_rate[j] += pa[j];
+        }
+    }
+    let mut i_d_rate = torque_rate;
+    for j in 0..N {
+        i_d_rate[j] = torque_rate[j] / law.motors.torque_constant[j];
+    }
+    LaneCurrentRate {
         out,
-        i_d_rate: torque_rate.component_div(&law.motors.torque_constant),
+        i_d_rate,
         a_hat_rate,
+    }
+}
+
+/// [`project`] for `T::WIDTH` estimates at once.
+#[inline(always)]
+pub fn project_lanes<T: Lane, const P: usize>(
+    a_hat: &LVec<T, P>,
+    direction: &LVec<T, P>,
+    a_min: &Params<P>,
+    a_max: &Params<P>,
+) -> LVec<T, P> {
+    let zero = T::splat(0.0);
+    let mut out = *direction;
+    for i in 0..P {
+        let d = direction[i];
+        let stop = (T::splat(a_max[i]).le(a_hat[i]) & d.gt(zero))
+            | (a_hat[i].le(T::splat(a_min[i])) & zero.gt(d));
+        out[i] = T::select(stop, zero, d);
+    }
+    out
+}
+
+/// The nalgebra formulation the lanes replaced, kept for the tests as the bit-for-bit
+/// reference.
+#[cfg(test)]
+pub(crate) mod reference {
+    use super::*;
+
+    /// The rate as it was written before lanes, with nalgebra's vector operations: the
+    /// reference the lane formulation must reproduce bit for bit.
+    pub(crate) fn desired_current_rate<A: Arm<N, P>, const N: usize, const P: usize>(
+        law: &VoltageLaw<A, N, P>,
+        t: f64,
+        meas: &Measurement<N>,
+        r: &Reference<N>,
+        state: &LawState<P>,
+        qdd: &Vector<N>,
+    ) -> DesiredCurrentRate<N, P> {
+        let out = law.step(t, meas, r, state);
+        let g = &law.gains;
+        let a1 = g.alpha1;
+        let (e, ed, y) = (out.e, out.ed, out.y);
+        let edd = qdd - r.qdd;
+        let yd = edd + ed * a1;
+
+        // ρΔf and its rate.
+        let s = (e.norm_squared() + ed.norm_squared()).sqrt();
+        let s_rate = if s > 0.0 {
+            (e.dot(&ed) + ed.dot(&edd)) / s
+        } else {
+            0.0
+        };
+        let z = &g.zeta;
+        let rho = law.rho_df(s);
+        let rho_rate = (2.0 * z[2] * s + z[1]) * s_rate;
+
+        // The robust term R = y g and its rate.
+        let eps = g.eps1 * libm::exp(-g.beta1 * t);
+        let eps_rate = -g.beta1 * eps;
+        let y_norm = y.norm();
+        let y_norm_rate = if y_norm > 0.0 {
+            y.dot(&yd) / y_norm
+        } else {
+            0.0
+        };
+        let den = y_norm * rho + eps;
+        let gain = rho * rho / den;
+        let gain_rate = (2.0 * rho * rho_rate * den
+            - rho * rho * (y_norm_rate * rho + y_norm * rho_rate + eps_rate))
+            / (den * den);
+        let robust_rate = yd * gain + y * gain_rate;
+
+        // φ, ψ and their rates; the parameters the law uses; u̇1'.
+        let psi = r.qd - e * a1;
+        let psi_rate = r.qdd - ed * a1;
+        let mut phi = r.qdd - ed * a1;
+        let mut phi_rate = r.qddd - edd * a1;
+        let mut u1_rate = -(ed * law.k_e) - yd * law.k_y - robust_rate;
+        let (a, a_hat_rate) = match law.kind {
+            ControllerKind::Rb | ControllerKind::Rbl => {
+                phi -= y * g.alpha2;
+                phi_rate -= yd * g.alpha2;
+                (law.nominal, Params::<P>::zeros())
+            }
+            ControllerKind::Ral => {
+                u1_rate -= yd * (g.alpha2 * g.lambda_max);
+                let rate = project(
+                    &state.a_hat,
+                    &out.a_hat_rate,
+                    &law.param_min,
+                    &law.param_max,
+                );
+                (state.a_hat, rate)
+            }
+        };
+        let phi_dot = law
+            .arm
+            .regressor_rate(&meas.q, &meas.qd, qdd, &phi, &phi_rate, &psi, &psi_rate);
+        let mut torque_rate = phi_dot * a + u1_rate;
+        if law.kind == ControllerKind::Ral {
+            torque_rate += law.arm.regressor(&meas.q, &meas.qd, &phi, &psi) * a_hat_rate;
+        }
+        DesiredCurrentRate {
+            out,
+            i_d_rate: torque_rate.component_div(&law.motors.torque_constant),
+            a_hat_rate,
+        }
     }
 }
 

@@ -241,6 +241,65 @@ impl Arm<2, 5> for TwoLinkHorizontal {
         (LVec([pa0, pa1]), pty)
     }
 
+    /// `M v` entry by entry in nalgebra's order (`M`'s columns times `v0`, then `v1`).
+    #[inline(always)]
+    fn mass_products_lanes<T: Lane>(
+        &self,
+        a: &LVec<T, 5>,
+        q: &LVec<T, 2>,
+        v: &LVec<T, 2>,
+    ) -> LVec<T, 2> {
+        let c2 = q[1].sin_cos().1;
+        let (j1, j2, j3) = (a[0], a[1], a[2]);
+        let m11 = j1 + j2 + j3 * 2.0 * c2;
+        let m12 = j2 + j3 * c2;
+        LVec([m12 * v[1] + m11 * v[0], j2 * v[1] + m12 * v[0]])
+    }
+
+    /// [`Arm::regressor_rate`] applied to `a`: the entries of `Φ̇` as the scalar method
+    /// forms them, the product in nalgebra's order (the zero entries included), so that
+    /// one lane is the scalar product bit for bit.
+    #[inline(always)]
+    fn regressor_rate_products_lanes<T: Lane>(
+        &self,
+        q: &LVec<T, 2>,
+        qd: &LVec<T, 2>,
+        qdd: &LVec<T, 2>,
+        phi: &LVec<T, 2>,
+        phi_rate: &LVec<T, 2>,
+        psi: &LVec<T, 2>,
+        psi_rate: &LVec<T, 2>,
+        a: &LVec<T, 5>,
+    ) -> LVec<T, 2> {
+        let (s2, c2) = q[1].sin_cos();
+        let w2 = qd[1];
+        let b13 = qd[1] * psi[0] + qd[0] * psi[1] + qd[1] * psi[1];
+        let b13_rate = qdd[1] * psi[0]
+            + qd[1] * psi_rate[0]
+            + qdd[0] * psi[1]
+            + qd[0] * psi_rate[1]
+            + qdd[1] * psi[1]
+            + qd[1] * psi_rate[1];
+        let s13 = (phi_rate[0] * 2.0 + phi_rate[1]) * c2
+            - (phi[0] * 2.0 + phi[1]) * s2 * w2
+            - b13_rate * s2
+            - b13 * c2 * w2;
+        let s23 = phi_rate[0] * c2 - phi[0] * s2 * w2
+            + (qdd[0] * psi[0] + qd[0] * psi_rate[0]) * s2
+            + qd[0] * psi[0] * c2 * w2;
+        let p12 = phi_rate[0] + phi_rate[1];
+        let zero = T::splat(0.0);
+        let row0 = [phi_rate[0], p12, s13, qdd[0], zero];
+        let row1 = [zero, p12, s23, zero, qdd[1]];
+        let mut r0 = row0[0] * a[0];
+        let mut r1 = row1[0] * a[0];
+        for k in 1..5 {
+            r0 = row0[k] * a[k] + r0;
+            r1 = row1[k] * a[k] + r1;
+        }
+        LVec([r0, r1])
+    }
+
     /// The scalar [`Arm::forward_dynamics`] is this with one lane: one `sin_cos` of θ2,
     /// `τ − C θ̇ − D`, and the 2×2 solve by the adjugate.
     #[inline(always)]

@@ -17,6 +17,7 @@
 use crate::disturbance::Disturbance;
 use crate::settings::{SimSettings, VelocityMeasurement};
 use rled_synth::lanes::{LVec, Lane, LaneMask};
+use rled_synth::rate::desired_current_rate_lanes;
 use rled_synth::{
     Arm, ControllerKind, LawState, Measurement, Motors, Params, Trajectory, Vector, VoltageLaw,
 };
@@ -595,35 +596,27 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
         }
     };
 
-    // Continuous-time view of the law (exact measurement) for the dissipation check: the
-    // law's output, the storage V2, the exact İ_d (including RAL's â update) and ‖Δf‖,
-    // all at the plant's true acceleration.
-    let exact_eval = |l: usize, t: f64, x: &X<N>, ls: &LawState<P>, w: &Vector<N>| {
-        let plant = plants[l];
-        let r = traj.reference(t);
-        let meas = Measurement {
-            q: x.q,
-            qd: x.qd,
-            current: x.i,
-        };
-        let tau = plant.motors.torque(&x.i) - w;
-        let qdd = plant
-            .arm
-            .forward_dynamics(&plant.params, &x.q, &x.qd, &tau)
-            .unwrap_or_else(|| Vector::<N>::repeat(f64::NAN));
-        let rate = rled_synth::rate::desired_current_rate(law, t, &meas, &r, ls, &qdd);
-        let v2 = law.storage(&x.q, &rate.out, ls, &plant.params);
-        let df = model_error(plant, law, x, &qdd, ls);
-        (rate.out, v2, rate.i_d_rate.norm(), df)
-    };
     let (alpha, eps, beta) = (gains.alpha(), gains.eps(), gains.beta());
+    let v2_initial = if check_dissipation {
+        Check {
+            lp: &lp,
+            law,
+            traj,
+            t: 0.0,
+            x: &x,
+            a_hat: &LVec::splat(&lstate0.a_hat),
+        }
+        .storage()
+    } else {
+        T::splat(0.0)
+    };
 
     let mut samples: Vec<Sample> = (0..width)
         .map(|l| {
-            let mut diss = DissipationAcc::default();
-            if check_dissipation {
-                diss.v2_initial = exact_eval(l, 0.0, &x0, &lstate0, &dists[l].torque(0.0)).1;
-            }
+            let diss = DissipationAcc {
+                v2_initial: v2_initial.lane(l),
+                ..DissipationAcc::default()
+            };
             Sample {
                 outcome: Outcome::Completed,
                 diverged_at: None,
@@ -635,7 +628,7 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
                     rows: Vec::with_capacity((periods / settings.trace_every + 2).min(1 << 16)),
                 }),
                 diss,
-                v2_prev: 0.0,
+                v2_prev: v2_initial.lane(l),
                 v2_start: 0.0,
                 period_int: 0.0,
                 zz0: 0.0,
@@ -766,9 +759,9 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
                     }
                     tr.rows.push(row);
                 }
-                // Dissipation bookkeeping at the start of the period.
+                // Dissipation bookkeeping at the start of the period (V2 here is the last
+                // period's V2 at its end, same time, state and estimate).
                 if check_dissipation {
-                    s.v2_prev = exact_eval(l, t_k, &xl, &lstate, &w_grids[shared[l]][0]).1;
                     (s.zz0, s.ww0) = (xl.zz, xl.ww);
                     s.v2_start = s.v2_prev;
                     s.period_int = 0.0;
@@ -816,29 +809,33 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
                 worst_t = T::select(m, t1l, worst_t);
             }
             if check_dissipation {
+                let ex = Check {
+                    lp: &lp,
+                    law,
+                    traj,
+                    t: t1,
+                    x: &xn,
+                    a_hat: &a_hat,
+                }
+                .exact(&exo[2 * j + 2].w);
+                // ∫ 2ε e^{−βt} over the substep, exactly.
+                let decay = 2.0 * eps / beta * (libm::exp(-beta * t0) - libm::exp(-beta * t1));
                 for (l, s) in samples.iter_mut().enumerate() {
                     if !alive.test(l) {
                         continue;
                     }
-                    let xl = xn.lane(l);
-                    let lstate = LawState {
-                        a_hat: a_hat.lane(l),
-                    };
-                    let (o, v2, id_rate, df) =
-                        exact_eval(l, t1, &xl, &lstate, &w_grids[shared[l]][2 * j + 2]);
-                    // ∫ −2αV2 by the trapezoid rule; ∫ 2ε e^{−βt} exactly.
-                    s.period_int += -alpha * (s.v2_prev + v2) * h
-                        + 2.0 * eps / beta * (libm::exp(-beta * t0) - libm::exp(-beta * t1));
+                    let v2 = ex.v2.lane(l);
+                    // ∫ −2αV2 by the trapezoid rule.
+                    s.period_int += -alpha * (s.v2_prev + v2) * h + decay;
                     // Premise (3): ‖Δf‖ ≤ ρΔf.
-                    let sn = (o.e.norm_squared() + o.ed.norm_squared()).sqrt();
-                    let df_ex = df - law.rho_df(sn);
+                    let df_ex = ex.model_error.lane(l) - ex.rho_df.lane(l);
                     s.diss.grid += 1;
                     if df_ex > 0.0 {
                         s.diss.df_viol += 1;
                         s.diss.df_worst = s.diss.df_worst.max(df_ex);
                     }
                     // Premise (21): ‖İ_d‖ ≤ ρId, with the exact İ_d.
-                    let id_ex = id_rate - o.rho_id;
+                    let id_ex = ex.i_d_rate.lane(l) - ex.rho_id.lane(l);
                     if id_ex > 0.0 {
                         s.diss.id_viol += 1;
                         s.diss.id_worst = s.diss.id_worst.max(id_ex);
@@ -894,17 +891,24 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
             }
         };
         prev_q = LVec::select(alive, &x.q, &prev_q);
-        for (l, s) in samples.iter_mut().enumerate() {
-            if !check_dissipation || !alive.test(l) {
-                continue;
+        if check_dissipation && alive.any() {
+            // V2 at the end of the period with the advanced estimate (RAL's ã jumps here).
+            let v2_ends = Check {
+                lp: &lp,
+                law,
+                traj,
+                t: t_end,
+                x: &x,
+                a_hat: &a_hat,
             }
-            let xl = x.lane(l);
-            let lstate = LawState {
-                a_hat: a_hat.lane(l),
-            };
-            if check_dissipation {
-                // V2 at the end of the period with the advanced estimate (RAL's ã jumps here).
-                let v2_end = exact_eval(l, t_end, &xl, &lstate, &w_grids[shared[l]][2 * n_sub]).1;
+            .storage();
+            for (l, s) in samples.iter_mut().enumerate() {
+                if !alive.test(l) {
+                    continue;
+                }
+                let xl = x.lane(l);
+                let v2_end = v2_ends.lane(l);
+                s.v2_prev = v2_end;
                 let g2 = gamma.unwrap_or(0.0).powi(2);
                 s.period_int += g2 * (xl.ww - s.ww0) - (xl.zz - s.zz0);
                 let excess = (v2_end - s.v2_start) - s.period_int;
@@ -1029,18 +1033,127 @@ fn ratio_of(a: usize, b: usize) -> f64 {
 /// `‖Δf‖` for the law's model: `(M − M_n) θ̈ + (C − C_n) θ̇ + (D − D_n) + (G − G_n)` with the
 /// plant's true acceleration, for RB/RBL; zero for RAL, whose model error is `ã` only
 /// (the parameterisation is exact for the plant).
-fn model_error<A: Arm<N, P>, const N: usize, const P: usize>(
-    plant: &Plant<A, N, P>,
-    law: &VoltageLaw<A, N, P>,
-    x: &X<N>,
-    qdd: &Vector<N>,
-    ls: &LawState<P>,
-) -> f64 {
-    if law.kind() == ControllerKind::Ral {
-        return 0.0;
+/// The dissipation check's evaluations at one time, for the lanes of a batch: out of
+/// line, and compiled for the batch's instruction set by dispatching themselves
+/// ([`rled_synth::lanes::dispatch`]; the closed forms' batch loops are dispatched, and
+/// inlining the law, its exact rate and the storage function into every one of them made
+/// the crate take half an hour to compile). One lane and the chains (whose loop is
+/// baseline code, `Arm::LANE_LOOP_DISPATCH`) run the body directly.
+struct Check<'a, A, T, const N: usize, const P: usize> {
+    lp: &'a Loop<'a, A, T, N, P>,
+    law: &'a VoltageLaw<A, N, P>,
+    traj: &'a dyn Trajectory<N>,
+    t: f64,
+    x: &'a XL<T, N>,
+    a_hat: &'a LVec<T, P>,
+}
+
+impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Check<'_, A, T, N, P> {
+    /// The storage function `V2` of the proof, per lane, with the exact state.
+    #[inline(never)]
+    fn storage(self) -> T {
+        if T::WIDTH == 1 || !A::LANE_LOOP_DISPATCH {
+            return self.storage_body();
+        }
+        rled_synth::lanes::dispatch(Storage(self))
     }
-    let phi = plant.arm.regressor(&x.q, &x.qd, qdd, &x.qd);
-    (phi * (plant.params - ls.a_hat)).norm()
+
+    /// At a substep, under the disturbance `w`: `V2`, the law's exact `İ_d` (RAL's `â`
+    /// update included) and `‖Δf‖` at the plant's true acceleration.
+    #[inline(never)]
+    fn exact(self, w: &LVec<T, N>) -> Exact<T> {
+        if T::WIDTH == 1 || !A::LANE_LOOP_DISPATCH {
+            return self.exact_body(w);
+        }
+        rled_synth::lanes::dispatch(ExactAt(self, w))
+    }
+
+    #[inline(always)]
+    fn storage_body(&self) -> T {
+        let (lp, law, x, a_hat) = (self.lp, self.law, self.x, self.a_hat);
+        let r = self.traj.reference(self.t);
+        let out = law.step_lanes(self.t, &x.q, &x.qd, &x.i, &r, a_hat);
+        law.storage_lanes(&x.q, &out, a_hat, &lp.params)
+    }
+
+    #[inline(always)]
+    fn exact_body(&self, w: &LVec<T, N>) -> Exact<T> {
+        let (lp, law, x, a_hat) = (self.lp, self.law, self.x, self.a_hat);
+        let r = self.traj.reference(self.t);
+        let mut tau = *w;
+        for j in 0..N {
+            tau[j] = x.i[j] * lp.motors.torque_constant[j] - w[j];
+        }
+        let (qdd, ok) = lp.arm.forward_dynamics_lanes(&lp.params, &x.q, &x.qd, &tau);
+        let qdd = LVec::select(ok, &qdd, &LVec::splat(&Vector::<N>::repeat(f64::NAN)));
+        let rate = desired_current_rate_lanes(law, self.t, &x.q, &x.qd, &x.i, &r, a_hat, &qdd);
+        Exact {
+            v2: law.storage_lanes(&x.q, &rate.out, a_hat, &lp.params),
+            i_d_rate: rate.i_d_rate.norm_na(),
+            model_error: model_error(lp, law, x, &qdd, a_hat),
+            rho_df: rate.out.rho_df,
+            rho_id: rate.out.rho_id,
+        }
+    }
+}
+
+struct Storage<'a, A, T, const N: usize, const P: usize>(Check<'a, A, T, N, P>);
+
+impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
+    for Storage<'_, A, T, N, P>
+{
+    type Output = T;
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> T {
+        self.0.storage_body()
+    }
+}
+
+struct ExactAt<'a, A, T, const N: usize, const P: usize>(Check<'a, A, T, N, P>, &'a LVec<T, N>);
+
+impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
+    for ExactAt<'_, A, T, N, P>
+{
+    type Output = Exact<T>;
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Exact<T> {
+        self.0.exact_body(self.1)
+    }
+}
+
+/// What the dissipation check needs at a substep, per lane.
+struct Exact<T> {
+    /// The storage function `V2`.
+    v2: T,
+    /// `‖İ_d‖`, the exact rate.
+    i_d_rate: T,
+    /// `‖Δf‖` (0 for RAL, whose model error is in `ã`).
+    model_error: T,
+    /// `ρΔf` and `ρId` at this state.
+    rho_df: T,
+    rho_id: T,
+}
+
+/// `‖Δf‖ = ‖Φ(θ, θ̇, θ̈, θ̇) (a − â)‖` per lane (RB/RBL; 0 for RAL).
+#[inline(always)]
+fn model_error<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
+    lp: &Loop<'_, A, T, N, P>,
+    law: &VoltageLaw<A, N, P>,
+    x: &XL<T, N>,
+    qdd: &LVec<T, N>,
+    a_hat: &LVec<T, P>,
+) -> T {
+    if law.kind() == ControllerKind::Ral {
+        return T::splat(0.0);
+    }
+    let mut da = lp.params;
+    for i in 0..P {
+        da[i] = lp.params[i] - a_hat[i];
+    }
+    let (pa, _) = lp
+        .arm
+        .regressor_products_lanes(&x.q, &x.qd, qdd, &x.qd, &da, &x.qd);
+    pa.norm_na()
 }
 
 fn trace_columns(n: usize, p: usize) -> Vec<String> {
