@@ -722,32 +722,25 @@ pub fn sin_cos<T: Lane>(x: T) -> (T, T) {
     let mut cos = T::select(odd_pos | half, -b, b);
     let reduced = x.abs().le(T::splat(SIN_COS_REDUCED_MAX));
     if !reduced.all() {
-        beyond_the_reduced_range(x, reduced, &mut sin, &mut cos);
-    }
-    (sin, cos)
-}
-
-/// [`sin_cos`]'s lanes that are not [`reduced`](SIN_COS_REDUCED_MAX): musl's `sincos`,
-/// and for a non-finite lane (a diverged sample's, every stage until its batch ends)
-/// musl's result without the call, `x − x` in both. Out of line and cold, so that the
-/// caller's values stay whole vectors (inlined, the per-lane branches made the compiler
-/// build the recurrences of the disturbance grids lane by lane).
-#[cold]
-#[inline(never)]
-fn beyond_the_reduced_range<T: Lane>(x: T, reduced: T::Mask, sin: &mut T, cos: &mut T) {
-    for i in 0..T::WIDTH {
-        if !reduced.test(i) {
-            let xi = x.lane(i);
-            #[allow(clippy::eq_op)] // musl's NaN for a non-finite argument: `x − x`.
-            let (si, ci) = if xi.is_finite() {
-                libm::sincos(xi)
-            } else {
-                (xi - xi, xi - xi)
-            };
-            sin.set_lane(i, si);
-            cos.set_lane(i, ci);
+        for i in 0..T::WIDTH {
+            if !reduced.test(i) {
+                let xi = x.lane(i);
+                // A non-finite lane (a diverged sample's, every stage until its batch
+                // ends) without the call: musl's result, `x − x`, in both. (Out of line
+                // and cold, this fallback made the batch about 10 % slower: the live
+                // vectors are spilled around the call.)
+                #[allow(clippy::eq_op)]
+                let (si, ci) = if xi.is_finite() {
+                    libm::sincos(xi)
+                } else {
+                    (xi - xi, xi - xi)
+                };
+                sin.set_lane(i, si);
+                cos.set_lane(i, ci);
+            }
         }
     }
+    (sin, cos)
 }
 
 #[cfg(test)]
