@@ -478,9 +478,9 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
     runs.swap_remove(0)
 }
 
-/// One sample's share of a run: everything advanced once per sampling period (the law,
-/// its state, the velocity estimate, the error statistics, the trace, the dissipation
-/// check) is computed per sample in scalar code, exactly as a one-sample run does.
+/// One sample's share of a run: its outcome, its trace and the dissipation check's
+/// bookkeeping (counts, worst excesses, the period's integrals), kept per sample in scalar
+/// code from values the lanes computed, exactly as a one-sample run does.
 struct Sample {
     outcome: Outcome,
     diverged_at: Option<f64>,
@@ -507,9 +507,12 @@ impl Sample {
 /// Run the closed loop for `T::WIDTH` samples at once, lane `i` with `plants[i]` (one arm
 /// structure and one set of motors; the parameters per sample) and `dists[i]`, the same
 /// law, reference and settings. The substeps (RK4, the plant, the L2 quadratures and
-/// their running maxima) run in lane arithmetic with a mask of the samples still running;
-/// the rest, once per period, per sample. Result `i` is bit for bit [`simulate`] of sample
-/// `i` alone, whatever the width, the lane and the instruction set. Written to be inlined
+/// their running maxima) run in lane arithmetic with a mask of the samples still running,
+/// and so do the dissipation check's evaluations (`Check`) and, once per period, the law,
+/// its update, the velocity estimate, the statistics and the divergence test; per sample
+/// only the trace, the check's bookkeeping and a divergence's wording. Result `i` is bit
+/// for bit [`simulate`] of sample `i` alone, whatever the width, the lane and the
+/// instruction set. Written to be inlined
 /// into a caller compiled for wider SIMD (`rled_verify::lanes`).
 #[inline(always)]
 pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
