@@ -1033,14 +1033,11 @@ fn ratio_of(a: usize, b: usize) -> f64 {
     if b == 0 { 0.0 } else { a as f64 / b as f64 }
 }
 
-/// `‖Δf‖` for the law's model: `(M − M_n) θ̈ + (C − C_n) θ̇ + (D − D_n) + (G − G_n)` with the
-/// plant's true acceleration, for RB/RBL; zero for RAL, whose model error is `ã` only
-/// (the parameterisation is exact for the plant).
 /// The dissipation check's evaluations at one time, for the lanes of a batch: out of
 /// line, and compiled for the batch's instruction set by dispatching themselves
 /// ([`rled_synth::lanes::dispatch`]; the closed forms' batch loops are dispatched, and
 /// inlining the law, its exact rate and the storage function into every one of them made
-/// the crate take half an hour to compile). One lane and the chains (whose loop is
+/// the Monte-Carlo bench take 24 minutes to compile). One lane and the chains (whose loop is
 /// baseline code, `Arm::LANE_LOOP_DISPATCH`) run the body directly.
 struct Check<'a, A, T, const N: usize, const P: usize> {
     lp: &'a Loop<'a, A, T, N, P>,
@@ -1137,7 +1134,9 @@ struct Exact<T> {
     rho_id: T,
 }
 
-/// `‖Δf‖ = ‖Φ(θ, θ̇, θ̈, θ̇) (a − â)‖` per lane (RB/RBL; 0 for RAL).
+/// `‖Δf‖` for the law's model, per lane: `(M − M_n) θ̈ + (C − C_n) θ̇ + (D − D_n) + (G − G_n)`
+/// `= Φ(θ, θ̇, θ̈, θ̇)(a − a_n)` with the plant's true acceleration, for RB/RBL; zero for RAL,
+/// whose model error is `ã` only (the parameterisation is exact for the plant).
 #[inline(always)]
 fn model_error<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
     lp: &Loop<'_, A, T, N, P>,
