@@ -554,6 +554,7 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
     /// evaluated with the exact state. `M` is the model the proof's error equation uses:
     /// the nominal `M` for RB/RBL (whose model error is `Δf`), the true `M` for RAL
     /// (whose model error is `ã`); `a_true` supplies the true parameters.
+    ///
     /// [`VoltageLaw::storage_lanes`] with one lane.
     pub fn storage(
         &self,
@@ -744,8 +745,8 @@ mod tests {
 
     /// Random states around the reference; every law on `arm`: the one-lane law, its exact
     /// `İ_d` (RAL's projection acting on some entries) and `V2` equal the nalgebra
-    /// formulations, and lane `i` of an 8- and a 4-wide evaluation equals the one-lane call
-    /// on lane `i`'s inputs, all bit for bit (advance too).
+    /// formulations, and lane `i` of an 8-wide evaluation (of the law also a 4-wide one)
+    /// equals the one-lane call on lane `i`'s inputs, all bit for bit (advance too).
     fn check<A: Arm<N, P>, const N: usize, const P: usize>(arm: A, a: Params<P>, seed: u64) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         fn rand_vec<const N: usize>(rng: &mut ChaCha8Rng, s: f64) -> Vector<N> {
