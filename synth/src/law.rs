@@ -205,6 +205,24 @@ pub struct LaneLawOutput<T, const N: usize, const P: usize> {
     pub a_hat_rate: LVec<T, P>,
 }
 
+impl<T: Lane, const N: usize, const P: usize> LaneLawOutput<T, N, P> {
+    /// Lane `i` as one sample's output.
+    #[inline]
+    pub fn lane(&self, i: usize) -> LawOutput<N, P> {
+        LawOutput {
+            v: self.v.lane(i),
+            i_d: self.i_d.lane(i),
+            eta: self.eta.lane(i),
+            e: self.e.lane(i),
+            ed: self.ed.lane(i),
+            y: self.y.lane(i),
+            rho_df: self.rho_df.lane(i),
+            rho_id: self.rho_id.lane(i),
+            a_hat_rate: self.a_hat_rate.lane(i),
+        }
+    }
+}
+
 /// What the controller measures at a sample instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement<const N: usize> {
@@ -387,17 +405,7 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
             r,
             &LVec::splat(&state.a_hat),
         );
-        LawOutput {
-            v: o.v.lane(0),
-            i_d: o.i_d.lane(0),
-            eta: o.eta.lane(0),
-            e: o.e.lane(0),
-            ed: o.ed.lane(0),
-            y: o.y.lane(0),
-            rho_df: o.rho_df,
-            rho_id: o.rho_id,
-            a_hat_rate: o.a_hat_rate.lane(0),
-        }
+        o.lane(0)
     }
 
     /// The law for `T::WIDTH` samples at once (measurement and estimate `â` per lane; the
@@ -846,17 +854,7 @@ mod tests {
                     let one = law.step(t, m, &r, st);
                     let reference = law.reference_step(t, m, &r, st);
                     assert!(same(&one, &reference), "{kind}: one lane vs nalgebra");
-                    let lane = LawOutput {
-                        v: o8.v.lane(l),
-                        i_d: o8.i_d.lane(l),
-                        eta: o8.eta.lane(l),
-                        e: o8.e.lane(l),
-                        ed: o8.ed.lane(l),
-                        y: o8.y.lane(l),
-                        rho_df: o8.rho_df.lane(l),
-                        rho_id: o8.rho_id.lane(l),
-                        a_hat_rate: o8.a_hat_rate.lane(l),
-                    };
+                    let lane = o8.lane(l);
                     assert!(same(&lane, &one), "{kind}: lane {l} of 8");
                     if l < 4 {
                         assert_eq!(bits(&o4.v.lane(l)), bits(&one.v), "{kind}: lane {l} of 4");

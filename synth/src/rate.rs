@@ -97,19 +97,8 @@ pub fn desired_current_rate<A: Arm<N, P>, const N: usize, const P: usize>(
         &LVec::splat(&state.a_hat),
         &LVec::splat(qdd),
     );
-    let o = &rate.out;
     DesiredCurrentRate {
-        out: LawOutput {
-            v: o.v.lane(0),
-            i_d: o.i_d.lane(0),
-            eta: o.eta.lane(0),
-            e: o.e.lane(0),
-            ed: o.ed.lane(0),
-            y: o.y.lane(0),
-            rho_df: o.rho_df,
-            rho_id: o.rho_id,
-            a_hat_rate: o.a_hat_rate.lane(0),
-        },
+        out: rate.out.lane(0),
         i_d_rate: rate.i_d_rate.lane(0),
         a_hat_rate: rate.a_hat_rate.lane(0),
     }
