@@ -689,6 +689,36 @@ pub const SIN_COS_REDUCED_MAX: f64 = 823_549.6;
 /// scalar and every lane width give the same bits on every CPU.
 #[inline(always)]
 pub fn sin_cos<T: Lane>(x: T) -> (T, T) {
+    let (mut sin, mut cos) = sin_cos_reduced(x);
+    let reduced = x.abs().le(T::splat(SIN_COS_REDUCED_MAX));
+    if !reduced.all() {
+        for i in 0..T::WIDTH {
+            if !reduced.test(i) {
+                let xi = x.lane(i);
+                // A non-finite lane (a diverged sample's, every stage until its batch
+                // ends) without the call: musl's result, `x − x`, in both. (Out of line
+                // and cold, this fallback made the batch about 10 % slower: the live
+                // vectors are spilled around the call.)
+                #[allow(clippy::eq_op)]
+                let (si, ci) = if xi.is_finite() {
+                    libm::sincos(xi)
+                } else {
+                    (xi - xi, xi - xi)
+                };
+                sin.set_lane(i, si);
+                cos.set_lane(i, ci);
+            }
+        }
+    }
+    (sin, cos)
+}
+
+/// [`sin_cos`] without the range test: the same bits for every lane with
+/// `|x| ≤` [`SIN_COS_REDUCED_MAX`], meaningless beyond. For callers that test the range
+/// once for many calls (or know it), so that the per-lane fallback's branches stay out of
+/// their loops.
+#[inline(always)]
+pub fn sin_cos_reduced<T: Lane>(x: T) -> (T, T) {
     let kf = (x * INV_PIO2 + TOINT) - TOINT;
     // Reduction: r = x − k·PIO2_1 is exact; then the second and third pieces, carrying
     // the rounding error of r − k·PIO2_2 in the tail (fdlibm's second round).
@@ -718,28 +748,8 @@ pub fn sin_cos<T: Lane>(x: T) -> (T, T) {
     let swap = odd_pos | odd_neg;
     let a = T::select(swap, c, s);
     let b = T::select(swap, s, c);
-    let mut sin = T::select(odd_neg | half, -a, a);
-    let mut cos = T::select(odd_pos | half, -b, b);
-    let reduced = x.abs().le(T::splat(SIN_COS_REDUCED_MAX));
-    if !reduced.all() {
-        for i in 0..T::WIDTH {
-            if !reduced.test(i) {
-                let xi = x.lane(i);
-                // A non-finite lane (a diverged sample's, every stage until its batch
-                // ends) without the call: musl's result, `x − x`, in both. (Out of line
-                // and cold, this fallback made the batch about 10 % slower: the live
-                // vectors are spilled around the call.)
-                #[allow(clippy::eq_op)]
-                let (si, ci) = if xi.is_finite() {
-                    libm::sincos(xi)
-                } else {
-                    (xi - xi, xi - xi)
-                };
-                sin.set_lane(i, si);
-                cos.set_lane(i, ci);
-            }
-        }
-    }
+    let sin = T::select(odd_neg | half, -a, a);
+    let cos = T::select(odd_pos | half, -b, b);
     (sin, cos)
 }
 
@@ -840,10 +850,18 @@ mod tests {
             let (s8, c8) = sin_cos(Lanes(xs));
             let (s4, c4) = sin_cos(Lanes([xs[0], xs[1], xs[2], xs[3]]));
             let (s2, c2) = sin_cos(Lanes([xs[6], xs[7]]));
+            let (r8, q8) = sin_cos_reduced(Lanes(xs));
             for i in 0..8 {
                 let (s, c) = sin_cos(xs[i]);
                 assert_eq!(s8.0[i].to_bits(), s.to_bits());
                 assert_eq!(c8.0[i].to_bits(), c.to_bits());
+                // The kernel alone, in range: the same bits.
+                if xs[i].abs() <= SIN_COS_REDUCED_MAX {
+                    assert_eq!(
+                        (r8.0[i].to_bits(), q8.0[i].to_bits()),
+                        (s.to_bits(), c.to_bits())
+                    );
+                }
                 if i < 4 {
                     assert_eq!(
                         (s4.0[i].to_bits(), c4.0[i].to_bits()),

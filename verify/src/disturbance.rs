@@ -3,7 +3,7 @@
 
 use rled_synth::Vector;
 use rled_synth::error::{SynthError, finite, length, non_negative};
-use rled_synth::lanes::{Lane, Lanes, sin_cos};
+use rled_synth::lanes::{Lane, LaneMask, Lanes, SIN_COS_REDUCED_MAX, sin_cos, sin_cos_reduced};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
@@ -74,14 +74,34 @@ fn sine_lanes<T: Lane>(
         th.set_lane(l, tl);
         de.set_lane(l, dl);
     }
-    let (mut s, mut c) = sin_cos(th);
-    let (sd, cd) = sin_cos(de);
+    let (mut s, mut c) = anchor(th);
+    let (sd, cd) = anchor(de);
     for j in 0..n {
         each(j, s * a);
         let s1 = s * cd + c * sd;
         c = c * cd - s * sd;
         s = s1;
     }
+}
+
+/// [`sin_cos`] of a recurrence's anchors: one range test for all lanes, then the kernel
+/// alone (the same bits), so that the fallback's per-lane branches, which make the
+/// compiler split the recurrence's lanes, stay out of the grid.
+#[inline(always)]
+fn anchor<T: Lane>(x: T) -> (T, T) {
+    if x.abs().le(T::splat(SIN_COS_REDUCED_MAX)).all() {
+        sin_cos_reduced(x)
+    } else {
+        anchor_beyond(x)
+    }
+}
+
+/// [`anchor`] with a lane beyond the reduced range (a time past `8·10⁵ / ω`, or a
+/// non-finite one).
+#[cold]
+#[inline(never)]
+fn anchor_beyond<T: Lane>(x: T) -> (T, T) {
+    sin_cos(x)
 }
 
 /// The lanes of one chunk of a sum of sines ([`sine_sum_on_grid`]).
@@ -887,6 +907,42 @@ mod tests {
                     lanes[0].to_bits(),
                     "{k} terms, point {j}"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn anchors_beyond_the_reduced_range_take_the_full_reduction() {
+        // At t0 = 3·10⁶ s and 10¹³ s every anchor angle ω t0 + φ is past
+        // SIN_COS_REDUCED_MAX, so the grid's first point must be the full `sin_cos` of
+        // each term added in the documented order (lane k mod 8, then halving). At 10¹³ s
+        // the kernel alone would be off by ~10⁻³ (its k·π/2 products are no longer exact).
+        for k in [1, 5, 16] {
+            let all = sines(k);
+            let Signal::Sines {
+                amplitude,
+                frequency_hz,
+                phase,
+            } = &all
+            else {
+                unreachable!()
+            };
+            let d = PerJoint::<1>::new(std::slice::from_ref(&all), None).unwrap();
+            for t0 in [3e6, 1e13] {
+                let mut g = vec![Vector::<1>::zeros(); 21];
+                d.torque_grid(t0, 5e-5, &mut g);
+                let mut lanes = [0.0f64; 8];
+                for i in 0..k {
+                    let th = TAU * frequency_hz[i] * t0 + phase[i];
+                    assert!(th.abs() > rled_synth::lanes::SIN_COS_REDUCED_MAX);
+                    lanes[i % 8] += amplitude[i] * sin_cos(th).0;
+                }
+                for half in [4, 2, 1] {
+                    for l in 0..half {
+                        lanes[l] += lanes[l + half];
+                    }
+                }
+                assert_eq!(g[0][0].to_bits(), lanes[0].to_bits(), "{k} terms at {t0}");
             }
         }
     }
