@@ -760,12 +760,38 @@ impl<const N: usize> PerJoint<N> {
 mod tests {
     use super::*;
 
+    /// `(a_k, f_k, φ_k)` of the test sines of `k` terms.
+    fn sines_terms(k: usize) -> Vec<(f64, f64, f64)> {
+        (0..k)
+            .map(|i| {
+                let i = i as f64;
+                (0.3 + 0.1 * i, 0.2 + 1.7 * i, 0.9 * i - 1.0)
+            })
+            .collect()
+    }
+
     fn sines(k: usize) -> Signal {
+        let t = sines_terms(k);
         Signal::Sines {
-            amplitude: (0..k).map(|i| 0.3 + 0.1 * i as f64).collect(),
-            frequency_hz: (0..k).map(|i| 0.2 + 1.7 * i as f64).collect(),
-            phase: (0..k).map(|i| 0.9 * i as f64 - 1.0).collect(),
+            amplitude: t.iter().map(|x| x.0).collect(),
+            frequency_hz: t.iter().map(|x| x.1).collect(),
+            phase: t.iter().map(|x| x.2).collect(),
         }
+    }
+
+    /// Values added as a sum of sines is defined ([`sine_sum_on_grid`]), written out with
+    /// 8 lanes: value `k` onto lane `k mod 8` (from `+0`), then the lanes by halving.
+    fn in_documented_order(values: impl IntoIterator<Item = f64>) -> f64 {
+        let mut lanes = [0.0f64; 8];
+        for (i, v) in values.into_iter().enumerate() {
+            lanes[i % 8] += v;
+        }
+        for half in [4, 2, 1] {
+            for l in 0..half {
+                lanes[l] += lanes[l + half];
+            }
+        }
+        lanes[0]
     }
 
     #[test]
@@ -866,24 +892,16 @@ mod tests {
         // written out with 8 lanes for every K, so the sums of fewer terms, which run in
         // 1, 2 or 4 lanes, are checked against the padded definition too.
         for k in [2, 3, 4, 5, 7, 8, 9, 16, 17] {
-            let all = sines(k);
-            let Signal::Sines {
-                amplitude,
-                frequency_hz,
-                phase,
-            } = &all
-            else {
-                unreachable!()
-            };
-            let d = PerJoint::<1>::new(std::slice::from_ref(&all), None).unwrap();
+            let d = PerJoint::<1>::new(&[sines(k)], None).unwrap();
             let mut g = vec![Vector::<1>::zeros(); 21];
             d.torque_grid(1.25, 5e-5, &mut g);
-            let one: Vec<Vec<f64>> = (0..k)
-                .map(|i| {
+            let one: Vec<Vec<f64>> = sines_terms(k)
+                .into_iter()
+                .map(|(a, f, p)| {
                     let term = Signal::Sines {
-                        amplitude: vec![amplitude[i]],
-                        frequency_hz: vec![frequency_hz[i]],
-                        phase: vec![phase[i]],
+                        amplitude: vec![a],
+                        frequency_hz: vec![f],
+                        phase: vec![p],
                     };
                     let mut gi = vec![Vector::<1>::zeros(); 21];
                     PerJoint::<1>::new(&[term], None)
@@ -893,20 +911,8 @@ mod tests {
                 })
                 .collect();
             for j in 0..21 {
-                let mut lanes = [0.0f64; 8];
-                for (i, gi) in one.iter().enumerate() {
-                    lanes[i % 8] += gi[j];
-                }
-                for half in [4, 2, 1] {
-                    for l in 0..half {
-                        lanes[l] += lanes[l + half];
-                    }
-                }
-                assert_eq!(
-                    g[j][0].to_bits(),
-                    lanes[0].to_bits(),
-                    "{k} terms, point {j}"
-                );
+                let sum = in_documented_order(one.iter().map(|gi| gi[j]));
+                assert_eq!(g[j][0].to_bits(), sum.to_bits(), "{k} terms, point {j}");
             }
         }
     }
@@ -918,31 +924,16 @@ mod tests {
         // each term added in the documented order (lane k mod 8, then halving). At 10¹³ s
         // the kernel alone would be off by ~10⁻³ (its k·π/2 products are no longer exact).
         for k in [1, 5, 16] {
-            let all = sines(k);
-            let Signal::Sines {
-                amplitude,
-                frequency_hz,
-                phase,
-            } = &all
-            else {
-                unreachable!()
-            };
-            let d = PerJoint::<1>::new(std::slice::from_ref(&all), None).unwrap();
+            let d = PerJoint::<1>::new(&[sines(k)], None).unwrap();
             for t0 in [3e6, 1e13] {
                 let mut g = vec![Vector::<1>::zeros(); 21];
                 d.torque_grid(t0, 5e-5, &mut g);
-                let mut lanes = [0.0f64; 8];
-                for i in 0..k {
-                    let th = TAU * frequency_hz[i] * t0 + phase[i];
-                    assert!(th.abs() > rled_synth::lanes::SIN_COS_REDUCED_MAX);
-                    lanes[i % 8] += amplitude[i] * sin_cos(th).0;
-                }
-                for half in [4, 2, 1] {
-                    for l in 0..half {
-                        lanes[l] += lanes[l + half];
-                    }
-                }
-                assert_eq!(g[0][0].to_bits(), lanes[0].to_bits(), "{k} terms at {t0}");
+                let sum = in_documented_order(sines_terms(k).into_iter().map(|(a, f, p)| {
+                    let th = TAU * f * t0 + p;
+                    assert!(th.abs() > SIN_COS_REDUCED_MAX);
+                    a * sin_cos(th).0
+                }));
+                assert_eq!(g[0][0].to_bits(), sum.to_bits(), "{k} terms at {t0}");
             }
         }
     }
