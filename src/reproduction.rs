@@ -197,7 +197,7 @@ fn section(s: &Scenario, ts: f64, gammas: &[f64], runs: Vec<Run>, a_true: &[f64]
 
 /// What the page says every run shares: the built-in scenario gives the paper's words
 /// (10 s, t ≥ 5 s, 250 g, the paper's w); a `--config` file its own.
-fn setting(s: &Scenario) -> Setting {
+pub fn setting(s: &Scenario) -> Setting {
     Setting {
         horizon: s.simulation.horizon,
         steady_from: s.simulation.steady_from(),
@@ -212,7 +212,7 @@ fn setting(s: &Scenario) -> Setting {
 
 /// The verify budget: the default of `rled reproduce` fits its two-minute target on two
 /// cores; `--quick` is for tests.
-fn verify_budget(s: &mut Scenario, quick: bool) {
+pub fn verify_budget(s: &mut Scenario, quick: bool) {
     let v = &mut s.verify;
     v.rows = RowsKept::All;
     v.violation_rate = None;
@@ -252,7 +252,7 @@ const VERIFY_SECONDS_QUICK: f64 = 120.0;
 const VERIFY_SECONDS_DEFAULT: f64 = 1200.0;
 
 /// The verify pass's estimated single-core seconds.
-fn verify_seconds(s: &Scenario) -> anyhow::Result<f64> {
+pub fn verify_seconds(s: &Scenario) -> anyhow::Result<f64> {
     // Forced: only the estimate is wanted here; the limits are checked on the whole
     // reproduction afterwards.
     let mut b = crate::budget::Budget::new("reproduce", true);
@@ -311,7 +311,7 @@ impl Scaled {
 }
 
 /// Scale `s.verify` down, step by step, until its estimate fits the target of the mode.
-fn scale_verify(s: &mut Scenario, quick: bool) -> anyhow::Result<Option<Scaled>> {
+pub fn scale_verify(s: &mut Scenario, quick: bool) -> anyhow::Result<Option<Scaled>> {
     let target = if quick {
         VERIFY_SECONDS_QUICK
     } else {
@@ -785,69 +785,4 @@ fn page(
         "rled reproduce: §5 of Ishii, Shen and Qu, regenerated",
         &b,
     ))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_page_words_follow_the_scenario() {
-        // The built-in scenario is the paper's §5: the page keeps the paper's words.
-        let paper = setting(&Scenario::default());
-        assert_eq!(paper, Setting::paper());
-        assert_eq!(
-            paper.steady_state_definition(),
-            "e_ss(X) = max_i max_{t ≥ 5 s} |e_i(t)| of run X at the sample instants (paper's w, 10 s); a diverged run has e_ss = ∞"
-        );
-        assert_eq!(paper.a_true(), "a(250 g)");
-        // Another horizon, payload and disturbance are named as they are.
-        let mut s = Scenario::default();
-        s.simulation.horizon = 6.0;
-        s.arm.payload = 0.1;
-        s.disturbance = DisturbanceSpec::Zero;
-        let other = setting(&s);
-        assert_eq!(other.a_true(), "a(100 g)");
-        let d = other.steady_state_definition();
-        assert!(
-            d.contains("t ≥ 3 s") && d.contains("the scenario's w, 6 s"),
-            "{d}"
-        );
-    }
-
-    fn scenario(config: Option<&str>, quick: bool) -> Scenario {
-        let path = config.map(|c| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(c));
-        let mut s = path.map_or_else(Scenario::default, |p| Scenario::from_file(&p).unwrap());
-        verify_budget(&mut s, quick);
-        s
-    }
-
-    #[test]
-    fn the_built_in_scenario_runs_its_verify_budget_unscaled() {
-        for quick in [true, false] {
-            let mut s = scenario(None, quick);
-            let before = s.verify.clone();
-            let t = verify_seconds(&s).unwrap();
-            eprintln!("built-in, quick = {quick}: {t:.1} s");
-            assert!(scale_verify(&mut s, quick).unwrap().is_none());
-            assert_eq!(s.verify, before);
-        }
-    }
-
-    #[test]
-    fn a_chain_is_scaled_until_it_fits_and_says_what_changed() {
-        for quick in [true, false] {
-            let mut s = scenario(Some("examples/arm3.toml"), quick);
-            let before = s.verify.clone();
-            let t0 = verify_seconds(&s).unwrap();
-            let sc = scale_verify(&mut s, quick).unwrap().expect("scaled");
-            eprintln!("arm3, quick = {quick}: {t0:.1} s → {sc:?}");
-            assert_eq!(sc.estimated_seconds_before, t0);
-            assert!(sc.estimated_seconds < t0);
-            assert!(s.verify.samples < before.samples);
-            assert!(sc.changed.iter().any(|c| c.starts_with("verify.samples ")));
-            // The scaled settings are valid settings.
-            s.validate().unwrap();
-        }
-    }
 }
