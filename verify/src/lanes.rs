@@ -5,8 +5,9 @@
 //! the most trajectories per second there ([`Isa::lanes`]): 32 lanes with AVX-512 (four
 //! `zmm` registers per value, so that four independent dependency chains hide the
 //! latency), 16 with AVX2 (four `ymm`), 4 otherwise, within the widths the arm allows
-//! ([`Arm::LANE_WIDTHS`]: 8 for chains). A batch runs in groups of that width, its last
-//! group at the narrowest allowed width that holds the rest. The results never depend on
+//! ([`Arm::LANE_WIDTHS`]: 8 for chains) and the level's [`Isa::max_lanes`] (four
+//! registers per value: 8 at the baseline, 16 with AVX2). A batch runs in groups of that
+//! width, its last group at the narrowest allowed width that holds the rest. The results never depend on
 //! either choice: lane arithmetic is per-lane IEEE arithmetic without fused multiply-adds
 //! and the one transcendental function is written out ([`rled_synth::lanes`]), so every
 //! width and every dispatch level gives the bits of the one-sample run (tests check it).
@@ -72,6 +73,19 @@ impl Isa {
     pub fn lanes(self) -> usize {
         match self {
             Isa::Baseline => 4,
+            Isa::Avx2 => 16,
+            Isa::Avx512 => 32,
+        }
+    }
+
+    /// The widest group compiled for this level: four registers per value (SSE2's 2
+    /// lanes, AVX2's 4, AVX-512's 8 per register). A wider request runs in groups of this
+    /// width, with the same bits. Wider groups only spill, and compiling them took the
+    /// larger part of the workspace's build (a 32-lane baseline loop holds each value in 16
+    /// registers).
+    pub const fn max_lanes(self) -> usize {
+        match self {
+            Isa::Baseline => 8,
             Isa::Avx2 => 16,
             Isa::Avx512 => 32,
         }
@@ -208,6 +222,35 @@ fn vectorize_at<Op: pulp::WithSimd>(isa: Isa, op: Op) -> Op::Output {
     rled_synth::lanes::vectorize_at(isa.level(), op)
 }
 
+/// `group` compiled for `isa`, which the CPU supports and whose [`Isa::max_lanes`] holds
+/// the group's width: the levels that do not hold it are never compiled for it.
+#[inline(always)]
+fn vectorize_group<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
+    isa: Isa,
+    group: Group<'_, A, T, N, P>,
+) -> Runs {
+    #[cfg(target_arch = "x86_64")]
+    match isa {
+        Isa::Avx512 => {
+            if let Some(simd) = pulp::x86::V4::try_new() {
+                return pulp::Simd::vectorize(simd, group);
+            }
+        }
+        Isa::Avx2 => {
+            if const { T::WIDTH <= Isa::Avx2.max_lanes() } {
+                if let Some(simd) = pulp::x86::V3::try_new() {
+                    return pulp::Simd::vectorize(simd, group);
+                }
+            }
+        }
+        Isa::Baseline => {}
+    }
+    if const { T::WIDTH <= Isa::Baseline.max_lanes() } {
+        return pulp::WithSimd::with_simd(group, pulp::Scalar::new());
+    }
+    unreachable!("a group of {} lanes at {isa:?}", T::WIDTH)
+}
+
 /// [`crate::sim::simulate`] of every `(plants[i], dists[i])`, batched by `exec`: groups of
 /// [`group_width`] runs, each dispatched to `exec.isa`; result `i` is bit for bit the
 /// one-sample run.
@@ -253,12 +296,15 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
         // the loop around it is then compiled once (`Arm::LANE_LOOP_DISPATCH`).
         rled_synth::lanes::at_level(isa.level(), || {
             if const { A::LANE_LOOP_DISPATCH } {
-                vectorize_at(isa, group)
+                vectorize_group(isa, group)
             } else {
                 pulp::WithSimd::with_simd(group, pulp::Scalar::new())
             }
         })
     }
+    // The level the CPU has (`Exec` may ask for more), and its widest compiled group.
+    let isa = exec.isa.min(Isa::detected());
+    let lanes = exec.lanes.min(isa.max_lanes());
     let n = plants.len();
     let mut out = Vec::with_capacity(n);
     let mut start = 0;
@@ -271,11 +317,10 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
             break;
         }
         let (narrowest, widest) = A::LANE_WIDTHS;
-        let w = group_width(n - start, exec.lanes.clamp(narrowest, widest), narrowest);
+        let w = group_width(n - start, lanes.clamp(narrowest, widest), narrowest);
         let end = (start + w).min(n);
         // Only the arm's widths are compiled (`const` conditions: the others are never
-        // instantiated).
-        let isa = exec.isa;
+        // instantiated), each for the levels that hold it (`vectorize_group`).
         out.extend(if w == 2 && const { A::LANE_WIDTHS.0 <= 2 } {
             at::<A, Lanes<2>, N, P>(isa, batch, start, end)
         } else if w == 4 && const { A::LANE_WIDTHS.0 <= 4 && A::LANE_WIDTHS.1 >= 4 } {
