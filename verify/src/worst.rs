@@ -89,7 +89,7 @@ fn decode(
 /// ratio, mapped into `(−1, 0]`; a diverged run counts as very large.
 ///
 /// The unclamped margin `max_T (‖z‖_T − γ‖w‖_T)` ([`Eval::margin_signed`]) was measured as
-/// the alternative (see `verify/tests/calibration.rs`): below `γ` its maximum sits at the
+/// the alternative (see `verify/tests/integration/calibration.rs`): below `γ` its maximum sits at the
 /// first grid points, where both norms vanish, so it hardly depends on the input's shape.
 pub fn objective(e: &Eval) -> f64 {
     if e.outcome == crate::sim::Outcome::Diverged {

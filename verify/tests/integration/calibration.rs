@@ -3,7 +3,7 @@
 //! input–output matrix, same window as the search: w on [0, 10) s, z on [0, 12] s), the
 //! fraction of it the default search reaches, and a claimed γ = 0.9 × optimum that the
 //! search must falsify with a validated witness. README's calibration table is the output
-//! of `cargo test --release -p rled-verify --test calibration -- --nocapture`.
+//! of `cargo test --release -p rled-verify --test integration calibration:: -- --nocapture`.
 
 use nalgebra::DMatrix;
 use rled_verify::disturbance::DisturbanceSpec;
@@ -186,11 +186,17 @@ fn second_order_gamma_2_is_falsified() {
     assert!(e.eps0_required.unwrap() > 0.0);
 }
 
-/// The same report for 1 and 2 worker threads.
+/// The same report for 1 and 2 worker threads. A tenth of the default search's runs (two
+/// energy levels, three segment counts, two starts): the same parallel paths, and CI's
+/// time is not spent twice on the default budget.
 #[test]
 fn search_is_thread_count_independent() {
     let s = with(suite().remove(4), 1.0);
-    let vs = settings(30);
+    let mut vs = settings(30);
+    vs.search.energy_levels = vec![1.0, 0.1];
+    vs.search.segments = vec![4, 8, 16];
+    vs.search.evaluations_per_stage = 16;
+    vs.search.starts = 2;
     let run = |threads| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -270,7 +276,7 @@ fn gamma_eff_objective_climbs_at_least_as_far_as_the_signed_margin() {
 /// CMA-ES covariance update on every system of the suite (γ = 0.9 × optimum, starts as
 /// `rled verify` picks them from 100 Monte-Carlo samples), with and without the adjoint's
 /// power iteration. README (Calibrating the falsifier) states the numbers.
-/// `cargo test --release -p rled-verify --test calibration -- --ignored --nocapture`
+/// `cargo test --release -p rled-verify --test integration calibration:: -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn plain_and_active_cma_on_the_suite() {
@@ -337,7 +343,7 @@ fn verify_starts(s: &dyn TestSystem, vs: &VerifySettings) -> Vec<Probe> {
 /// the 64-segment optimum and the runs of each search variant: CMA-ES alone, with the
 /// refiner, with populations sized to the dimension. README (Calibrating the falsifier)
 /// states the numbers.
-/// `cargo test --release -p rled-verify --test calibration variants -- --ignored --nocapture`
+/// `cargo test --release -p rled-verify --test integration calibration::search_variants -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn search_variants_without_adjoint() {
