@@ -583,13 +583,17 @@ fn bad_input_exits_2_and_writes_nothing() {
 
 #[test]
 fn reproduce_on_a_chain_arm_passes_the_checker_and_states_its_budget() {
-    // examples/arm3.toml (3 joints, ts = 0.1 ms) with the verify distribution shortened to
-    // 2 s of w and a 0.5 s tail, so that CI can afford it; the §5 runs are the file's 10 s.
+    // examples/arm3.toml (3 joints, ts = 0.1 ms) with the §5 runs shortened to 2.5 s (one
+    // period of the reference) and the verify distribution to 2 s of w and a 0.5 s tail, so
+    // that CI can afford it (the file's 10 s runs took this test over 3 minutes).
     let cfg = example_variant(
         "arm3",
         "arm3.toml",
         "arm3.urdf",
-        &[],
+        &[(
+            "[simulation]\nts = 0.0001",
+            "[simulation]\nts = 0.0001\nhorizon = 2.5",
+        )],
         "\n[verify.distribution]\nhorizon = 2.0\ntail = 0.5\n",
     );
     let out = cfg.parent().unwrap().join("out");
