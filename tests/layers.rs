@@ -1,8 +1,9 @@
-//! The module graph's rules. For the CLI: a command module (`src/commands/<name>.rs`)
-//! imports the library (`app`, `pages`, `tuning`, `verify_output`, `constants`, …) and the
-//! shared helpers of `commands/mod.rs`, never another command module. The Python front end
-//! (`python/`) depends on the same library, so whatever a second command needs from a first
-//! belongs one level down. For the library: its modules (`src/*.rs` but the front end's
+//! The module graph's rules (and, last, the build's: one feature set). For the CLI: a
+//! command module (`src/commands/<name>.rs`) imports the library (`app`, `pages`,
+//! `tuning`, `verify_output`, `constants`, …) and the shared helpers of
+//! `commands/mod.rs`, never another command module. The Python front end (`python/`)
+//! depends on the same library, so whatever a second command needs from a first belongs
+//! one level down. For the library: its modules (`src/*.rs` but the front end's
 //! `main.rs`, `lib.rs`, `cli.rs`) import each other without a cycle, and never a command.
 
 use std::path::Path;
@@ -216,4 +217,62 @@ fn the_cycle_check_sees_a_cycle() {
         find_cycle(&g(&[("a", &["b", "c"]), ("b", &["c"]), ("c", &[])])),
         None
     );
+}
+
+/// `cargo tree`'s packages and their features, for the dependency kinds `edges`: one
+/// `name version` key per package (a package built twice with different features would
+/// show as two lines with one key; such a key keeps both feature lists, joined by " / ").
+fn resolved_features(edges: &str) -> std::collections::BTreeMap<String, String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = std::process::Command::new(cargo)
+        .args(["tree", "--workspace", "--offline", "-e", edges])
+        .args(["--prefix", "none", "-f", "{p}|{f}"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("cargo tree runs");
+    assert!(
+        out.status.success(),
+        "cargo tree: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut map = std::collections::BTreeMap::<String, String>::new();
+    for line in String::from_utf8_lossy(&out.stdout).lines() {
+        let line = line.trim_end().trim_end_matches(" (*)");
+        let Some((package, features)) = line.split_once('|') else {
+            continue;
+        };
+        // `name vX.Y.Z` without a path or `(proc-macro)` suffix.
+        let key: Vec<&str> = package.split_whitespace().take(2).collect();
+        let entry = map.entry(key.join(" ")).or_default();
+        if entry.is_empty() {
+            *entry = features.to_string();
+        } else if !entry.split(" / ").any(|f| f == features) {
+            *entry = format!("{entry} / {features}");
+        }
+    }
+    map
+}
+
+/// Every package the normal build and the test build share is resolved with the same
+/// features, so that `cargo build`, maturin's build of `python/` and `cargo test` share
+/// their artifacts and CI compiles each once (a dev-dependency that switches on a feature
+/// of a shared package rebuilt nearly all of them). The features such a dev-dependency
+/// asks for are named for the normal build in the workspace's Cargo.toml.
+#[test]
+fn the_normal_and_the_test_build_resolve_the_same_features() {
+    let normal = resolved_features("normal,build");
+    let with_dev = resolved_features("normal,build,dev");
+    assert!(
+        normal.keys().any(|k| k.starts_with("serde v")),
+        "cargo tree lists the dependencies: {normal:?}"
+    );
+    let differ: Vec<String> = normal
+        .iter()
+        .filter(|(k, f)| with_dev.get(*k) != Some(*f))
+        .map(|(k, f)| {
+            let dev = with_dev.get(k).map_or("absent", String::as_str);
+            format!("{k}: [{f}] normally, [{dev}] in tests")
+        })
+        .collect();
+    assert!(differ.is_empty(), "{differ:#?}");
 }
