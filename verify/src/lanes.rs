@@ -7,10 +7,11 @@
 //! latency), 16 with AVX2 (four `ymm`), 4 otherwise, within the widths the arm allows
 //! ([`Arm::LANE_WIDTHS`]: 8 for chains) and the level's [`Isa::max_lanes`] (four
 //! registers per value: 8 at the baseline, 16 with AVX2). A batch runs in groups of that
-//! width, its last group at the narrowest allowed width that holds the rest. The results never depend on
-//! either choice: lane arithmetic is per-lane IEEE arithmetic without fused multiply-adds
-//! and the one transcendental function is written out ([`rled_synth::lanes`]), so every
-//! width and every dispatch level gives the bits of the one-sample run (tests check it).
+//! width, its last group at the narrowest allowed width that holds the rest. The results
+//! never depend on either choice: lane arithmetic is per-lane IEEE arithmetic without
+//! fused multiply-adds and the one transcendental function is written out
+//! ([`rled_synth::lanes`]), so every width and every dispatch level gives the bits of the
+//! one-sample run (tests check it).
 //! `unsafe` stays out of this workspace: `pulp` does the feature detection and the
 //! `#[target_feature]` call.
 //!
@@ -80,9 +81,9 @@ impl Isa {
 
     /// The widest group compiled for this level: four registers per value (SSE2's 2
     /// lanes, AVX2's 4, AVX-512's 8 per register). A wider request runs in groups of this
-    /// width, with the same bits. Wider groups only spill, and compiling them took the
-    /// larger part of the workspace's build (a 32-lane baseline loop holds each value in 16
-    /// registers).
+    /// width, with the same bits. Wider groups only spill (a 32-lane baseline loop would
+    /// hold each value in 16 registers; AVX2's 32 lanes measured as its 16), and each one
+    /// is a large function to compile.
     pub const fn max_lanes(self) -> usize {
         match self {
             Isa::Baseline => 8,
