@@ -104,68 +104,110 @@ fn anchor_beyond<T: Lane>(x: T) -> (T, T) {
     sin_cos(x)
 }
 
-/// The lanes of one chunk of a sum of sines ([`sine_sum_on_grid`]).
+/// The lanes of one chunk of a sum of sines ([`Rotations::sum`]).
 const CHUNK: usize = 8;
 
-/// `Σ_k a_k sin(θ_k + j·δ_k)` for `j = 0 … n−1`, given to `set(j, ·)`; `terms(k)` gives
-/// `(a_k, θ_k, δ_k)`. Each term as in [`sine_lanes`]; the sum is *defined* by this
-/// order: term `k` goes to lane `k mod 8` of chunk `k div 8`; the chunks are added lane by
-/// lane, in order, onto `+0`; then the 8 lanes are added by halving (lane `l` plus lane
-/// `l + 4`, then `l + 2`, then `l + 1`). Fewer than 5 terms run in 4, 2 or 1 lanes: the
-/// lanes past the last term would hold `+0` and `x + 0 = x` for every partial sum (none is
-/// `−0`, having started at `+0`), so the value is the same bits. It depends on the terms
-/// alone, never on the SIMD level, and costs one lane addition per chunk and point instead
-/// of one scalar addition per term and point.
-#[inline(always)]
-fn sine_sum_on_grid(
+/// `(sin jδ_k, cos jδ_k)` for the points `j = 0 … n−1` of one sum of sines' grid, its
+/// terms in chunks of `T::WIDTH` lanes (lanes past the last term: `δ = 0`): chunk `c`'s
+/// point `j` at `c·n + j`. It depends on the step alone, so a [`GridPlan`] computes it
+/// once and every period's grid is independent products instead of a chain of rotations.
+#[derive(Debug, Clone)]
+struct Rotations<T> {
     count: usize,
-    terms: impl Fn(usize) -> (f64, f64, f64),
     n: usize,
-    set: impl FnMut(usize, f64),
-) {
-    match count {
-        0 => {
-            let mut set = set;
-            for j in 0..n {
-                set(j, 0.0);
+    sc: Vec<(T, T)>,
+    /// Scratch: each chunk's `(a sin θ, a cos θ)` at the current start time.
+    anchors: Vec<(T, T)>,
+}
+
+impl<T: Lane> Rotations<T> {
+    fn new(count: usize, delta: impl Fn(usize) -> f64, n: usize) -> Self {
+        let mut sc = Vec::with_capacity(count.div_ceil(T::WIDTH) * n);
+        let mut start = 0;
+        while start < count {
+            let mut de = T::splat(0.0);
+            for l in 0..(count - start).min(T::WIDTH) {
+                de.set_lane(l, delta(start + l));
             }
+            sc.extend((0..n).map(|j| sin_cos(de * j as f64)));
+            start += T::WIDTH;
         }
-        1 => sine_chunks::<f64>(count, &terms, n, set),
-        2 => sine_chunks::<Lanes<2>>(count, &terms, n, set),
-        3 | 4 => sine_chunks::<Lanes<4>>(count, &terms, n, set),
-        _ => sine_chunks::<Lanes<CHUNK>>(count, &terms, n, set),
+        Rotations {
+            count,
+            n,
+            sc,
+            anchors: Vec::with_capacity(count.div_ceil(T::WIDTH)),
+        }
+    }
+
+    /// `Σ_k a_k sin(θ_k + j·δ_k)` for every point `j`, given to `set(j, ·)`; `terms(k)`
+    /// gives `(a_k, θ_k)`. Term `k` at point `j` is `(a_k sin θ_k)·cos jδ_k + (a_k cos
+    /// θ_k)·sin jδ_k`, with `(sin, cos) θ_k` by [`sin_cos`]; the sum is *defined* by this
+    /// order: term `k` goes to lane `k mod 8` of chunk `k div 8`; the chunks are added
+    /// lane by lane, in order, onto `+0`; then the 8 lanes are added by halving (lane `l`
+    /// plus lane `l + 4`, then `l + 2`, then `l + 1`). Fewer than 5 terms run in 4, 2 or 1
+    /// lanes ([`SineTable`]): the lanes past the last term hold `±0` and `x + (±0) = x`
+    /// for every partial sum (none is `−0`, having started at `+0`), so the value is the
+    /// same bits. It depends on the terms alone, never on the SIMD level.
+    #[inline(always)]
+    fn sum(&mut self, terms: impl Fn(usize) -> (f64, f64), mut set: impl FnMut(usize, f64)) {
+        let n = self.n;
+        // Each chunk's `(a sin θ, a cos θ)`, then each point's sum over the chunks.
+        self.anchors.clear();
+        let mut start = 0;
+        while start < self.count {
+            let (mut a, mut th) = (T::splat(0.0), T::splat(0.0));
+            for l in 0..(self.count - start).min(T::WIDTH) {
+                let (al, tl) = terms(start + l);
+                a.set_lane(l, al);
+                th.set_lane(l, tl);
+            }
+            let (s0, c0) = anchor(th);
+            self.anchors.push((s0 * a, c0 * a));
+            start += T::WIDTH;
+        }
+        for j in 0..n {
+            let mut acc = T::splat(0.0);
+            for (c, &(sa, ca)) in self.anchors.iter().enumerate() {
+                let (sj, cj) = self.sc[c * n + j];
+                acc += sa * cj + ca * sj;
+            }
+            set(j, halve(acc));
+        }
     }
 }
 
-/// [`sine_sum_on_grid`] in chunks of `T::WIDTH` (≤ [`CHUNK`]) lanes: the chunks' partial
-/// sums per point first (vector additions only), then each point's lanes by halving (kept
-/// out of the recurrence's loop, where the compiler would split every lane value into
-/// the pairs the halving adds).
-#[inline(always)]
-fn sine_chunks<T: Lane>(
-    count: usize,
-    terms: &impl Fn(usize) -> (f64, f64, f64),
-    n: usize,
-    mut set: impl FnMut(usize, f64),
-) {
-    // The partial sums of each point, on the stack for the grids of up to 23 substeps.
-    const STACK: usize = 48;
-    let mut stack = [T::splat(0.0); STACK];
-    let mut heap = Vec::new();
-    let acc: &mut [T] = if n <= STACK {
-        &mut stack[..n]
-    } else {
-        heap.resize(n, T::splat(0.0));
-        &mut heap
-    };
-    let mut start = 0;
-    while start < count {
-        let m = (count - start).min(T::WIDTH);
-        sine_lanes::<T>(start, m, terms, n, |j, v| acc[j] += v);
-        start += m;
+/// The [`Rotations`] of one sum of sines in the lanes its term count runs in (1 term:
+/// `f64`; 2: 2 lanes; 3–4: 4; more: [`CHUNK`]), so that one sinusoid costs one scalar
+/// `sin_cos` per period.
+#[derive(Debug, Clone)]
+enum SineTable {
+    One(Rotations<f64>),
+    Two(Rotations<Lanes<2>>),
+    Four(Rotations<Lanes<4>>),
+    Chunk(Rotations<Lanes<CHUNK>>),
+}
+
+impl SineTable {
+    /// The table of `count` terms with steps `delta(k)` for `n` points.
+    fn new(count: usize, delta: impl Fn(usize) -> f64, n: usize) -> Self {
+        match count {
+            0 | 1 => SineTable::One(Rotations::new(count, delta, n)),
+            2 => SineTable::Two(Rotations::new(count, delta, n)),
+            3 | 4 => SineTable::Four(Rotations::new(count, delta, n)),
+            _ => SineTable::Chunk(Rotations::new(count, delta, n)),
+        }
     }
-    for (j, sum) in acc.iter().enumerate() {
-        set(j, halve(*sum));
+
+    /// [`Rotations::sum`] in this table's lanes.
+    #[inline(always)]
+    fn sum(&mut self, terms: impl Fn(usize) -> (f64, f64), set: impl FnMut(usize, f64)) {
+        match self {
+            SineTable::One(r) => r.sum(terms, set),
+            SineTable::Two(r) => r.sum(terms, set),
+            SineTable::Four(r) => r.sum(terms, set),
+            SineTable::Chunk(r) => r.sum(terms, set),
+        }
     }
 }
 
@@ -203,6 +245,33 @@ pub trait Disturbance<const N: usize>: Send + Sync + std::fmt::Debug {
         for (j, o) in out.iter_mut().enumerate() {
             *o = self.torque(t0 + j as f64 * dt);
         }
+    }
+    /// The grids of `n` points `dt` apart, for a simulation that asks for one per sample
+    /// period: [`GridPlan::eval`] gives [`Disturbance::torque_grid`]'s values bit for bit,
+    /// with the work that does not depend on the start time done here, once. The default
+    /// prepares nothing.
+    fn grid_plan(&self, dt: f64, n: usize) -> Box<dyn GridPlan<N> + '_> {
+        let _ = n;
+        Box::new(EachCall { d: self, dt })
+    }
+}
+
+/// A disturbance's grids for one step and point count ([`Disturbance::grid_plan`]).
+pub trait GridPlan<const N: usize> {
+    /// `w` at `t0 + j·dt`, `j = 0 … out.len() − 1`: the values of
+    /// [`Disturbance::torque_grid`] (any `out.len()`; the planned one is the fast case).
+    fn eval(&mut self, t0: f64, out: &mut [Vector<N>]);
+}
+
+/// The plan that prepares nothing: one [`Disturbance::torque_grid`] call per grid.
+struct EachCall<'a, D: ?Sized> {
+    d: &'a D,
+    dt: f64,
+}
+
+impl<D: Disturbance<N> + ?Sized, const N: usize> GridPlan<N> for EachCall<'_, D> {
+    fn eval(&mut self, t0: f64, out: &mut [Vector<N>]) {
+        self.d.torque_grid(t0, self.dt, out)
     }
 }
 
@@ -648,14 +717,11 @@ impl<const N: usize> Disturbance<N> for PerJoint<N> {
     }
 
     fn torque_grid(&self, t0: f64, dt: f64, out: &mut [Vector<N>]) {
-        // The grid is most of a Monte-Carlo sample's scalar work (16-term noise, chirps):
-        // compiled for the SIMD level of the batches.
-        crate::lanes::dispatch(Grid {
-            d: self,
-            t0,
-            dt,
-            out,
-        })
+        self.plan(dt, out.len()).eval(t0, out)
+    }
+
+    fn grid_plan(&self, dt: f64, n: usize) -> Box<dyn GridPlan<N> + '_> {
+        Box::new(self.plan(dt, n))
     }
 }
 
@@ -680,43 +746,90 @@ impl pulp::WithSimd for Values<'_> {
     }
 }
 
-/// [`PerJoint::torque_grid`]'s arguments, for [`crate::lanes::dispatch`].
-struct Grid<'a, const N: usize> {
+/// [`PerJoint`]'s [`GridPlan`]: each sum of sines' [`SineTable`] for the step.
+struct PerJointPlan<'a, const N: usize> {
     d: &'a PerJoint<N>,
-    t0: f64,
     dt: f64,
-    out: &'a mut [Vector<N>],
-}
-
-impl<const N: usize> pulp::WithSimd for Grid<'_, N> {
-    type Output = ();
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        self.d.grid(self.t0, self.dt, self.out)
-    }
+    n: usize,
+    /// Per joint: the table of a sum of sines.
+    tables: Vec<Option<SineTable>>,
 }
 
 impl<const N: usize> PerJoint<N> {
+    fn plan(&self, dt: f64, n: usize) -> PerJointPlan<'_, N> {
+        let tables = self
+            .signals
+            .iter()
+            .map(|s| match s {
+                Signal::Sines { frequency_hz, .. } => Some(SineTable::new(
+                    frequency_hz.len(),
+                    |k| TAU * frequency_hz[k] * dt,
+                    n,
+                )),
+                _ => None,
+            })
+            .collect();
+        PerJointPlan {
+            d: self,
+            dt,
+            n,
+            tables,
+        }
+    }
+}
+
+impl<const N: usize> GridPlan<N> for PerJointPlan<'_, N> {
+    fn eval(&mut self, t0: f64, out: &mut [Vector<N>]) {
+        if out.len() != self.n {
+            *self = self.d.plan(self.dt, out.len());
+        }
+        // The grid is a Monte-Carlo sample's largest scalar work (16-term noise, chirps):
+        // compiled for the SIMD level of the batches.
+        crate::lanes::dispatch(Grid {
+            plan: self,
+            t0,
+            out,
+        })
+    }
+}
+
+/// [`PerJointPlan::grid`]'s arguments, for [`crate::lanes::dispatch`].
+struct Grid<'a, 'b, const N: usize> {
+    plan: &'a mut PerJointPlan<'b, N>,
+    t0: f64,
+    out: &'a mut [Vector<N>],
+}
+
+impl<const N: usize> pulp::WithSimd for Grid<'_, '_, N> {
+    type Output = ();
     #[inline(always)]
-    fn grid(&self, t0: f64, dt: f64, out: &mut [Vector<N>]) {
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.plan.grid(self.t0, self.out)
+    }
+}
+
+impl<const N: usize> PerJointPlan<'_, N> {
+    #[inline(always)]
+    fn grid(&mut self, t0: f64, out: &mut [Vector<N>]) {
+        let (d, dt) = (self.d, self.dt);
         let n = out.len();
         for i in 0..N {
-            match &self.signals[i] {
-                // Sines on the stage grid by rotation (one sin_cos per term and period).
-                Signal::Sines {
-                    amplitude,
-                    frequency_hz,
-                    phase,
-                } => {
-                    let term = |k: usize| {
-                        let om = TAU * frequency_hz[k];
-                        (amplitude[k], om * t0 + phase[k], om * dt)
-                    };
-                    sine_sum_on_grid(amplitude.len(), term, n, |j, v| out[j][i] = v);
+            match (&d.signals[i], &mut self.tables[i]) {
+                // Sums of sines from the step's table (one sin_cos per term and period).
+                (
+                    Signal::Sines {
+                        amplitude,
+                        frequency_hz,
+                        phase,
+                    },
+                    Some(table),
+                ) => {
+                    let term = |k: usize| (amplitude[k], TAU * frequency_hz[k] * t0 + phase[k]);
+                    table.sum(term, |j, v| out[j][i] = v);
                 }
                 // A chirp point by point (its angle is quadratic in t), GROUP points at a
                 // time: the values of `Signal::value`, bit for bit.
-                sig @ Signal::Chirp { amplitude, .. } => {
+                (sig @ Signal::Chirp { amplitude, .. }, _) => {
                     let mut j0 = 0;
                     while j0 < n {
                         let m = (n - j0).min(GROUP);
@@ -733,7 +846,7 @@ impl<const N: usize> PerJoint<N> {
                 }
                 // Piecewise constant: the grid's times increase, and so does the piece a
                 // time falls in, so one piece at both ends is one value throughout.
-                sig @ (Signal::Steps { .. } | Signal::PiecewiseConstant { .. })
+                (sig @ (Signal::Steps { .. } | Signal::PiecewiseConstant { .. }), _)
                     if n > 0 && sig.piece(t0) == sig.piece(t0 + (n - 1) as f64 * dt) =>
                 {
                     let v = sig.value(t0);
@@ -741,7 +854,7 @@ impl<const N: usize> PerJoint<N> {
                         o[i] = v;
                     }
                 }
-                sig => {
+                (sig, _) => {
                     for (j, o) in out.iter_mut().enumerate() {
                         o[i] = sig.value(t0 + j as f64 * dt);
                     }
@@ -749,7 +862,7 @@ impl<const N: usize> PerJoint<N> {
             }
         }
         for (j, o) in out.iter_mut().enumerate() {
-            if t0 + j as f64 * dt >= self.until {
+            if t0 + j as f64 * dt >= d.until {
                 *o = Vector::<N>::zeros();
             }
         }
@@ -779,7 +892,7 @@ mod tests {
         }
     }
 
-    /// Values added as a sum of sines is defined ([`sine_sum_on_grid`]), written out with
+    /// Values added as a sum of sines is defined ([`Rotations::sum`]), written out with
     /// 8 lanes: value `k` onto lane `k mod 8` (from `+0`), then the lanes by halving.
     fn in_documented_order(values: impl IntoIterator<Item = f64>) -> f64 {
         let mut lanes = [0.0f64; 8];
@@ -886,8 +999,8 @@ mod tests {
 
     #[test]
     fn sums_of_sines_are_added_in_the_documented_order() {
-        // A K-term grid is its one-term grids (each term alone, `0 + a·sin` by the
-        // recurrence) added as `sine_sum_on_grid` defines: lane k mod 8 of chunk k div 8,
+        // A K-term grid is its one-term grids (each term alone, `0 + ` its rotation
+        // products) added as `Rotations::sum` defines: lane k mod 8 of chunk k div 8,
         // the chunks lane by lane onto +0, then the 8 lanes by halving. The reference is
         // written out with 8 lanes for every K, so the sums of fewer terms, which run in
         // 1, 2 or 4 lanes, are checked against the padded definition too.
@@ -913,6 +1026,55 @@ mod tests {
             for j in 0..21 {
                 let sum = in_documented_order(one.iter().map(|gi| gi[j]));
                 assert_eq!(g[j][0].to_bits(), sum.to_bits(), "{k} terms, point {j}");
+            }
+        }
+    }
+
+    #[test]
+    fn one_term_grids_are_the_rotation_products() {
+        // Written out from the definition (`Rotations::sum`): point j of a · sin(θ + jδ) is
+        // (a sin θ)·cos jδ + (a cos θ)·sin jδ, added onto +0, with every sin_cos direct.
+        for (a, f, p) in sines_terms(6) {
+            let term = Signal::Sines {
+                amplitude: vec![a],
+                frequency_hz: vec![f],
+                phase: vec![p],
+            };
+            let d = PerJoint::<1>::new(&[term], None).unwrap();
+            for t0 in [0.0, 0.731, 7.999] {
+                let mut g = vec![Vector::<1>::zeros(); 21];
+                d.torque_grid(t0, 5e-5, &mut g);
+                let (s0, c0) = sin_cos(TAU * f * t0 + p);
+                for (j, w) in g.iter().enumerate() {
+                    let (sj, cj) = sin_cos(TAU * f * 5e-5 * j as f64);
+                    let v = 0.0 + ((s0 * a) * cj + (c0 * a) * sj);
+                    assert_eq!(w[0].to_bits(), v.to_bits(), "{f} Hz at {t0}, point {j}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_plan_gives_the_grids_of_torque_grid() {
+        // One plan, many start times (as a simulation uses it), and a grid of another length
+        // through the same plan: the values of `torque_grid`, bit for bit.
+        let chirp = Signal::Chirp {
+            amplitude: 0.7,
+            f0_hz: 0.5,
+            f1_hz: 9.0,
+            sweep: 4.0,
+            phase: 0.3,
+        };
+        let d = PerJoint::<3>::new(&[sines(16), chirp, sines(3)], Some(2.0)).unwrap();
+        let mut plan = d.grid_plan(5e-5, 21);
+        for (t0, n) in [(0.0, 21), (0.731, 21), (1.9995, 21), (0.4, 7), (3.0, 21)] {
+            let (mut a, mut b) = (vec![Vector::<3>::zeros(); n], vec![Vector::<3>::zeros(); n]);
+            plan.eval(t0, &mut a);
+            d.torque_grid(t0, 5e-5, &mut b);
+            for j in 0..n {
+                for i in 0..3 {
+                    assert_eq!(a[j][i].to_bits(), b[j][i].to_bits(), "t0 = {t0}, {j}, {i}");
+                }
             }
         }
     }

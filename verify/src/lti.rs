@@ -237,6 +237,7 @@ fn run_dyn<const M: usize>(
     let (mut req, mut ge, mut wt) = (0.0f64, 0.0f64, 0.0f64);
     let mut signed = f64::NEG_INFINITY;
     let mut grid = [Vector::<M>::zeros(); 3];
+    let mut plan = dist.grid_plan(0.5 * h, grid.len());
     // f(x, w) = (A x + B w + B_u u, ‖C x + D w‖², ‖w‖²).
     let mut zbuf = vec![0.0; p];
     let deriv =
@@ -285,7 +286,7 @@ fn run_dyn<const M: usize>(
         for j in 0..substeps {
             let idx = k * substeps + j;
             let t0 = idx as f64 * h;
-            dist.torque_grid(t0, 0.5 * h, &mut grid);
+            plan.eval(t0, &mut grid);
             let (q1, r1) = deriv(&x, &grid[0], &u_term, &mut k1, &mut zbuf);
             for i in 0..n {
                 tmp[i] = x[i] + 0.5 * h * k1[i];

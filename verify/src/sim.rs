@@ -431,6 +431,7 @@ pub fn open_loop<A: Arm<N, P>, const N: usize, const P: usize>(
     };
     let h = ts / substeps as f64;
     let mut w_grid = vec![Vector::<N>::zeros(); 2 * substeps + 1];
+    let mut plan = dist.grid_plan(0.5 * h, w_grid.len());
     let mut x = XL {
         q: LVec::splat(&x0.q),
         qd: LVec::splat(&x0.qd),
@@ -442,7 +443,7 @@ pub fn open_loop<A: Arm<N, P>, const N: usize, const P: usize>(
     let mut out = Vec::with_capacity(periods + 1);
     out.push(x0);
     for k in 0..periods {
-        dist.torque_grid((k * substeps) as f64 * h, 0.5 * h, &mut w_grid);
+        plan.eval((k * substeps) as f64 * h, &mut w_grid);
         let exo = |j: usize| Exo {
             q: Vector::<N>::zeros(),
             qd: Vector::<N>::zeros(),
@@ -673,6 +674,10 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
     for (l, &r) in shared.iter().enumerate() {
         readers[r] |= 1 << l;
     }
+    // Each grid's plan (the work that does not depend on the period, done once).
+    let mut plans: Vec<_> = (0..width)
+        .map(|l| (shared[l] == l).then(|| dists[l].grid_plan(0.5 * h, n_grid)))
+        .collect();
     let mut exo = vec![
         Exo {
             q: Vector::<N>::zeros(),
@@ -687,8 +692,8 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
         traj.position_velocity_grid(t_k, 0.5 * h, &mut pv_grid);
         let alive_bits = (0..width).fold(0u64, |b, l| b | (u64::from(alive.test(l)) << l));
         for l in 0..width {
-            if readers[l] & alive_bits != 0 {
-                dists[l].torque_grid(t_k, 0.5 * h, &mut w_grids[l]);
+            if let Some(plan) = plans[l].as_mut().filter(|_| readers[l] & alive_bits != 0) {
+                plan.eval(t_k, &mut w_grids[l]);
             }
         }
         for (j, e) in exo.iter_mut().enumerate() {

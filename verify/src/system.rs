@@ -365,9 +365,10 @@ impl TestSystem for FirstOrder {
         let (mut req, mut ge, mut wt) = (0.0f64, 0.0f64, 0.0f64);
         let mut signed = f64::NEG_INFINITY;
         let mut grid = [Vector::<1>::zeros(); 3];
+        let mut plan = dist.grid_plan(0.5 * h, grid.len());
         for k in 0..steps {
             let t0 = k as f64 * h;
-            dist.torque_grid(t0, 0.5 * h, &mut grid);
+            plan.eval(t0, &mut grid);
             let (w0, wm, w1) = (grid[0][0], grid[1][0], grid[2][0]);
             let k1 = f(x, w0);
             let k2 = f(x + 0.5 * h * k1[0], wm);
