@@ -892,6 +892,17 @@ mod tests {
         }
     }
 
+    /// The test chirp: 0.5 → 9 Hz over 4 s.
+    fn chirp() -> Signal {
+        Signal::Chirp {
+            amplitude: 0.7,
+            f0_hz: 0.5,
+            f1_hz: 9.0,
+            sweep: 4.0,
+            phase: 0.3,
+        }
+    }
+
     /// Values added as a sum of sines is defined ([`Rotations::sum`]), written out with
     /// 8 lanes: value `k` onto lane `k mod 8` (from `+0`), then the lanes by halving.
     fn in_documented_order(values: impl IntoIterator<Item = f64>) -> f64 {
@@ -909,17 +920,11 @@ mod tests {
 
     #[test]
     fn grids_match_pointwise_values() {
-        // Sines by rotation agree with the direct `sin` to rounding: the recurrence adds
-        // about n·ε per term, and the angles differ by their own rounding, up to
-        // ulp(2π·25.7 Hz·8 s ≈ 1.3e3) ≈ 2.3e-13 per term here (16 terms of |a| ≤ 1.8:
-        // 1e-11 is a few times that). A chirp's grid is `Signal::value` bit for bit.
-        let chirp = Signal::Chirp {
-            amplitude: 0.7,
-            f0_hz: 0.5,
-            f1_hz: 9.0,
-            sweep: 4.0,
-            phase: 0.3,
-        };
+        // Sines from the table agree with the direct `sin` to rounding: the angles differ
+        // by their own rounding, up to ulp(2π·25.7 Hz·8 s ≈ 1.3e3) ≈ 2.3e-13 per term here
+        // (16 terms of |a| ≤ 1.8: 1e-11 is a few times that), the products by a few ulp.
+        // A chirp's grid is `Signal::value` bit for bit.
+        let chirp = chirp();
         for k in [1, 3, 4, 5, 16] {
             let d = PerJoint::<2>::new(&[sines(k), chirp.clone()], None).unwrap();
             for t0 in [0.0, 0.731, 7.999] {
@@ -945,13 +950,7 @@ mod tests {
             sines(1),
             sines(5),
             sines(16),
-            Signal::Chirp {
-                amplitude: 0.7,
-                f0_hz: 0.5,
-                f1_hz: 9.0,
-                sweep: 4.0,
-                phase: 0.3,
-            },
+            chirp(),
             Signal::Steps {
                 times: vec![0.5, 2.0],
                 levels: vec![1.0, -2.0],
@@ -1058,14 +1057,7 @@ mod tests {
     fn a_plan_gives_the_grids_of_torque_grid() {
         // One plan, many start times (as a simulation uses it), and a grid of another length
         // through the same plan: the values of `torque_grid`, bit for bit.
-        let chirp = Signal::Chirp {
-            amplitude: 0.7,
-            f0_hz: 0.5,
-            f1_hz: 9.0,
-            sweep: 4.0,
-            phase: 0.3,
-        };
-        let d = PerJoint::<3>::new(&[sines(16), chirp, sines(3)], Some(2.0)).unwrap();
+        let d = PerJoint::<3>::new(&[sines(16), chirp(), sines(3)], Some(2.0)).unwrap();
         let mut plan = d.grid_plan(5e-5, 21);
         for (t0, n) in [(0.0, 21), (0.731, 21), (1.9995, 21), (0.4, 7), (3.0, 21)] {
             let (mut a, mut b) = (vec![Vector::<3>::zeros(); n], vec![Vector::<3>::zeros(); n]);
