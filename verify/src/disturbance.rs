@@ -115,28 +115,52 @@ const CHUNK: usize = 8;
 struct Rotations<T> {
     count: usize,
     n: usize,
+    /// Each chunk's steps `δ_k`.
+    deltas: Vec<T>,
+    /// The table; empty when it would exceed [`TABLE_BYTES`].
     sc: Vec<(T, T)>,
     /// Scratch: each chunk's `(a sin θ, a cos θ)` at the current start time.
     anchors: Vec<(T, T)>,
 }
 
+/// The most bytes one [`Rotations`] table holds; a larger one (thousands of terms on a grid
+/// of many substeps) is not stored and each entry is computed where it is read, the same
+/// bits, so that no input makes the plan allocate without bound.
+const TABLE_BYTES: usize = 16 << 20;
+
 impl<T: Lane> Rotations<T> {
     fn new(count: usize, delta: impl Fn(usize) -> f64, n: usize) -> Self {
-        let mut sc = Vec::with_capacity(count.div_ceil(T::WIDTH) * n);
-        let mut start = 0;
-        while start < count {
-            let mut de = T::splat(0.0);
-            for l in 0..(count - start).min(T::WIDTH) {
-                de.set_lane(l, delta(start + l));
+        Self::with_limit(count, delta, n, TABLE_BYTES)
+    }
+
+    /// [`Rotations::new`] storing the table only if it takes at most `limit` bytes.
+    fn with_limit(count: usize, delta: impl Fn(usize) -> f64, n: usize, limit: usize) -> Self {
+        let chunks = count.div_ceil(T::WIDTH);
+        let deltas: Vec<T> = (0..chunks)
+            .map(|c| {
+                let mut de = T::splat(0.0);
+                for l in 0..(count - c * T::WIDTH).min(T::WIDTH) {
+                    de.set_lane(l, delta(c * T::WIDTH + l));
+                }
+                de
+            })
+            .collect();
+        let bytes = (chunks * n).saturating_mul(std::mem::size_of::<(T, T)>());
+        let sc = if bytes <= limit {
+            let mut sc = Vec::with_capacity(chunks * n);
+            for de in &deltas {
+                sc.extend((0..n).map(|j| sin_cos(*de * j as f64)));
             }
-            sc.extend((0..n).map(|j| sin_cos(de * j as f64)));
-            start += T::WIDTH;
-        }
+            sc
+        } else {
+            Vec::new()
+        };
         Rotations {
             count,
             n,
+            deltas,
             sc,
-            anchors: Vec::with_capacity(count.div_ceil(T::WIDTH)),
+            anchors: Vec::with_capacity(chunks),
         }
     }
 
@@ -150,7 +174,7 @@ impl<T: Lane> Rotations<T> {
     /// for every partial sum (none is `−0`, having started at `+0`), so the value is the
     /// same bits. It depends on the terms alone, never on the SIMD level.
     #[inline(always)]
-    fn sum(&mut self, terms: impl Fn(usize) -> (f64, f64), mut set: impl FnMut(usize, f64)) {
+    fn sum(&mut self, terms: impl Fn(usize) -> (f64, f64), set: impl FnMut(usize, f64)) {
         let n = self.n;
         // Each chunk's `(a sin θ, a cos θ)`, then each point's sum over the chunks.
         self.anchors.clear();
@@ -166,10 +190,28 @@ impl<T: Lane> Rotations<T> {
             self.anchors.push((s0 * a, c0 * a));
             start += T::WIDTH;
         }
+        if self.sc.is_empty() {
+            let deltas = &self.deltas;
+            Self::products(&self.anchors, n, |c, j| sin_cos(deltas[c] * j as f64), set);
+        } else {
+            let sc = &self.sc;
+            Self::products(&self.anchors, n, |c, j| sc[c * n + j], set);
+        }
+    }
+
+    /// Each point's `Σ_c (a sin θ)_c · cos jδ_c + (a cos θ)_c · sin jδ_c`, in chunk order
+    /// onto `+0`, then halved; `entry(c, j)` is chunk `c`'s `(sin jδ, cos jδ)`.
+    #[inline(always)]
+    fn products(
+        anchors: &[(T, T)],
+        n: usize,
+        entry: impl Fn(usize, usize) -> (T, T),
+        mut set: impl FnMut(usize, f64),
+    ) {
         for j in 0..n {
             let mut acc = T::splat(0.0);
-            for (c, &(sa, ca)) in self.anchors.iter().enumerate() {
-                let (sj, cj) = self.sc[c * n + j];
+            for (c, &(sa, ca)) in anchors.iter().enumerate() {
+                let (sj, cj) = entry(c, j);
                 acc += sa * cj + ca * sj;
             }
             set(j, halve(acc));
@@ -1049,6 +1091,29 @@ mod tests {
                     let v = 0.0 + ((s0 * a) * cj + (c0 * a) * sj);
                     assert_eq!(w[0].to_bits(), v.to_bits(), "{f} Hz at {t0}, point {j}");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn a_table_too_large_to_store_gives_the_same_bits() {
+        // Past TABLE_BYTES the entries are computed where they are read.
+        for k in [1, 3, 16, 17] {
+            let (a, f, p): (Vec<f64>, Vec<f64>, Vec<f64>) = (
+                sines_terms(k).iter().map(|x| x.0).collect(),
+                sines_terms(k).iter().map(|x| x.1).collect(),
+                sines_terms(k).iter().map(|x| x.2).collect(),
+            );
+            let delta = |i: usize| TAU * f[i] * 5e-5;
+            let mut stored = Rotations::<Lanes<CHUNK>>::with_limit(k, delta, 21, usize::MAX);
+            let mut lazy = Rotations::<Lanes<CHUNK>>::with_limit(k, delta, 21, 0);
+            assert!(!stored.sc.is_empty() && lazy.sc.is_empty());
+            let term = |i: usize| (a[i], TAU * f[i] * 0.731 + p[i]);
+            let (mut x, mut y) = (vec![0.0; 21], vec![0.0; 21]);
+            stored.sum(term, |j, v| x[j] = v);
+            lazy.sum(term, |j, v| y[j] = v);
+            for j in 0..21 {
+                assert_eq!(x[j].to_bits(), y[j].to_bits(), "{k} terms, point {j}");
             }
         }
     }
