@@ -584,6 +584,49 @@ pub enum Level {
     Avx512,
 }
 
+impl Level {
+    /// The narrowest group of lanes compiled for this level; a narrower one runs at the
+    /// level below ([`Level::for_width`]), with the same bits. Two lanes are one SSE2
+    /// register and four one AVX2 register: the wider instruction sets measured no faster
+    /// on them (README, Performance, "Every width in one session": 2 lanes with AVX2 or
+    /// AVX-512 as fast as at baseline or slower, 4 lanes with AVX-512 slower than with
+    /// AVX2), and each width and level is a large function to compile.
+    pub const fn min_lanes(self) -> usize {
+        match self {
+            Level::Baseline => 1,
+            Level::Avx2 => 4,
+            Level::Avx512 => 8,
+        }
+    }
+
+    /// The widest group compiled for this level: four registers per value (SSE2's 2
+    /// lanes, AVX2's 4, AVX-512's 8 per register). Wider groups only spill (a 32-lane
+    /// baseline loop would hold each value in 16 registers; AVX2's 32 lanes measured as
+    /// its 16), and each one is a large function to compile.
+    pub const fn max_lanes(self) -> usize {
+        match self {
+            Level::Baseline => 8,
+            Level::Avx2 => 16,
+            Level::Avx512 => 32,
+        }
+    }
+
+    /// Whether groups of `width` lanes are compiled for this level.
+    pub const fn holds(self, width: usize) -> bool {
+        self.min_lanes() <= width && width <= self.max_lanes()
+    }
+
+    /// The level a group of `width` lanes runs at when `self` is asked: the highest level
+    /// at or below `self` that [holds](Level::holds) it (baseline if none does).
+    pub const fn for_width(self, width: usize) -> Level {
+        match self {
+            Level::Avx512 if Level::Avx512.holds(width) => Level::Avx512,
+            Level::Avx512 | Level::Avx2 if Level::Avx2.holds(width) => Level::Avx2,
+            _ => Level::Baseline,
+        }
+    }
+}
+
 thread_local! {
     static LEVEL: std::cell::Cell<Level> = const { std::cell::Cell::new(Level::Baseline) };
 }
@@ -611,6 +654,34 @@ pub fn level() -> Level {
 #[inline(always)]
 pub fn dispatch<Op: pulp::WithSimd>(op: Op) -> Op::Output {
     vectorize_at(level(), op)
+}
+
+/// [`dispatch`] of an `op` on groups of `T`: at [`Level::for_width`] of this thread's
+/// level, and compiled only for the levels that [hold](Level::holds) `T::WIDTH` (the
+/// results do not depend on the level).
+#[inline(always)]
+pub fn dispatch_lanes<T: Lane, Op: pulp::WithSimd>(op: Op) -> Op::Output {
+    #[cfg(target_arch = "x86_64")]
+    {
+        match level().for_width(T::WIDTH) {
+            Level::Avx512 => {
+                if const { Level::Avx512.holds(T::WIDTH) } {
+                    if let Some(simd) = pulp::x86::V4::try_new() {
+                        return pulp::Simd::vectorize(simd, op);
+                    }
+                }
+            }
+            Level::Avx2 => {
+                if const { Level::Avx2.holds(T::WIDTH) } {
+                    if let Some(simd) = pulp::x86::V3::try_new() {
+                        return pulp::Simd::vectorize(simd, op);
+                    }
+                }
+            }
+            Level::Baseline => {}
+        }
+    }
+    op.with_simd(pulp::Scalar::new())
 }
 
 /// `op` compiled for `level` (never above what the CPU supports: below it, the
@@ -777,6 +848,31 @@ mod tests {
             "sin_cos({x:e}) = ({s:e}, {c:e}), libm ({ls:e}, {lc:e}): {d} ulp"
         );
         *worst = (*worst).max(d);
+    }
+
+    #[test]
+    fn a_width_runs_at_the_highest_level_that_holds_it() {
+        // From the definition: the highest level at or below the one asked whose range
+        // holds the width, else the baseline; every level holds its own range's ends.
+        let levels = [Level::Baseline, Level::Avx2, Level::Avx512];
+        for asked in levels {
+            assert!(asked.holds(asked.min_lanes()) && asked.holds(asked.max_lanes()));
+            for width in [1, 2, 4, 8, 16, 32] {
+                let expected = levels
+                    .into_iter()
+                    .filter(|&l| l <= asked && l.holds(width))
+                    .max()
+                    .unwrap_or(Level::Baseline);
+                assert_eq!(
+                    asked.for_width(width),
+                    expected,
+                    "{width} lanes at {asked:?}"
+                );
+            }
+        }
+        // The widths the baseline runs (every width an arm may ask for up to 8) need no
+        // other level.
+        assert!((1..=8).all(|w| Level::Baseline.holds(w)));
     }
 
     #[test]

@@ -100,11 +100,16 @@ fn bench_closed_loop_lanes(c: &mut Criterion) {
     g.sample_size(10);
     g.throughput(Throughput::Elements(32));
     // One lane is the scalar simulator, never dispatched; wider than a level's
-    // `max_lanes` runs at that width (nothing new to measure).
+    // `max_lanes` runs at that width, narrower than its `min_lanes` at the level below
+    // (`Isa::for_width`: nothing new to measure).
     let runs: Vec<(usize, Isa)> = [Isa::Baseline, Isa::Avx2, Isa::Avx512]
         .into_iter()
         .flat_map(|isa| [1, 2, 4, 8, 16, 32].map(|lanes| (lanes, isa)))
-        .filter(|&(lanes, isa)| (lanes > 1 || isa == Isa::Baseline) && lanes <= isa.max_lanes())
+        .filter(|&(lanes, isa)| {
+            (lanes > 1 || isa == Isa::Baseline)
+                && lanes <= isa.max_lanes()
+                && isa.for_width(lanes) == isa
+        })
         .collect();
     bench_batches(&mut g, &runs, &plants, &law, &traj, &dists, &settings);
     g.finish();

@@ -61,7 +61,7 @@ impl Isa {
     }
 
     /// The same level for [`rled_synth::lanes::dispatch`].
-    pub fn level(self) -> rled_synth::lanes::Level {
+    pub const fn level(self) -> rled_synth::lanes::Level {
         match self {
             Isa::Baseline => rled_synth::lanes::Level::Baseline,
             Isa::Avx2 => rled_synth::lanes::Level::Avx2,
@@ -79,16 +79,18 @@ impl Isa {
         }
     }
 
-    /// The widest group compiled for this level: four registers per value (SSE2's 2
-    /// lanes, AVX2's 4, AVX-512's 8 per register). A wider request runs in groups of this
-    /// width, with the same bits. Wider groups only spill (a 32-lane baseline loop would
-    /// hold each value in 16 registers; AVX2's 32 lanes measured as its 16), and each one
-    /// is a large function to compile.
+    /// [`rled_synth::lanes::Level::max_lanes`].
     pub const fn max_lanes(self) -> usize {
-        match self {
-            Isa::Baseline => 8,
-            Isa::Avx2 => 16,
-            Isa::Avx512 => 32,
+        self.level().max_lanes()
+    }
+
+    /// The level a group of `width` lanes runs at when `self` is asked
+    /// ([`rled_synth::lanes::Level::for_width`]).
+    pub const fn for_width(self, width: usize) -> Isa {
+        match self.level().for_width(width) {
+            rled_synth::lanes::Level::Baseline => Isa::Baseline,
+            rled_synth::lanes::Level::Avx2 => Isa::Avx2,
+            rled_synth::lanes::Level::Avx512 => Isa::Avx512,
         }
     }
 }
@@ -223,8 +225,8 @@ fn vectorize_at<Op: pulp::WithSimd>(isa: Isa, op: Op) -> Op::Output {
     rled_synth::lanes::vectorize_at(isa.level(), op)
 }
 
-/// `group` compiled for `isa`, which the CPU supports and whose [`Isa::max_lanes`] holds
-/// the group's width: the levels that do not hold it are never compiled for it.
+/// `group` compiled for `isa`, which the CPU supports and which holds the group's width
+/// ([`Isa::for_width`]): the levels that do not hold it are never compiled for it.
 #[inline(always)]
 fn vectorize_group<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
     isa: Isa,
@@ -233,12 +235,14 @@ fn vectorize_group<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
     #[cfg(target_arch = "x86_64")]
     match isa {
         Isa::Avx512 => {
-            if let Some(simd) = pulp::x86::V4::try_new() {
-                return pulp::Simd::vectorize(simd, group);
+            if const { Isa::Avx512.level().holds(T::WIDTH) } {
+                if let Some(simd) = pulp::x86::V4::try_new() {
+                    return pulp::Simd::vectorize(simd, group);
+                }
             }
         }
         Isa::Avx2 => {
-            if const { T::WIDTH <= Isa::Avx2.max_lanes() } {
+            if const { Isa::Avx2.level().holds(T::WIDTH) } {
                 if let Some(simd) = pulp::x86::V3::try_new() {
                     return pulp::Simd::vectorize(simd, group);
                 }
@@ -246,7 +250,7 @@ fn vectorize_group<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
         }
         Isa::Baseline => {}
     }
-    if const { T::WIDTH <= Isa::Baseline.max_lanes() } {
+    if const { Isa::Baseline.level().holds(T::WIDTH) } {
         return pulp::WithSimd::with_simd(group, pulp::Scalar::new());
     }
     unreachable!("a group of {} lanes at {isa:?}", T::WIDTH)
@@ -293,6 +297,7 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
             end,
             lanes: std::marker::PhantomData,
         };
+        let isa = isa.for_width(T::WIDTH);
         // The arm's out-of-line lane code (the chains) dispatches itself at this level;
         // the loop around it is then compiled once (`Arm::LANE_LOOP_DISPATCH`).
         rled_synth::lanes::at_level(isa.level(), || {

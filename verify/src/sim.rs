@@ -1060,7 +1060,7 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Check<'_, A, T, N, P
         if T::WIDTH == 1 || !A::LANE_LOOP_DISPATCH {
             return self.storage_body();
         }
-        rled_synth::lanes::dispatch(Storage(self))
+        rled_synth::lanes::dispatch_lanes::<T, _>(Storage(self))
     }
 
     /// At a substep, under the disturbance `w`: `V2`, the law's exact `İ_d` (RAL's `â`
@@ -1070,7 +1070,7 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Check<'_, A, T, N, P
         if T::WIDTH == 1 || !A::LANE_LOOP_DISPATCH {
             return self.exact_body(w);
         }
-        rled_synth::lanes::dispatch(ExactAt(self, w))
+        rled_synth::lanes::dispatch_lanes::<T, _>(ExactAt(self, w))
     }
 
     #[inline(always)]
