@@ -26,8 +26,9 @@
 #![doc(alias = "rnea")]
 
 use crate::arm::{Arm, Matrix, Params, Regressor, Vector, solve_spd, solve_spd_lanes};
-use crate::dual::{Dual, Real};
+use crate::dual::Dual;
 use crate::error::SynthError;
+use crate::lanes::Real;
 use crate::lanes::{LVec, Lane};
 use crate::spatial::{
     Inertial, Pose, Twist, Wrench, ad, ad_t, body_regressor, inertia_times_of,
@@ -492,11 +493,11 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
     }
 
     /// On: the chain's forward dynamics on lanes below are lane arithmetic, 8 lanes of them
-    /// 2–4.7× the trajectories per second of one lane (README, "The chain on lanes").
+    /// 2–4.7× the trajectories per second of one lane (docs/performance.md, "The chain on lanes").
     const LANE_ARITHMETIC: bool = true;
 
     /// 8 lanes only: the most trajectories per second at every level, also for a last
-    /// group of 4 (16 spills; README, Performance), and every width is seven more batch
+    /// group of 4 (16 spills; docs/performance.md), and every width is seven more batch
     /// loops and 21 more forward dynamics to compile.
     const LANE_WIDTHS: (usize, usize) = (8, 8);
 

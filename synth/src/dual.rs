@@ -3,39 +3,13 @@
 //! A [`Dual`] `a + ε b` (with `ε² = 0`) carries a value and its derivative along one
 //! direction. Pushing `θ + ε θ̇`, `θ̇ + ε θ̈` through the same Newton–Euler recursion that
 //! computes `C`, `G` or `Φ` gives their time derivatives along the motion in the `ε` part,
-//! exact to rounding (no step size). [`Real`] is what the spatial algebra and the chain's
+//! exact to rounding (no step size). [`Real`] (in [`crate::lanes`]) is what the spatial algebra and the chain's
 //! recursions need of a scalar; `f64` and [`Dual`] implement it, and the `f64` code is the
 //! monomorphization of the generic code.
 
-use nalgebra::Scalar;
-use nalgebra::{ClosedAddAssign, ClosedMulAssign, ClosedSubAssign};
+use crate::lanes::Real;
 use num_traits::{One, Zero};
 use std::ops::{Add, AddAssign, Mul, MulAssign, Neg, Sub, SubAssign};
-
-/// A scalar the spatial algebra and the chain's recursions run on: `f64`, [`Dual`] for
-/// derivatives, or [`crate::lanes::Lanes`] for several samples at once. Constants enter
-/// through `From<f64>`.
-pub trait Real:
-    Scalar
-    + Copy
-    + Zero
-    + One
-    + ClosedAddAssign
-    + ClosedSubAssign
-    + ClosedMulAssign
-    + Neg<Output = Self>
-    + From<f64>
-{
-    /// `(sin x, cos x)`; for `f64` exactly [`crate::arm::sin_cos`].
-    fn sin_cos(self) -> (Self, Self);
-}
-
-impl Real for f64 {
-    #[inline(always)]
-    fn sin_cos(self) -> (f64, f64) {
-        crate::lanes::sin_cos(self)
-    }
-}
 
 /// The dual number `re + ε eps`, `ε² = 0`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -138,7 +112,7 @@ impl Real for Dual {
     /// `sin(a + ε b) = sin a + ε b cos a`, `cos(a + ε b) = cos a − ε b sin a`.
     #[inline(always)]
     fn sin_cos(self) -> (Dual, Dual) {
-        let (s, c) = crate::arm::sin_cos(self.re);
+        let (s, c) = crate::lanes::sin_cos(self.re);
         (Dual::new(s, self.eps * c), Dual::new(c, -self.eps * s))
     }
 }
@@ -154,7 +128,7 @@ mod tests {
         assert_eq!(p.re, 0.7 * -1.3 - 0.7 + 3.0);
         assert_eq!(p.eps, 0.7 * 0.5 + 2.0 * -1.3 - 2.0);
         let (s, c) = x.sin_cos();
-        assert_eq!((s.re, c.re), crate::arm::sin_cos(0.7));
+        assert_eq!((s.re, c.re), crate::lanes::sin_cos(0.7));
         assert!((s.eps - 2.0 * 0.7f64.cos()).abs() < 1e-15);
         assert!((c.eps + 2.0 * 0.7f64.sin()).abs() < 1e-15);
         assert_eq!(-x, Dual::new(-0.7, -2.0));

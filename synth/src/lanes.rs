@@ -12,10 +12,34 @@
 //! multiply-add, and nothing here calls a per-ISA math library. Control flow that differs
 //! between lanes (a diverged sample, a clamp) is written with masks ([`Lane::select`]).
 
-use crate::dual::Real;
-use nalgebra::SVector;
+use nalgebra::{ClosedAddAssign, ClosedMulAssign, ClosedSubAssign, SVector, Scalar};
 use num_traits::{One, Zero};
 use std::ops::{Add, AddAssign, BitAnd, BitOr, Div, Mul, MulAssign, Neg, Not, Sub, SubAssign};
+
+/// A scalar the spatial algebra and the chain's recursions run on: `f64`, [`Dual`] for
+/// derivatives ([`crate::dual::Dual`]), or [`Lanes`] for several samples at once. Constants enter
+/// through `From<f64>`.
+pub trait Real:
+    Scalar
+    + Copy
+    + Zero
+    + One
+    + ClosedAddAssign
+    + ClosedSubAssign
+    + ClosedMulAssign
+    + Neg<Output = Self>
+    + From<f64>
+{
+    /// `(sin x, cos x)`; for `f64` exactly [`sin_cos`].
+    fn sin_cos(self) -> (Self, Self);
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn sin_cos(self) -> (f64, f64) {
+        sin_cos(self)
+    }
+}
 
 /// A mask over the lanes of a [`Lane`] value: `bool` for `f64`.
 pub trait LaneMask:
@@ -588,7 +612,7 @@ impl Level {
     /// The narrowest group of lanes compiled for this level; a narrower one runs at the
     /// level below ([`Level::for_width`]), with the same bits. Two lanes are one SSE2
     /// register and four one AVX2 register: the wider instruction sets measured no faster
-    /// on them (README, Performance, "Every width in one session": 2 lanes with AVX2 or
+    /// on them (docs/performance.md, "Every width in one session": 2 lanes with AVX2 or
     /// AVX-512 as fast as at baseline or slower, 4 lanes with AVX-512 slower than with
     /// AVX2), and each width and level is a large function to compile.
     pub const fn min_lanes(self) -> usize {
@@ -623,6 +647,53 @@ impl Level {
             Level::Avx512 if Level::Avx512.holds(width) => Level::Avx512,
             Level::Avx512 | Level::Avx2 if Level::Avx2.holds(width) => Level::Avx2,
             _ => Level::Baseline,
+        }
+    }
+}
+
+impl Level {
+    /// The best the CPU supports.
+    pub fn detected() -> Level {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if pulp::x86::V4::try_new().is_some() {
+                return Level::Avx512;
+            }
+            if pulp::x86::V3::try_new().is_some() {
+                return Level::Avx2;
+            }
+        }
+        Level::Baseline
+    }
+
+    /// The level named by `RLED_SIMD` (`baseline`, `avx2`, `avx512`), if set and known.
+    pub fn from_env() -> Option<Level> {
+        match std::env::var("RLED_SIMD").ok()?.as_str() {
+            "baseline" => Some(Level::Baseline),
+            "avx2" => Some(Level::Avx2),
+            "avx512" => Some(Level::Avx512),
+            _ => None,
+        }
+    }
+
+    /// The level of this process: the best the CPU supports, capped by `RLED_SIMD` (read
+    /// once). Batches run at most at this level; [`level`] is the one a thread's
+    /// out-of-line lane code is dispatched at.
+    pub fn process() -> Level {
+        static PROCESS: std::sync::OnceLock<Level> = std::sync::OnceLock::new();
+        *PROCESS.get_or_init(|| {
+            let best = Level::detected();
+            Level::from_env().map_or(best, |cap| cap.min(best))
+        })
+    }
+
+    /// The lane width that runs the most trajectories per second at this level
+    /// (docs/performance.md: measured at every width).
+    pub fn lanes(self) -> usize {
+        match self {
+            Level::Baseline => 4,
+            Level::Avx2 => 16,
+            Level::Avx512 => 32,
         }
     }
 }

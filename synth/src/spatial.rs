@@ -9,7 +9,7 @@
 //! `f64`; inertial parameters (`π`) and model construction (`rpy`, the parallel-axis
 //! helpers) are `f64` only.
 
-use crate::dual::Real;
+use crate::lanes::Real;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// A twist or a spatial acceleration `(ω, v)`.
