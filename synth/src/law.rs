@@ -1,4 +1,4 @@
-//! The voltage laws RB, RBL (Theorem 1) and RAL (Theorem 2), as `shared/paper/NOTES.md`
+//! The voltage laws RB, RBL (Theorem 1) and RAL (Theorem 2), as `docs/equations.md`
 //! writes them out. With `k_e = (α1 + q1² + α1² q2²)/α1 − 2α1 q2²` and
 //! `k_y = 1/(4γ²) + q2²`:
 //!
@@ -22,7 +22,7 @@
 //! **RB** (Dawson et al. 1992) is, as the paper says, the RBL law with `γ = ∞`: the same
 //! law with the `1/(4γ²)` term of `k_y` removed (`k_y = q2²`).
 //!
-//! The bounding functions take `s = ‖ē‖ = ‖[eᵀ ėᵀ]‖` (NOTES.md correction 1):
+//! The bounding functions take `s = ‖ē‖ = ‖[eᵀ ėᵀ]‖` (docs/equations.md, correction 1):
 //! `ρΔf = ζ2 s² + ζ1 s + ζ0`, `ρId = ξ4 s³ + ξ3 s² + ξ2 s + ξ1 ‖η‖ + ξ0`.
 
 use crate::arm::{Arm, Params, Vector};
@@ -113,6 +113,28 @@ pub struct Gains {
 }
 
 impl Gains {
+    /// `ρΔf = ζ2 s² + ζ1 s + ζ0` at `s = ‖ē‖` (docs/equations.md: the bound on ‖Δf‖), for
+    /// one sample (`f64`) or several (lanes): the one home of the polynomial.
+    #[inline(always)]
+    pub fn rho_df<T: Lane>(&self, s: T) -> T {
+        let z = &self.zeta;
+        (s * z[2] + z[1]) * s + z[0]
+    }
+
+    /// `dρΔf/dt = (2 ζ2 s + ζ1) ṡ` along a motion with `ṡ = d‖ē‖/dt`.
+    #[inline(always)]
+    pub fn rho_df_rate<T: Lane>(&self, s: T, s_rate: T) -> T {
+        let z = &self.zeta;
+        (s * (2.0 * z[2]) + z[1]) * s_rate
+    }
+
+    /// `ρId = ξ4 s³ + ξ3 s² + ξ2 s + ξ1 ‖η‖ + ξ0` at `s = ‖ē‖` (the bound on ‖İ_d‖).
+    #[inline(always)]
+    pub fn rho_id<T: Lane>(&self, s: T, eta_norm: T) -> T {
+        let x = &self.xi;
+        ((s * x[4] + x[3]) * s + x[2]) * s + eta_norm * x[1] + x[0]
+    }
+
     /// Check every gain; `p` is the number of model parameters. Fields are named
     /// `gains.<field>` in errors.
     pub fn validate(&self, p: usize) -> Result<(), SynthError> {
@@ -373,20 +395,6 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
         }
     }
 
-    /// `ρΔf = ζ2 s² + ζ1 s + ζ0` at `s = ‖ē‖`.
-    #[inline]
-    pub fn rho_df(&self, s: f64) -> f64 {
-        let z = &self.gains.zeta;
-        (z[2] * s + z[1]) * s + z[0]
-    }
-
-    /// `ρId = ξ4 s³ + ξ3 s² + ξ2 s + ξ1 ‖η‖ + ξ0` at `s = ‖ē‖`.
-    #[inline]
-    pub fn rho_id(&self, s: f64, eta_norm: f64) -> f64 {
-        let x = &self.gains.xi;
-        ((x[4] * s + x[3]) * s + x[2]) * s + x[1] * eta_norm + x[0]
-    }
-
     /// Evaluate the law at time `t` on a measurement, the reference at `t` and the
     /// controller state: [`VoltageLaw::step_lanes`] with one lane.
     #[inline]
@@ -481,7 +489,7 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
             }
         };
         // ρId needs ‖η‖, which needs I_d, which needs all of u1: the order below matters.
-        let rho_df = (s * g.zeta[2] + g.zeta[1]) * s + g.zeta[0];
+        let rho_df = g.rho_df(s);
         let den1 = y_norm * rho_df + decay1;
         let f1 = rho_df * rho_df / den1;
         let m = &self.motors;
@@ -494,8 +502,7 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
             eta[j] = current[j] - i_d[j];
             l_eta[j] = eta[j] * m.inductance[j];
         }
-        let x = &g.xi;
-        let rho_id = ((s * x[4] + x[3]) * s + x[2]) * s + eta.norm_na() * x[1] + x[0];
+        let rho_id = g.rho_id(s, eta.norm_na());
         let den2 = l_eta.norm_na() * rho_id + decay2;
         let f2 = rho_id * rho_id / den2;
         let mut v = LVec::<T, N>::zeros();
@@ -527,12 +534,23 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
         out: &LaneLawOutput<T, N, P>,
         ts: f64,
     ) -> LVec<T, P> {
+        self.advance_estimate(a_hat, &out.a_hat_rate, ts)
+    }
+
+    /// RAL's update of the estimate over one period: `clamp(â + ts·rate)` to the box (the
+    /// one home of the discrete projection; RB and RBL keep `â`).
+    #[inline(always)]
+    fn advance_estimate<T: Lane>(
+        &self,
+        a_hat: &LVec<T, P>,
+        rate: &LVec<T, P>,
+        ts: f64,
+    ) -> LVec<T, P> {
         match self.kind {
             ControllerKind::Ral => {
                 let mut a = *a_hat;
                 for i in 0..P {
-                    a[i] = (a_hat[i] + out.a_hat_rate[i] * ts)
-                        .clamp(self.param_min[i], self.param_max[i]);
+                    a[i] = (a_hat[i] + rate[i] * ts).clamp(self.param_min[i], self.param_max[i]);
                 }
                 a
             }
@@ -542,18 +560,16 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
 
     /// Advance the controller state by one sample period `ts` after a step: RAL's Euler
     /// step of (43) followed by clamping to the box, which is the projection operator of
-    /// (42) at a sample rate (NOTES.md correction 4). RB and RBL have no state to advance.
+    /// (42) at a sample rate (docs/equations.md, correction 4). RB and RBL have no state to advance.
     #[inline]
     pub fn advance(&self, state: &LawState<P>, out: &LawOutput<N, P>, ts: f64) -> LawState<P> {
-        match self.kind {
-            ControllerKind::Ral => {
-                let mut a = state.a_hat + out.a_hat_rate * ts;
-                for i in 0..P {
-                    a[i] = a[i].clamp(self.param_min[i], self.param_max[i]);
-                }
-                LawState { a_hat: a }
-            }
-            _ => *state,
+        let a = self.advance_estimate(
+            &LVec(state.a_hat.data.0[0]),
+            &LVec(out.a_hat_rate.data.0[0]),
+            ts,
+        );
+        LawState {
+            a_hat: Params::<P>::from_column_slice(&a.0),
         }
     }
 
@@ -638,8 +654,8 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     impl<A: Arm<N, P>, const N: usize, const P: usize> VoltageLaw<A, N, P> {
-        /// The storage function as it was written before lanes, with nalgebra's
-        /// operations: the reference the lane formulation must reproduce bit for bit.
+        /// The storage function in nalgebra's operations: an independent formulation the
+        /// lane code must reproduce bit for bit.
         fn reference_storage(
             &self,
             q: &Vector<N>,
@@ -665,8 +681,8 @@ mod tests {
             v2
         }
 
-        /// The law as it was written before lanes, with nalgebra's vector operations: the
-        /// reference the lane formulation must reproduce bit for bit.
+        /// The law in nalgebra's vector operations: an independent formulation the lane
+        /// code must reproduce bit for bit.
         fn reference_step(
             &self,
             t: f64,
@@ -708,14 +724,14 @@ mod tests {
                 }
             };
             // ρId needs ‖η‖, which needs I_d, which needs all of u1: the order below matters.
-            let rho_df = self.rho_df(s);
+            let rho_df = self.gains.rho_df(s);
             let den1 = y_norm * rho_df + g.eps1 * libm::exp(-g.beta1 * t);
             u1 -= y * (rho_df * rho_df / den1);
 
             let m = &self.motors;
             let i_d = (torque + u1).component_div(&m.torque_constant);
             let eta = meas.current - i_d;
-            let rho_id = self.rho_id(s, eta.norm());
+            let rho_id = self.gains.rho_id(s, eta.norm());
             let l_eta = m.inductance.component_mul(&eta);
             let den2 = l_eta.norm() * rho_id + g.eps2 * libm::exp(-g.beta2 * t);
             let u2 = m.resistance.component_mul(&eta) + m.back_emf.component_mul(&ed)

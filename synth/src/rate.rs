@@ -23,7 +23,7 @@
 //! ```
 //!
 //! `Φ̇` is [`Arm::regressor_rate`] with `φ̇ = θd⁽³⁾ − α1 ë (− α2 ẏ)` and `ψ̇ = θ̈d − α1 ė`.
-//! `Proj` is the continuous-time projection of (42) as NOTES.md correction 4 reads it:
+//! `Proj` is the continuous-time projection of (42) as docs/equations.md (correction 4) reads it:
 //! component `i` is `−σᵢ(Φᵀy)ᵢ` except 0 when `âᵢ ≥ a_i,max` and it is positive, or
 //! `âᵢ ≤ a_i,min` and it is negative. Where `‖y‖ = 0` or `s = 0` the norms are not
 //! differentiable; there the one-sided terms `yᵀẏ/‖y‖` and `ṡ` are taken as 0 (a set of
@@ -48,21 +48,20 @@ pub struct DesiredCurrentRate<const N: usize, const P: usize> {
     pub a_hat_rate: Params<P>,
 }
 
-/// The continuous-time projection operator of (42) (NOTES.md correction 4).
+/// The continuous-time projection operator of (42) (docs/equations.md, correction 4).
 pub fn project<const P: usize>(
     a_hat: &Params<P>,
     direction: &Params<P>,
     a_min: &Params<P>,
     a_max: &Params<P>,
 ) -> Params<P> {
-    Params::<P>::from_fn(|i, _| {
-        let d = direction[i];
-        if (a_hat[i] >= a_max[i] && d > 0.0) || (a_hat[i] <= a_min[i] && d < 0.0) {
-            0.0
-        } else {
-            d
-        }
-    })
+    let d = project_lanes::<f64, P>(
+        &LVec(a_hat.data.0[0]),
+        &LVec(direction.data.0[0]),
+        a_min,
+        a_max,
+    );
+    Params::<P>::from_column_slice(&d.0)
 }
 
 /// [`desired_current_rate`] for `T::WIDTH` samples at once.
@@ -141,9 +140,8 @@ pub fn desired_current_rate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P
     // ρΔf and its rate (ρΔf is the law's: the same `s`, the same polynomial).
     let s = (e.norm_squared_na() + ed.norm_squared_na()).sqrt();
     let s_rate = T::select(s.gt(zero), (e.dot_na(ed) + ed.dot_na(&edd)) / s, zero);
-    let z = &g.zeta;
     let rho = out.rho_df;
-    let rho_rate = (s * (2.0 * z[2]) + z[1]) * s_rate;
+    let rho_rate = g.rho_df_rate(s, s_rate);
 
     // The robust term R = y g and its rate.
     let y_norm = y.norm_na();
@@ -212,7 +210,8 @@ pub fn desired_current_rate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P
     }
 }
 
-/// [`project`] for `T::WIDTH` estimates at once.
+/// [`project`] for `T::WIDTH` estimates at once (the one home of the continuous-time
+/// projection: zero the components that would leave the box `[a_min, a_max]`).
 #[inline(always)]
 pub fn project_lanes<T: Lane, const P: usize>(
     a_hat: &LVec<T, P>,
@@ -231,14 +230,13 @@ pub fn project_lanes<T: Lane, const P: usize>(
     out
 }
 
-/// The nalgebra formulation the lanes replaced, kept for the tests as the bit-for-bit
-/// reference.
+/// The rate in nalgebra's operations, for the tests: an independent formulation the
+/// lane code must reproduce bit for bit.
 #[cfg(test)]
 pub(crate) mod reference {
     use super::*;
 
-    /// The rate as it was written before lanes, with nalgebra's vector operations: the
-    /// reference the lane formulation must reproduce bit for bit.
+    /// `İ_d` in nalgebra's vector operations.
     pub(crate) fn desired_current_rate<A: Arm<N, P>, const N: usize, const P: usize>(
         law: &VoltageLaw<A, N, P>,
         t: f64,
@@ -261,9 +259,8 @@ pub(crate) mod reference {
         } else {
             0.0
         };
-        let z = &g.zeta;
-        let rho = law.rho_df(s);
-        let rho_rate = (2.0 * z[2] * s + z[1]) * s_rate;
+        let rho = g.rho_df(s);
+        let rho_rate = g.rho_df_rate(s, s_rate);
 
         // The robust term R = y g and its rate.
         let eps = g.eps1 * libm::exp(-g.beta1 * t);
