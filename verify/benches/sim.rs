@@ -1,12 +1,13 @@
-//! Simulator benchmarks (DESIGN.md targets, two-link arm): the plant derivative (≤ 40 ns),
+//! Simulator benchmarks (the targets of docs/performance.md, two-link arm): the plant derivative (≤ 40 ns),
 //! a 10 s closed loop at ts = 1 ms with 10 RK4 substeps (≤ 12 ms), and the same loop for
 //! 32 samples batched in SIMD lanes at each width and dispatch level (issue 16 targets:
 //! ≤ 3.0 ms per trajectory with AVX2, ≤ 2.5 ms with AVX-512).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use rled_synth::lanes::Level;
 use rled_synth::{ControllerKind, TwoLinkHorizontal, Vector, VoltageLaw, paper};
 use rled_verify::disturbance::Sinusoid;
-use rled_verify::lanes::{Exec, Isa, simulate_batch};
+use rled_verify::lanes::{Exec, simulate_batch};
 use rled_verify::{Plant, PlantState, RunOptions, SimSettings, simulate};
 use std::hint::black_box;
 
@@ -101,12 +102,12 @@ fn bench_closed_loop_lanes(c: &mut Criterion) {
     g.throughput(Throughput::Elements(32));
     // One lane is the scalar simulator, never dispatched; wider than a level's
     // `max_lanes` runs at that width, narrower than its `min_lanes` at the level below
-    // (`Isa::for_width`: nothing new to measure).
-    let runs: Vec<(usize, Isa)> = [Isa::Baseline, Isa::Avx2, Isa::Avx512]
+    // (`Level::for_width`: nothing new to measure).
+    let runs: Vec<(usize, Level)> = [Level::Baseline, Level::Avx2, Level::Avx512]
         .into_iter()
         .flat_map(|isa| [1, 2, 4, 8, 16, 32].map(|lanes| (lanes, isa)))
         .filter(|&(lanes, isa)| {
-            (lanes > 1 || isa == Isa::Baseline)
+            (lanes > 1 || isa == Level::Baseline)
                 && lanes <= isa.max_lanes()
                 && isa.for_width(lanes) == isa
         })
@@ -119,14 +120,14 @@ fn bench_closed_loop_lanes(c: &mut Criterion) {
 /// batch through [`simulate_batch`].
 fn bench_batches<A: rled_synth::Arm<N, P>, const N: usize, const P: usize>(
     g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
-    runs: &[(usize, Isa)],
+    runs: &[(usize, Level)],
     plants: &[Plant<A, N, P>],
     law: &VoltageLaw<A, N, P>,
     traj: &dyn rled_synth::Trajectory<N>,
     dists: &[&dyn rled_verify::Disturbance<N>],
     settings: &SimSettings,
 ) {
-    for &(lanes, isa) in runs.iter().filter(|&&(_, l)| l <= Isa::detected()) {
+    for &(lanes, isa) in runs.iter().filter(|&&(_, l)| l <= Level::detected()) {
         let exec = Exec { lanes, isa };
         g.bench_function(format!("{lanes} lanes, {isa:?}"), |b| {
             b.iter(|| {
@@ -241,10 +242,10 @@ fn bench_closed_loop_6_lanes(c: &mut Criterion) {
     g.throughput(Throughput::Elements(8));
     // Chains run 8 lanes (`SerialChain::LANE_WIDTHS`).
     let runs = [
-        (1, Isa::Baseline),
-        (8, Isa::Baseline),
-        (8, Isa::Avx2),
-        (8, Isa::Avx512),
+        (1, Level::Baseline),
+        (8, Level::Baseline),
+        (8, Level::Avx2),
+        (8, Level::Avx512),
     ];
     bench_batches(&mut g, &runs, &plants, &law, &traj, &dists, &settings);
     g.finish();

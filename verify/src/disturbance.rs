@@ -3,7 +3,9 @@
 
 use rled_synth::Vector;
 use rled_synth::error::{SynthError, finite, length, non_negative};
-use rled_synth::lanes::{Lane, LaneMask, Lanes, SIN_COS_REDUCED_MAX, sin_cos, sin_cos_reduced};
+use rled_synth::lanes::{
+    Lane, LaneMask, Lanes, Level, SIN_COS_REDUCED_MAX, sin_cos, sin_cos_reduced, vectorize_at,
+};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
@@ -584,10 +586,10 @@ impl Signal {
 
     /// [`Signal::value`] at every time of `t` (into `out`, the same length): bit for bit
     /// the pointwise values, computed [`CHUNK`] times at once for sines and chirps (whose
-    /// `sin` is the lane routine), under the SIMD level of [`crate::lanes::dispatch`].
+    /// `sin` is the lane routine), under the process's SIMD level ([`Level::process`]).
     pub fn values(&self, t: &[f64], out: &mut [f64]) {
         assert_eq!(t.len(), out.len(), "one value per time");
-        crate::lanes::dispatch(Values { s: self, t, out })
+        vectorize_at(Level::process(), Values { s: self, t, out })
     }
 
     /// [`Signal::value`] in lanes (each lane the scalar operations, in their order).
@@ -767,7 +769,7 @@ impl<const N: usize> Disturbance<N> for PerJoint<N> {
     }
 }
 
-/// [`Signal::values`]' arguments, for [`crate::lanes::dispatch`].
+/// [`Signal::values`]' arguments, for [`vectorize_at`].
 struct Values<'a> {
     s: &'a Signal,
     t: &'a [f64],
@@ -827,15 +829,18 @@ impl<const N: usize> GridPlan<N> for PerJointPlan<'_, N> {
         }
         // The grid is a Monte-Carlo sample's largest scalar work (16-term noise, chirps):
         // compiled for the SIMD level of the batches.
-        crate::lanes::dispatch(Grid {
-            plan: self,
-            t0,
-            out,
-        })
+        vectorize_at(
+            Level::process(),
+            Grid {
+                plan: self,
+                t0,
+                out,
+            },
+        )
     }
 }
 
-/// [`PerJointPlan::grid`]'s arguments, for [`crate::lanes::dispatch`].
+/// [`PerJointPlan::grid`]'s arguments, for [`vectorize_at`].
 struct Grid<'a, 'b, const N: usize> {
     plan: &'a mut PerJointPlan<'b, N>,
     t0: f64,

@@ -2,10 +2,10 @@
 //! width) and which instruction set that pass is compiled for (chosen at run time).
 //!
 //! [`Exec::detect`] (the default) is the best level the CPU supports at the width that runs
-//! the most trajectories per second there ([`Isa::lanes`]): 32 lanes with AVX-512 (four
+//! the most trajectories per second there ([`Level::lanes`]): 32 lanes with AVX-512 (four
 //! `zmm` registers per value, so that four independent dependency chains hide the
 //! latency), 16 with AVX2 (four `ymm`), 4 otherwise, within the widths the arm allows
-//! ([`Arm::LANE_WIDTHS`]: 8 for chains) and the level's [`Isa::max_lanes`] (four
+//! ([`Arm::LANE_WIDTHS`]: 8 for chains) and the level's [`Level::max_lanes`] (four
 //! registers per value: 8 at the baseline, 16 with AVX2). A batch runs in groups of that
 //! width, its last group at the narrowest allowed width that holds the rest. The results
 //! never depend on either choice: lane arithmetic is per-lane IEEE arithmetic without
@@ -21,96 +21,8 @@
 use crate::disturbance::Disturbance;
 use crate::settings::SimSettings;
 use crate::sim::{Plant, RunOptions, RunSummary, Trace, simulate_lanes};
-use rled_synth::lanes::{Lane, Lanes};
+use rled_synth::lanes::{Lane, Lanes, Level};
 use rled_synth::{Arm, Trajectory, VoltageLaw};
-
-/// The instruction set a batch is dispatched to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Isa {
-    /// What the build targets (x86-64: SSE2).
-    Baseline,
-    /// AVX2 and FMA (x86-64-v3).
-    Avx2,
-    /// AVX-512 (x86-64-v4).
-    Avx512,
-}
-
-impl Isa {
-    /// The best the CPU supports.
-    pub fn detected() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if pulp::x86::V4::try_new().is_some() {
-                return Isa::Avx512;
-            }
-            if pulp::x86::V3::try_new().is_some() {
-                return Isa::Avx2;
-            }
-        }
-        Isa::Baseline
-    }
-
-    /// The level named by `RLED_SIMD` (`baseline`, `avx2`, `avx512`), if set and known.
-    pub fn from_env() -> Option<Isa> {
-        match std::env::var("RLED_SIMD").ok()?.as_str() {
-            "baseline" => Some(Isa::Baseline),
-            "avx2" => Some(Isa::Avx2),
-            "avx512" => Some(Isa::Avx512),
-            _ => None,
-        }
-    }
-
-    /// The same level for [`rled_synth::lanes::dispatch`].
-    pub const fn level(self) -> rled_synth::lanes::Level {
-        match self {
-            Isa::Baseline => rled_synth::lanes::Level::Baseline,
-            Isa::Avx2 => rled_synth::lanes::Level::Avx2,
-            Isa::Avx512 => rled_synth::lanes::Level::Avx512,
-        }
-    }
-
-    /// The lane width that runs the most trajectories per second at this level
-    /// (README, Performance: measured at every width).
-    pub fn lanes(self) -> usize {
-        match self {
-            Isa::Baseline => 4,
-            Isa::Avx2 => 16,
-            Isa::Avx512 => 32,
-        }
-    }
-
-    /// [`rled_synth::lanes::Level::max_lanes`].
-    pub const fn max_lanes(self) -> usize {
-        self.level().max_lanes()
-    }
-
-    /// The level a group of `width` lanes runs at when `self` is asked
-    /// ([`rled_synth::lanes::Level::for_width`]).
-    pub const fn for_width(self, width: usize) -> Isa {
-        match self.level().for_width(width) {
-            rled_synth::lanes::Level::Baseline => Isa::Baseline,
-            rled_synth::lanes::Level::Avx2 => Isa::Avx2,
-            rled_synth::lanes::Level::Avx512 => Isa::Avx512,
-        }
-    }
-}
-
-/// The level of this process: the best the CPU supports, capped by `RLED_SIMD` (read
-/// once).
-pub fn level() -> Isa {
-    static LEVEL: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
-    *LEVEL.get_or_init(|| {
-        let best = Isa::detected();
-        Isa::from_env().map_or(best, |cap| cap.min(best))
-    })
-}
-
-/// `op` compiled for [`level`]: for code outside a batch that is worth SIMD registers
-/// (the disturbances' grids). Its results must not depend on the level, like a batch's.
-#[inline(always)]
-pub(crate) fn dispatch<Op: pulp::WithSimd>(op: Op) -> Op::Output {
-    vectorize_at(level(), op)
-}
 
 /// How batches of runs execute. The results do not depend on it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -118,23 +30,22 @@ pub struct Exec {
     /// The most samples per pass: one of [`WIDTHS`].
     pub lanes: usize,
     /// Dispatch level (never above what the CPU supports).
-    pub isa: Isa,
+    pub isa: Level,
 }
 
 /// The lane widths there are.
 pub const WIDTHS: [usize; 6] = [1, 2, 4, 8, 16, 32];
 
 impl Exec {
-    /// The default: [`Exec::widest`] (README, Performance: trajectories per second at
+    /// The default: [`Exec::widest`] (docs/performance.md: trajectories per second at
     /// every width and level).
     pub fn detect() -> Exec {
         Exec::widest()
     }
 
-    /// [`Isa::lanes`] at the best level the CPU supports, capped by `RLED_SIMD`.
+    /// [`Level::lanes`] at the best level the CPU supports, capped by `RLED_SIMD`.
     pub fn widest() -> Exec {
-        let best = Isa::detected();
-        let isa = Isa::from_env().map_or(best, |cap| cap.min(best));
+        let isa = Level::process();
         Exec {
             lanes: isa.lanes(),
             isa,
@@ -145,7 +56,7 @@ impl Exec {
     pub fn scalar() -> Exec {
         Exec {
             lanes: 1,
-            isa: Isa::Baseline,
+            isa: Level::Baseline,
         }
     }
 
@@ -219,38 +130,32 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
     }
 }
 
-/// `op` compiled for `isa` (never above what the CPU supports: below it, the baseline).
-#[inline(always)]
-fn vectorize_at<Op: pulp::WithSimd>(isa: Isa, op: Op) -> Op::Output {
-    rled_synth::lanes::vectorize_at(isa.level(), op)
-}
-
 /// `group` compiled for `isa`, which the CPU supports and which holds the group's width
-/// ([`Isa::for_width`]): the levels that do not hold it are never compiled for it.
+/// ([`Level::for_width`]): the levels that do not hold it are never compiled for it.
 #[inline(always)]
 fn vectorize_group<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
-    isa: Isa,
+    isa: Level,
     group: Group<'_, A, T, N, P>,
 ) -> Runs {
     #[cfg(target_arch = "x86_64")]
     match isa {
-        Isa::Avx512 => {
-            if const { Isa::Avx512.level().holds(T::WIDTH) } {
+        Level::Avx512 => {
+            if const { Level::Avx512.holds(T::WIDTH) } {
                 if let Some(simd) = pulp::x86::V4::try_new() {
                     return pulp::Simd::vectorize(simd, group);
                 }
             }
         }
-        Isa::Avx2 => {
-            if const { Isa::Avx2.level().holds(T::WIDTH) } {
+        Level::Avx2 => {
+            if const { Level::Avx2.holds(T::WIDTH) } {
                 if let Some(simd) = pulp::x86::V3::try_new() {
                     return pulp::Simd::vectorize(simd, group);
                 }
             }
         }
-        Isa::Baseline => {}
+        Level::Baseline => {}
     }
-    if const { Isa::Baseline.level().holds(T::WIDTH) } {
+    if const { Level::Baseline.holds(T::WIDTH) } {
         return pulp::WithSimd::with_simd(group, pulp::Scalar::new());
     }
     unreachable!("a group of {} lanes at {isa:?}", T::WIDTH)
@@ -286,7 +191,7 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
         opts,
     };
     fn at<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
-        isa: Isa,
+        isa: Level,
         batch: Batch<'_, A, N, P>,
         start: usize,
         end: usize,
@@ -300,7 +205,7 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
         let isa = isa.for_width(T::WIDTH);
         // The arm's out-of-line lane code (the chains) dispatches itself at this level;
         // the loop around it is then compiled once (`Arm::LANE_LOOP_DISPATCH`).
-        rled_synth::lanes::at_level(isa.level(), || {
+        rled_synth::lanes::at_level(isa, || {
             if const { A::LANE_LOOP_DISPATCH } {
                 vectorize_group(isa, group)
             } else {
@@ -309,7 +214,7 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
         })
     }
     // The level the CPU has (`Exec` may ask for more), and its widest compiled group.
-    let isa = exec.isa.min(Isa::detected());
+    let isa = exec.isa.min(Level::detected());
     let lanes = exec.lanes.min(isa.max_lanes());
     let n = plants.len();
     let mut out = Vec::with_capacity(n);

@@ -15,20 +15,20 @@ pub mod sim;
 pub mod stats;
 pub mod system;
 pub mod tune;
+pub mod verdict;
 pub mod worst;
 
 pub use disturbance::{Disturbance, DisturbanceSpec, Signal};
 pub use families::{Distribution, Family};
-pub use lanes::{Exec, Isa};
+pub use lanes::Exec;
 pub use lti::{Lti, LtiRun, hinf_norm, window_optimum};
-pub use mc::{
-    Probe, Progress, RowsKept, Silent, VerifySettings, finish, finish_with, run_samples,
-    run_samples_with,
-};
-pub use report::{Report, SCHEMA_VERSION, Status};
+pub use mc::{Progress, RowsKept, Silent, VerifySettings, run_samples, run_samples_with};
+pub use report::{Probe, Report, SCHEMA_VERSION, Status};
+pub use rled_synth::lanes::Level;
 pub use settings::{DivergenceSettings, MeasurementSettings, SimSettings, VelocityMeasurement};
 pub use sim::{
     Dissipation, L2Figures, Outcome, Plant, PlantState, RunOptions, RunSummary, SteadyState, Trace,
     open_loop, simulate,
 };
 pub use system::{ArmSystem, Eval, EvalInput, FirstOrder, TestSystem};
+pub use verdict::{finish, finish_with};

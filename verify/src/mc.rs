@@ -1,20 +1,19 @@
-//! Monte-Carlo and worst-case verification of `‖z‖_T ≤ γ‖w‖_T + ε0` (`[verify]` settings,
-//! the sample phase, and the deterministic finishing phase that `rled verify` and
-//! `rled merge` share).
+//! Monte-Carlo verification of `‖z‖_T ≤ γ‖w‖_T + ε0`: the `[verify]` settings, the sample
+//! phase and the validation of candidates. The deterministic finishing phase that
+//! `rled verify` and `rled merge` share is [`crate::verdict`].
 //!
 //! A run is split in two so that it can be sharded:
 //! 1. [`run_samples`]: the Monte-Carlo rows of a set of sample indices (any slice of
 //!    `0..N`, in parallel); a shard report holds only these.
-//! 2. [`finish`]: from all rows, the statistics, the worst-case search (started from the
+//! 2. [`crate::verdict::finish`]: from all rows, the statistics, the worst-case search (started from the
 //!    worst samples), the validation of counter-examples, the sampling-rate sensitivity
 //!    and the verdicts. It depends only on the rows, the settings and the seed, never on
 //!    the thread count, so a merged report is byte-identical to a single run's.
 
-use crate::disturbance::DisturbanceSpec;
 use crate::families::{Distribution, Family, draw};
 use crate::lanes::Exec;
 use crate::report::*;
-use crate::stats::{clopper_pearson_upper, quantile, samples_for_rate};
+use crate::stats::samples_for_rate;
 use crate::system::{Eval, EvalInput, TestSystem};
 use rayon::prelude::*;
 use rled_synth::ControllerKind;
@@ -427,19 +426,6 @@ pub fn run_samples_with(
         .collect()
 }
 
-/// A fixed disturbance to test besides the samples: the scenario's own.
-#[derive(Debug, Clone)]
-pub struct Probe {
-    /// Where it comes from.
-    pub source: String,
-    /// The disturbance.
-    pub disturbance: DisturbanceSpec,
-    /// The payload, kg.
-    pub payload: f64,
-    /// Simulated time, s.
-    pub horizon: f64,
-}
-
 /// Evaluate a candidate at `ts` and, if it violates, re-simulate with twice the
 /// substeps: a counter-example only if it still violates by more than the difference.
 pub fn validate_candidate(sys: &dyn TestSystem, p: &Probe, ts: f64, substeps: usize) -> Candidate {
@@ -551,7 +537,7 @@ fn candidate_of(
     }
 }
 
-fn sample_probe(vs: &VerifySettings, channels: usize, index: u64) -> Probe {
+pub(crate) fn sample_probe(vs: &VerifySettings, channels: usize, index: u64) -> Probe {
     let s = draw(&vs.distribution, vs.seed, index, channels);
     Probe {
         source: format!("monte-carlo sample {index}"),
@@ -559,347 +545,6 @@ fn sample_probe(vs: &VerifySettings, channels: usize, index: u64) -> Probe {
         payload: s.payload,
         horizon: vs.distribution.run_horizon(),
     }
-}
-
-/// Indices of the `k` rows with the largest key (ties: lower index first).
-fn worst_by(rows: &[Row], k: usize, key: impl Fn(&Row) -> f64) -> Vec<usize> {
-    let mut idx: Vec<usize> = (0..rows.len()).collect();
-    idx.sort_by(|&a, &b| {
-        key(&rows[b])
-            .total_cmp(&key(&rows[a]))
-            .then(rows[a].index.cmp(&rows[b].index))
-    });
-    idx.truncate(k);
-    idx
-}
-
-fn row_severity(r: &Row) -> f64 {
-    // Diverged runs first, then by gamma_eff: it exceeds γ exactly on the violations, and
-    // unlike eps0_required (0 on every run below γ) it still orders the rest.
-    if r.outcome == crate::sim::Outcome::Diverged {
-        f64::MAX
-    } else {
-        r.gamma_eff
-    }
-}
-
-fn summarise(rows: &[Row], vs: &VerifySettings, has_gamma: bool) -> McSummary {
-    let n = rows.len() as u64;
-    let k = rows.iter().filter(|r| r.violation == Some(true)).count() as u64;
-    let ge: Vec<f64> = rows.iter().map(|r| r.gamma_eff).collect();
-    let ratios: Vec<f64> = rows.iter().filter_map(|r| r.ratio).collect();
-    let joints = rows.first().map_or(0, |r| r.peak_voltage.len());
-    McSummary {
-        samples: n,
-        violations: has_gamma.then_some(k),
-        diverged: rows
-            .iter()
-            .filter(|r| r.outcome == crate::sim::Outcome::Diverged)
-            .count() as u64,
-        beta: vs.beta,
-        violation_rate_upper: has_gamma.then(|| clopper_pearson_upper(k, n, vs.beta)),
-        gamma_eff: Quantiles {
-            mean: if n > 0 {
-                ge.iter().sum::<f64>() / n as f64
-            } else {
-                0.0
-            },
-            p50: quantile(&ge, 0.5).unwrap_or(0.0),
-            p90: quantile(&ge, 0.9).unwrap_or(0.0),
-            p99: quantile(&ge, 0.99).unwrap_or(0.0),
-            max: ge.iter().cloned().fold(0.0, f64::max),
-        },
-        ratio_max: ratios.iter().cloned().fold(0.0, f64::max),
-        peak_voltage_max: (0..joints)
-            .map(|j| rows.iter().map(|r| r.peak_voltage[j]).fold(0.0, f64::max))
-            .collect(),
-    }
-}
-
-fn summarise_dissipation(rows: &[Row]) -> Option<DissipationSummary> {
-    let with: Vec<(&Row, &RowDissipation)> = rows
-        .iter()
-        .filter_map(|r| r.dissipation.as_ref().map(|d| (r, d)))
-        .collect();
-    if with.is_empty() {
-        return None;
-    }
-    let n = with.len() as f64;
-    let cum_fail = |d: &RowDissipation| d.worst_cumulative_excess.is_none_or(|x| x > 0.0);
-    let runs_integrated_fail = with.iter().filter(|(_, d)| cum_fail(d)).count() as u64;
-    let worst = with
-        .iter()
-        .max_by(|a, b| {
-            let ka = a.1.worst_cumulative_excess.unwrap_or(f64::MAX);
-            let kb = b.1.worst_cumulative_excess.unwrap_or(f64::MAX);
-            ka.total_cmp(&kb).then(b.0.index.cmp(&a.0.index))
-        })
-        .unwrap();
-    let viol: Vec<&(&Row, &RowDissipation)> = with
-        .iter()
-        .filter(|(r, _)| r.violation == Some(true))
-        .collect();
-    let df_any = with
-        .iter()
-        .filter(|(_, d)| d.df_violated_fraction > 0.0)
-        .count() as u64;
-    let id_any = with
-        .iter()
-        .filter(|(_, d)| d.id_violated_fraction > 0.0)
-        .count() as u64;
-    let mean_df = with
-        .iter()
-        .map(|(_, d)| d.df_violated_fraction)
-        .sum::<f64>()
-        / n;
-    let mean_id = with
-        .iter()
-        .map(|(_, d)| d.id_violated_fraction)
-        .sum::<f64>()
-        / n;
-    let mean_periods = with
-        .iter()
-        .map(|(_, d)| d.violating_period_fraction)
-        .sum::<f64>()
-        / n;
-    let mut diagnosis = Vec::new();
-    if id_any > 0 {
-        diagnosis.push(format!(
-            "premise (21) ‖İ_d‖ ≤ ρId fails in {id_any} of {} runs (on {:.1}% of the grid on average): the bounding function does not bound İ_d, so (30) is not implied by the proof",
-            with.len(),
-            100.0 * mean_id
-        ));
-    }
-    if df_any > 0 {
-        diagnosis.push(format!(
-            "premise (3) ‖Δf‖ ≤ ρΔf fails in {df_any} of {} runs (on {:.1}% of the grid on average)",
-            with.len(),
-            100.0 * mean_df
-        ));
-    }
-    if id_any == 0 && df_any == 0 && runs_integrated_fail > 0 {
-        diagnosis.push("the premises hold but (30) fails: the sampling (zero-order hold) breaks the continuous-time argument".into());
-    }
-    if runs_integrated_fail == 0 {
-        diagnosis.push("the integrated dissipation inequality (30) holds on every run".into());
-    }
-    Some(DissipationSummary {
-        runs: with.len() as u64,
-        runs_integrated_violated: runs_integrated_fail,
-        runs_integrated_violated_among_spec_violations: viol
-            .iter()
-            .filter(|(_, d)| cum_fail(d))
-            .count() as u64,
-        spec_violations: viol.len() as u64,
-        mean_violating_period_fraction: mean_periods,
-        worst_cumulative_excess: worst.1.worst_cumulative_excess,
-        worst_cumulative_t: worst.1.worst_cumulative_t,
-        worst_sample: worst.0.index,
-        runs_premise3_violated: df_any,
-        runs_premise21_violated: id_any,
-        mean_premise3_violated_fraction: mean_df,
-        mean_premise21_violated_fraction: mean_id,
-        diagnosis,
-    })
-}
-
-/// Finish a run from all Monte-Carlo rows (`rows[d]` for design `d`, indices `0..N` in
-/// order): statistics, search, validation, sensitivity and verdicts.
-pub fn finish(
-    designs: &[&dyn TestSystem],
-    vs: &VerifySettings,
-    nominal: &Probe,
-    rows: Vec<Vec<Row>>,
-    progress: &dyn Progress,
-) -> Vec<DesignReport> {
-    finish_with(designs, vs, nominal, rows, progress, &Exec::detect())
-}
-
-/// [`finish`] with the batches of the search, validation and sensitivity given (the
-/// report does not depend on them).
-pub fn finish_with(
-    designs: &[&dyn TestSystem],
-    vs: &VerifySettings,
-    nominal: &Probe,
-    rows: Vec<Vec<Row>>,
-    progress: &dyn Progress,
-    exec: &Exec,
-) -> Vec<DesignReport> {
-    // The search's exact run count: it starts from the scenario's w and the worst rows.
-    let total: u64 = designs
-        .iter()
-        .zip(&rows)
-        .filter(|(d, _)| vs.search.enabled && d.gamma().is_some())
-        .map(|(d, r)| crate::worst::planned_runs(*d, vs, 1 + vs.search.starts.min(r.len())))
-        .sum();
-    progress.phase("worst-case search", total);
-    designs
-        .par_iter()
-        .zip(rows.into_par_iter())
-        .map(|(sys, rows)| finish_design(*sys, vs, nominal, rows, progress, exec))
-        .collect()
-}
-
-fn finish_design(
-    sys: &dyn TestSystem,
-    vs: &VerifySettings,
-    nominal: &Probe,
-    mut rows: Vec<Row>,
-    progress: &dyn Progress,
-    exec: &Exec,
-) -> DesignReport {
-    let gamma = sys.gamma();
-    let (ts, substeps) = sys.sampling();
-    let ch = sys.channels();
-    let mc = summarise(&rows, vs, gamma.is_some());
-    let dissipation = summarise_dissipation(&rows);
-    let worst = worst_by(
-        &rows,
-        vs.search.starts.max(vs.sensitivity.probes),
-        row_severity,
-    );
-    let worst_probes: Vec<Probe> = worst
-        .iter()
-        .map(|&i| sample_probe(vs, ch, rows[i].index))
-        .collect();
-
-    // The worst-case search (γ designs only).
-    let search = gamma.filter(|_| vs.search.enabled).map(|_| {
-        let starts: Vec<Probe> = std::iter::once(nominal.clone())
-            .chain(worst_probes.iter().take(vs.search.starts).cloned())
-            .collect();
-        crate::worst::search_in(sys, vs, &starts, progress, exec)
-    });
-
-    // Candidates: the scenario's disturbance, the worst Monte-Carlo violations, the
-    // search's best per level.
-    let mut candidates = Vec::new();
-    if gamma.is_some() {
-        let mut probes = vec![nominal.clone()];
-        let viol: Vec<usize> = worst_by(&rows, vs.validate, row_severity)
-            .into_iter()
-            .filter(|&i| rows[i].violation == Some(true))
-            .collect();
-        probes.extend(viol.iter().map(|&i| sample_probe(vs, ch, rows[i].index)));
-        if let Some(s) = &search {
-            probes.extend(
-                s.levels
-                    .iter()
-                    .map(|l| l.best_probe(vs.distribution.run_horizon())),
-            );
-        }
-        candidates = validate_candidates(sys, &probes, ts, substeps, exec);
-    }
-    let witness = candidates
-        .iter()
-        .filter(|c| c.counter_example)
-        // Prefer a completed run with the largest validated margin (the clearest witness);
-        // a diverged one only when no completed run violates.
-        .max_by(|a, b| {
-            let ka = a.fine_margin.unwrap_or(-1.0);
-            let kb = b.fine_margin.unwrap_or(-1.0);
-            ka.total_cmp(&kb)
-        })
-        .cloned();
-
-    // The best lower bound on the gain: the largest γ_eff seen, re-simulated with twice
-    // the substeps (the smaller of the two is reported).
-    let mut best: (f64, Probe) = (nominal_gamma_eff(&candidates, nominal), nominal.clone());
-    if let Some(&i) = worst_by(&rows, 1, |r| r.gamma_eff).first() {
-        if rows[i].gamma_eff > best.0 {
-            best = (rows[i].gamma_eff, sample_probe(vs, ch, rows[i].index));
-        }
-    }
-    if let Some(s) = &search {
-        for l in &s.levels {
-            if l.best_gamma_eff > best.0 {
-                best = (
-                    l.best_gamma_eff,
-                    l.best_probe(vs.distribution.run_horizon()),
-                );
-            }
-        }
-    }
-    let fine = sys.evaluate(
-        &best.1.disturbance,
-        best.1.payload,
-        ts,
-        2 * substeps,
-        best.1.horizon,
-        false,
-    );
-    let lower_bound = GainBound {
-        gamma_eff: best.0.min(fine.gamma_eff),
-        source: best.1.source.clone(),
-        payload: best.1.payload,
-    };
-
-    let sensitivity = gamma.map(|_| {
-        let mut probes = vec![nominal.clone()];
-        if let Some(s) = &search {
-            probes.extend(
-                s.levels
-                    .iter()
-                    .map(|l| l.best_probe(vs.distribution.run_horizon())),
-            );
-        }
-        probes.extend(worst_probes.iter().take(vs.sensitivity.probes).cloned());
-        crate::worst::sensitivity_in(sys, vs, &probes, exec)
-    });
-
-    let verdict = match gamma {
-        None => Verdict {
-            status: Status::ComparisonOnly,
-            samples: mc.samples,
-            violations: None,
-            violation_rate_upper: None,
-            beta: vs.beta,
-            search_evaluations: 0,
-            gain_lower_bound: lower_bound.gamma_eff,
-            witness: None,
-        },
-        Some(_) => Verdict {
-            status: if witness.is_some() {
-                Status::Falsified
-            } else {
-                Status::NotFalsified
-            },
-            samples: mc.samples,
-            violations: mc.violations,
-            violation_rate_upper: mc.violation_rate_upper,
-            beta: vs.beta,
-            search_evaluations: search.as_ref().map_or(0, |s| s.evaluations),
-            gain_lower_bound: lower_bound.gamma_eff,
-            witness: witness.clone(),
-        },
-    };
-
-    if vs.rows == RowsKept::Worst {
-        let mut keep = worst_by(&rows, vs.worst_rows, |r| r.gamma_eff);
-        keep.sort();
-        rows = keep.into_iter().map(|i| rows[i].clone()).collect();
-    }
-    DesignReport {
-        controller: sys.controller(),
-        gamma,
-        eps0: sys.eps0(),
-        ts,
-        substeps,
-        rows,
-        monte_carlo: Some(mc),
-        dissipation,
-        search,
-        candidates,
-        gain_lower_bound: Some(lower_bound),
-        sensitivity,
-        verdict: Some(verdict),
-    }
-}
-
-fn nominal_gamma_eff(c: &[Candidate], nominal: &Probe) -> f64 {
-    c.iter()
-        .find(|c| c.source == nominal.source)
-        .map_or(0.0, |c| c.gamma_eff)
 }
 
 /// Check that the families list would not make the distribution empty (used by the CLI

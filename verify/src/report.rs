@@ -276,8 +276,8 @@ pub struct LevelReport {
 
 impl LevelReport {
     /// The best candidate as a probe.
-    pub fn best_probe(&self, horizon: f64) -> crate::mc::Probe {
-        crate::mc::Probe {
+    pub fn best_probe(&self, horizon: f64) -> Probe {
+        Probe {
             source: format!("search, energy {:.4e}", self.energy),
             disturbance: self.best_disturbance.clone(),
             payload: self.best_payload,
@@ -370,4 +370,17 @@ pub struct Verdict {
     pub gain_lower_bound: f64,
     /// The validated counter-example.
     pub witness: Option<Candidate>,
+}
+
+/// A fixed disturbance to test besides the samples: the scenario's own.
+#[derive(Debug, Clone)]
+pub struct Probe {
+    /// Where it comes from.
+    pub source: String,
+    /// The disturbance.
+    pub disturbance: DisturbanceSpec,
+    /// The payload, kg.
+    pub payload: f64,
+    /// Simulated time, s.
+    pub horizon: f64,
 }

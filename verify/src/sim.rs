@@ -1,4 +1,4 @@
-//! The sampled-data closed loop (DESIGN.md, "Semantics").
+//! The sampled-data closed loop (docs/method.md, "The sampled-data loop").
 //!
 //! * The controller runs at `t_k = k·ts` on the measurement at `t_k`; its voltage is held
 //!   until `t_{k+1}` (zero-order hold).
@@ -86,7 +86,7 @@ pub enum Outcome {
     Diverged,
 }
 
-/// The L2 figures of a run (DESIGN.md).
+/// The L2 figures of a run (docs/method.md, "L2 accounting").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct L2Figures {
     /// `‖z‖_T` at the end of the run.
@@ -154,7 +154,7 @@ pub struct Dissipation {
     pub id_worst_excess: f64,
 }
 
-/// One run's results: what `simulate --json` prints (DESIGN.md contract).
+/// One run's results: what `simulate --json` prints (docs/reference.md, "JSON outputs and files").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSummary {
     /// `rb`, `rbl` or `ral`.

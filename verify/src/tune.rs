@@ -31,10 +31,12 @@
 use crate::cmaes::Cmaes;
 use crate::families::{draw, rng_for};
 use crate::lanes::Exec;
-use crate::mc::{Probe, Progress, VerifySettings, finish, run_samples};
+use crate::mc::{Progress, VerifySettings, run_samples};
+use crate::report::Probe;
 use crate::report::{DesignReport, Status};
 use crate::sim::Outcome;
 use crate::system::{Eval, EvalInput, TestSystem};
+use crate::verdict::finish;
 use rayon::prelude::*;
 use rled_synth::error::SynthError;
 use serde::{Deserialize, Serialize};

@@ -5,7 +5,8 @@ use crate::cmaes::Cmaes;
 use crate::disturbance::{DisturbanceSpec, Signal};
 use crate::families::{project, rng_for};
 use crate::lanes::Exec;
-use crate::mc::{Probe, Progress, VerifySettings, validate_candidates};
+use crate::mc::{Progress, VerifySettings, validate_candidates};
+use crate::report::Probe;
 use crate::report::{LevelReport, SearchReport, SensitivityReport, SensitivityRow};
 use crate::system::{Eval, EvalInput, TestSystem};
 use rayon::prelude::*;
@@ -205,10 +206,10 @@ pub struct Refine {
     pub max_blocks: usize,
 }
 
-/// The default population rule (README, Calibrating the falsifier).
+/// The default population rule (docs/method.md, "Calibrating the falsifier").
 pub const LAMBDA: Lambda = Lambda::Settings;
 
-/// The default refiner (README, Calibrating the falsifier).
+/// The default refiner (docs/method.md, "Calibrating the falsifier").
 pub const REFINE: Option<Refine> = Some(Refine {
     stages: 3,
     ascent: crate::refine::Ascent {
@@ -269,8 +270,8 @@ fn stage_plan(
     (lambda, s.evaluations_per_stage.div_ceil(lambda))
 }
 
-/// Whether the search's CMA-ES uses the active covariance update (README, Calibrating
-/// the falsifier: measured on the calibration suite and the arm).
+/// Whether the search's CMA-ES uses the active covariance update (docs/method.md,
+/// "Calibrating the falsifier": measured on the calibration suite and the arm).
 pub const ACTIVE_CMA: bool = false;
 
 /// [`search`] with every option given.
@@ -585,7 +586,7 @@ fn level(
     }
     if let Some((r, g, planned)) = refine_plan(sys, s, &opts) {
         // Gradient ascent from the best point on the finest grid, the gradient over `g`
-        // segments per channel (README, Calibrating the falsifier).
+        // segments per channel (docs/method.md, "Calibrating the falsifier").
         let x0 = regrid(&best.x, ch, best.segs, finest);
         let f0 = best.f;
         let mut eval_pts = |xs: &[Vec<f64>]| -> Vec<f64> {

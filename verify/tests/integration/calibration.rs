@@ -2,7 +2,7 @@
 //! 64-segment finite-window optimum (`window_optimum`: top singular value of the lifted
 //! input–output matrix, same window as the search: w on [0, 10) s, z on [0, 12] s), the
 //! fraction of it the default search reaches, and a claimed γ = 0.9 × optimum that the
-//! search must falsify with a validated witness. README's calibration table is the output
+//! search must falsify with a validated witness. The calibration table of docs/method.md is the output
 //! of `cargo test --release -p rled-verify --test integration calibration:: -- --nocapture`.
 
 use nalgebra::DMatrix;
@@ -275,7 +275,7 @@ fn gamma_eff_objective_climbs_at_least_as_far_as_the_signed_margin() {
 /// A measurement (ignored by default): the default search with the plain and the active
 /// CMA-ES covariance update on every system of the suite (γ = 0.9 × optimum, starts as
 /// `rled verify` picks them from 100 Monte-Carlo samples), with and without the adjoint's
-/// power iteration. README (Calibrating the falsifier) states the numbers.
+/// power iteration. docs/method.md ("Calibrating the falsifier") states the numbers.
 /// `cargo test --release -p rled-verify --test integration calibration:: -- --ignored --nocapture`
 #[test]
 #[ignore]
@@ -341,7 +341,7 @@ fn verify_starts(s: &dyn TestSystem, vs: &VerifySettings) -> Vec<Probe> {
 /// A measurement (ignored by default): on every system of the suite without its adjoint
 /// (γ = 0.9 × optimum, the starts `rled verify` picks from 100 samples), the fraction of
 /// the 64-segment optimum and the runs of each search variant: CMA-ES alone, with the
-/// refiner, with populations sized to the dimension. README (Calibrating the falsifier)
+/// refiner, with populations sized to the dimension. docs/method.md ("Calibrating the falsifier")
 /// states the numbers.
 /// `cargo test --release -p rled-verify --test integration calibration::search_variants -- --ignored --nocapture`
 #[test]

@@ -2,9 +2,10 @@
 //! lane position, every dispatch level this CPU has, and samples that end differently
 //! (completed, diverged at different times, non-finite voltage) in one register.
 
+use rled_synth::lanes::Level;
 use rled_synth::{ControllerKind, Gains, Trajectory, TwoLinkHorizontal, VoltageLaw, paper};
 use rled_verify::families::{Distribution, draw};
-use rled_verify::lanes::{Exec, Isa, WIDTHS, simulate_batch};
+use rled_verify::lanes::{Exec, WIDTHS, simulate_batch};
 use rled_verify::{
     Disturbance, MeasurementSettings, Outcome, Plant, RunOptions, SimSettings, VelocityMeasurement,
     simulate,
@@ -24,10 +25,10 @@ fn law(kind: ControllerKind, gains: Gains) -> VoltageLaw<Arm, 2, 5> {
 }
 
 /// Every level this CPU can dispatch to.
-fn levels() -> Vec<Isa> {
-    [Isa::Baseline, Isa::Avx2, Isa::Avx512]
+fn levels() -> Vec<Level> {
+    [Level::Baseline, Level::Avx2, Level::Avx512]
         .into_iter()
-        .filter(|&l| l <= Isa::detected())
+        .filter(|&l| l <= Level::detected())
         .collect()
 }
 

@@ -4,9 +4,10 @@
 //! batches it runs through `TestSystem::evaluate_batch`.
 
 use nalgebra::DMatrix;
+use rled_synth::lanes::Level;
 use rled_synth::{ControllerKind, TwoLinkHorizontal, VoltageLaw, paper};
 use rled_verify::disturbance::DisturbanceSpec;
-use rled_verify::lanes::{Exec, Isa, WIDTHS};
+use rled_verify::lanes::{Exec, WIDTHS};
 use rled_verify::{
     ArmSystem, Lti, Plant, Probe, Progress, SimSettings, TestSystem, VerifySettings, finish_with,
     run_samples,
@@ -200,8 +201,8 @@ fn search_and_sensitivity_do_not_depend_on_lanes() {
     };
     let one = report(&Exec::scalar());
     assert!(one.contains("\"levels\""), "the search ran");
-    for isa in [Isa::Baseline, Isa::Avx2, Isa::Avx512] {
-        if isa > Isa::detected() {
+    for isa in [Level::Baseline, Level::Avx2, Level::Avx512] {
+        if isa > Level::detected() {
             continue;
         }
         for lanes in WIDTHS {
