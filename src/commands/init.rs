@@ -1,9 +1,21 @@
 //! `rled init [--out FILE] [--force]`.
 
-use crate::cli::InitArgs;
 use crate::init::default_scenario_toml;
 use crate::output::write_atomic;
+use clap::Args;
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// `rled init`.
+#[derive(Debug, Args)]
+pub struct InitArgs {
+    /// Write to this file instead of standard output.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Overwrite FILE if it exists.
+    #[arg(long)]
+    pub force: bool,
+}
 
 /// Print or write the default scenario.
 pub fn run(args: &InitArgs) -> anyhow::Result<ExitCode> {

@@ -1,12 +1,58 @@
 //! `rled simulate`: one closed-loop run of the scenario.
 
+use super::ControllerArg;
 use crate::app::run_scenario;
-use crate::cli::SimulateArgs;
 use crate::output::{json_bytes, write_all_atomic};
 use crate::scenario::Scenario;
+use clap::Args;
 use rled_synth::ControllerKind;
 use rled_verify::{DisturbanceSpec, RunOptions, RunSummary};
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// `rled simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Scenario file (TOML); default: the built-in paper scenario.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Controller (overrides controller.kind).
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
+    /// Attenuation level γ (overrides gains.gamma; RB ignores it).
+    #[arg(long, value_name = "G", allow_hyphen_values = true)]
+    pub gamma: Option<f64>,
+    /// Sampling period, s (overrides simulation.ts).
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    pub ts: Option<f64>,
+    /// RK4 steps per sampling period (overrides simulation.substeps).
+    #[arg(long, value_name = "N")]
+    pub substeps: Option<usize>,
+    /// Simulated time, s (overrides simulation.horizon).
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    pub horizon: Option<f64>,
+    /// Payload carried by the plant, kg (overrides arm.payload).
+    #[arg(long, value_name = "KG", allow_hyphen_values = true)]
+    pub payload: Option<f64>,
+    /// Run with w = 0 (overrides [disturbance]).
+    #[arg(long)]
+    pub no_disturbance: bool,
+    /// Use ζ, ξ and λmax from a `rled bounds` output (overrides controller.bounds).
+    #[arg(long, value_name = "FILE")]
+    pub bounds: Option<PathBuf>,
+    /// Also check the proof's dissipation inequality (30) along the run (RBL, RAL).
+    #[arg(long)]
+    pub dissipation: bool,
+    /// Write trace.csv and summary.json into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the summary as JSON on standard output.
+    #[arg(long)]
+    pub json: bool,
+    /// Run even if the resource estimate exceeds the documented limits (README, "Limits").
+    #[arg(long)]
+    pub force_large: bool,
+}
 
 /// Apply the command-line overrides to a scenario.
 pub fn apply_overrides(s: &mut Scenario, a: &SimulateArgs) {

@@ -22,7 +22,7 @@ pub struct TuneArgs {
     pub config: Option<PathBuf>,
     /// Controllers to tune, comma-separated: rbl, ral (default: those of verify.controllers).
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
-    pub controllers: Option<Vec<crate::cli::ControllerArg>>,
+    pub controllers: Option<Vec<super::ControllerArg>>,
     /// γ values, comma-separated (default: verify.gammas).
     #[arg(
         long,

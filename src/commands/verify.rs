@@ -32,15 +32,15 @@ pub struct VerifyArgs {
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
     /// Controllers, comma-separated (overrides verify.controllers).
-    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = crate::cli::parse_controller)]
-    pub controllers: Option<Vec<crate::cli::ControllerArg>>,
+    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = super::parse_controller)]
+    pub controllers: Option<Vec<super::ControllerArg>>,
     /// γ values, comma-separated (overrides verify.gammas).
     #[arg(
         long,
         value_name = "LIST",
         value_delimiter = ',',
         allow_hyphen_values = true,
-        value_parser = crate::cli::parse_list_number
+        value_parser = super::parse_list_number
     )]
     pub gammas: Option<Vec<f64>>,
     /// Sampling period, s (overrides simulation.ts).
