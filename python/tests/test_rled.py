@@ -17,36 +17,8 @@ import rled
 ROOT = Path(__file__).resolve().parents[2]
 BIN = os.environ.get("RLED_BIN", str(ROOT / "target" / "release" / "rled"))
 
-# A small verify job (the settings of tests/verify.rs's SMALL): seconds, not minutes.
-SMALL = """
-[simulation]
-horizon = 3.0
-
-[verify]
-controllers = ["rbl"]
-gammas = [0.15]
-samples = 6
-worst_rows = 3
-
-[verify.distribution]
-horizon = 2.5
-tail = 0.5
-energy_max = 2.0
-
-[verify.search]
-energy_levels = [1.0]
-segments = [4, 8]
-evaluations_per_stage = 10
-population = 5
-starts = 1
-
-[verify.sensitivity]
-ts = [0.001]
-ts_min = 0.0005
-ts_max = 0.002
-bisection_steps = 1
-probes = 1
-"""
+# The small scenario the Rust tests share (tests/data/small.toml): seconds, not minutes.
+SMALL = (ROOT / "tests" / "data" / "small.toml").read_text()
 
 
 def cli(*args, check=True):

@@ -2,25 +2,11 @@
 //! 6-joint URDF chains and their DH tables) through `simulate`, `bounds`, `verify` and
 //! `report`; malformed URDF and DH tables are bad input.
 
+use super::common::{rled, tmpdir};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn rled(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rled"))
-        .args(args)
-        .output()
-        .expect("the rled binary runs")
-}
 
 fn examples() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("examples")
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-arms-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// An example scenario with short runs appended (a 2.5 s horizon at 1 ms, tiny verify

@@ -1,21 +1,20 @@
 //! End-to-end tests of `rled bounds` (the binary), and of `apply_bounds_file`.
 
+use super::common::{rled_with, tmpdir};
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn rled(args: &[&str], threads: Option<usize>) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rled"));
-    c.args(args);
-    if let Some(n) = threads {
-        c.env("RAYON_NUM_THREADS", n.to_string());
+    let n = threads.map(|n| n.to_string());
+    match &n {
+        Some(n) => rled_with(args, &[("RAYON_NUM_THREADS", n)]),
+        None => rled_with(args, &[]),
     }
-    c.output().expect("run rled")
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rled-bounds-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    static DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    DIR.get_or_init(|| tmpdir("bounds")).join(name)
 }
 
 fn json(out: &Output) -> serde_json::Value {

@@ -1,34 +1,9 @@
-//! End-to-end tests of the `rled` binary: the command-line contract of DESIGN.md, the
+//! End-to-end tests of the `rled` binary: the command-line contract of docs/reference.md, the
 //! default scenario, output files, determinism, and one test per kind of bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn rled(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rled"))
-        .args(args)
-        .output()
-        .expect("the rled binary runs")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn repo(path: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
-}
+use super::common::{repo, rled, stderr, stdout, tmpdir};
+use std::path::PathBuf;
+use std::process::Command;
 
 /// `examples/paper.toml` is the built-in scenario written out: byte for byte what
 /// `rled init` prints, and it parses back to the built-in default.
@@ -58,7 +33,7 @@ fn json(args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("not JSON ({e}): {}", stdout(&o)))
 }
 
-/// `simulate --json` prints the fields DESIGN.md lists, under those names, for every
+/// `simulate --json` prints the fields docs/reference.md lists, under those names, for every
 /// controller and the paper's γ values, at 1 ms and at another ts.
 #[test]
 fn simulate_json_contract() {

@@ -3,20 +3,14 @@
 //! and after), never a panic. The class-2 refusals would run for hours if they were not
 //! refused before the work; that they return at all is the evidence (nothing is timed).
 
+use super::common::{repo, tmpdir};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn repo(path: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
-}
-
 /// A fresh working directory for one case.
 fn workdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-hard-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    tmpdir(&format!("hardening-{name}"))
 }
 
 fn listing(dir: &Path) -> BTreeSet<PathBuf> {

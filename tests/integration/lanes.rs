@@ -3,21 +3,18 @@
 //! the Monte-Carlo samples, and the search's generations, the validation and the
 //! sensitivity re-runs, which `--lanes` batches too.
 
+use super::common::{rled_with, small_with, tmpdir};
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn rled(args: &[&str], simd: Option<&str>) -> Output {
     rled_env(args, simd, &[])
 }
 
 fn rled_env(args: &[&str], simd: Option<&str>, env: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rled"));
-    c.args(args);
-    if let Some(s) = simd {
-        c.env("RLED_SIMD", s);
-    }
-    c.envs(env.iter().copied());
-    c.output().expect("the rled binary runs")
+    let mut all: Vec<(&str, &str)> = simd.map(|s| ("RLED_SIMD", s)).into_iter().collect();
+    all.extend_from_slice(env);
+    rled_with(args, &all)
 }
 
 /// glibc chooses its `exp`, `log`, `sin` and `cos` by CPU at load time, and its FMA
@@ -27,20 +24,11 @@ fn rled_env(args: &[&str], simd: Option<&str>, env: &[(&str, &str)]) -> Output {
 /// `libm` crate.
 const GLIBC_WITHOUT_FMA: (&str, &str) = ("GLIBC_TUNABLES", "glibc.cpu.hwcaps=-AVX2,-FMA");
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-lanes-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// Small budgets: 3 s runs, 13 samples (not a multiple of a width), every row kept; a
-/// search of two refinements with generations of 6 (a full and a partial batch at 4 and 8
-/// lanes), sensitivity with 5 re-runs per ts.
-const SMALL: &str = r#"
-[simulation]
-horizon = 3.0
-
+/// [`super::common::SMALL`] for three designs, 13 samples (not a multiple of a width),
+/// every row kept, the default disturbance energy; a search of two refinements with
+/// generations of 6 (a full and a partial batch at 4 and 8 lanes), sensitivity with 5
+/// re-runs per ts.
+const LANES: &str = r#"
 [verify]
 controllers = ["rb", "rbl", "ral"]
 gammas = [0.3]
@@ -49,22 +37,13 @@ rows = "all"
 dissipation = false
 
 [verify.distribution]
-horizon = 2.5
-tail = 0.5
+energy_max = 20.0
 
 [verify.search]
-energy_levels = [1.0]
-segments = [4, 8]
 evaluations_per_stage = 6
 population = 6
-starts = 1
 
 [verify.sensitivity]
-ts = [0.001]
-ts_min = 0.0005
-ts_max = 0.002
-bisection_steps = 1
-probes = 1
 samples = 5
 "#;
 
@@ -72,7 +51,7 @@ samples = 5
 fn reports_do_not_depend_on_lanes_or_dispatch() {
     let d = tmpdir("widths");
     let cfg = d.join("small.toml");
-    std::fs::write(&cfg, SMALL).unwrap();
+    std::fs::write(&cfg, small_with(&[LANES])).unwrap();
     let run = |name: &str, lanes: Option<&str>, simd: Option<&str>, env: &[(&str, &str)]| {
         let out = d.join(format!("{name}.json"));
         let mut args = vec![
@@ -176,16 +155,13 @@ fn chain_reports_do_not_depend_on_lanes_or_dispatch() {
         &cfg,
         format!(
             "{head}{}",
-            SMALL
-                .replace("horizon = 3.0", "horizon = 0.5\nts = 0.001")
-                .replace(
-                    r#"controllers = ["rb", "rbl", "ral"]"#,
-                    r#"controllers = ["rbl"]"#
-                )
-                .replace("samples = 13", "samples = 9")
-                .replace("horizon = 2.5", "horizon = 0.4")
-                .replace("tail = 0.5", "tail = 0.1")
-                .replace("samples = 5", "samples = 3")
+            small_with(&[
+                LANES,
+                "[simulation]\nhorizon = 0.5\nts = 0.001\n\
+                 [verify]\ncontrollers = [\"rbl\"]\nsamples = 9\n\
+                 [verify.distribution]\nhorizon = 0.4\ntail = 0.1\n\
+                 [verify.sensitivity]\nsamples = 3\n",
+            ])
         ),
     )
     .unwrap();

@@ -1,4 +1,5 @@
-//! The module graph's rules (and, last, the build's: one feature set). For the CLI: a
+//! The module graph's rules (and, last, the build's: one feature set). In every crate the
+//! modules form no import cycle (tests aside). For the CLI: a
 //! command module (`src/commands/<name>.rs`) imports the library (`app`, `pages`,
 //! `tuning`, `verify_output`, `constants`, …) and the shared helpers of
 //! `commands/mod.rs`, never another command module. The Python front end (`python/`)
@@ -191,6 +192,116 @@ fn the_library_modules_form_no_cycle() {
             c.join(" → ")
         );
     }
+}
+
+/// `text` without its `#[cfg(test)] mod … { … }` blocks (rustfmt closes such a module
+/// with a `}` alone at the start of a line): a test may import any module of its crate.
+fn without_test_modules(text: &str) -> String {
+    let mut out = String::new();
+    let mut lines = text.lines().peekable();
+    while let Some(l) = lines.next() {
+        let opens_test_module = l.trim() == "#[cfg(test)]"
+            && lines.peek().is_some_and(|n| {
+                let n = n.trim_start();
+                (n.starts_with("mod ") || n.starts_with("pub mod ")) && n.ends_with('{')
+            });
+        if opens_test_module {
+            for inner in lines.by_ref() {
+                if inner == "}" {
+                    break;
+                }
+            }
+            continue;
+        }
+        out.push_str(l);
+        out.push('\n');
+    }
+    out
+}
+
+/// The top-level modules of the crate whose sources are in `src` (a file `m.rs`, or a
+/// folder `m/` with its files, is module `m`), with the text of their non-test code.
+fn crate_modules(src: &Path) -> Vec<(String, String)> {
+    fn read_all(p: &Path, out: &mut String) {
+        if p.is_dir() {
+            let mut entries: Vec<_> = std::fs::read_dir(p)
+                .expect("dir")
+                .map(|e| e.expect("entry").path())
+                .collect();
+            entries.sort();
+            for e in entries {
+                read_all(&e, out);
+            }
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push_str(&without_test_modules(
+                &std::fs::read_to_string(p).expect("read"),
+            ));
+        }
+    }
+    let mut mods = std::collections::BTreeMap::<String, String>::new();
+    for e in std::fs::read_dir(src).expect("src") {
+        let p = e.expect("entry").path();
+        let name = p.file_stem().unwrap().to_string_lossy().into_owned();
+        if p.is_dir() || p.extension().is_some_and(|x| x == "rs") {
+            read_all(&p, mods.entry(name).or_default());
+        }
+    }
+    mods.into_iter().collect()
+}
+
+/// Inside every crate of the workspace the modules import each other without a cycle
+/// (tests excepted): whatever two modules share lives in a third one below both. The
+/// crate roots (`lib.rs`, `main.rs`) only declare and re-export.
+#[test]
+fn no_crate_has_an_import_cycle() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut checked = 0;
+    for krate in [
+        "src",
+        "synth/src",
+        "bounds/src",
+        "verify/src",
+        "reports/src",
+        "blas/src",
+    ] {
+        let mods: Vec<(String, String)> = crate_modules(&root.join(krate))
+            .into_iter()
+            .filter(|(n, _)| n != "lib" && n != "main")
+            .collect();
+        let names: Vec<String> = mods.iter().map(|m| m.0.clone()).collect();
+        assert!(
+            names.len() >= 2,
+            "{krate}: expected modules, found {names:?}"
+        );
+        let graph: Vec<(String, Vec<String>)> = mods
+            .iter()
+            .map(|(n, t)| {
+                let deps = crate_references(t, &names)
+                    .into_iter()
+                    .filter(|d| d != n)
+                    .collect();
+                (n.clone(), deps)
+            })
+            .collect();
+        if let Some(c) = find_cycle(&graph) {
+            panic!(
+                "{krate}: modules import each other in a cycle: {}",
+                c.join(" → ")
+            );
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, 6);
+}
+
+#[test]
+fn test_modules_are_left_out_of_the_graph() {
+    let text = "use crate::a;\n#[cfg(test)]\nmod tests {\n    use crate::b;\n    fn f() {\n    }\n}\nuse crate::c;\n";
+    let names: Vec<String> = ["a", "b", "c"].map(String::from).to_vec();
+    assert_eq!(
+        crate_references(&without_test_modules(text), &names),
+        vec!["a".to_string(), "c".to_string()]
+    );
 }
 
 #[test]

@@ -4,22 +4,8 @@
 //! the witness, bit for bit (both are `Lti`'s one RK4 run of the same `w`, sampling and
 //! horizon: the same code, so exact equality, not a tolerance).
 
+use super::common::{rled, tmpdir};
 use std::path::PathBuf;
-use std::process::{Command, Output};
-
-fn rled(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rled"))
-        .args(args)
-        .output()
-        .expect("the rled binary runs")
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-lti-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// The plant `π²/(s² + 0.4πs + π²)` (H∞ norm 2.5516) claimed at γ = 2, small
 /// Monte-Carlo and sensitivity budgets, the default search.

@@ -5,24 +5,14 @@
 //! figures, is under 1 MB and has one claims row per claim; bad input exits 2 and writes
 //! nothing.
 
+use super::common::{self, rled, stderr};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-fn rled(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rled"))
-        .args(args)
-        .output()
-        .expect("the rled binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
+/// A scratch path that does not exist yet (`rled reproduce --out` creates it).
 fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-repro-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
+    let d = common::tmpdir(&format!("reproduce-{name}"));
+    std::fs::remove_dir(&d).unwrap();
     d
 }
 

@@ -4,7 +4,7 @@
 //! search before the refiner) or 8 or sized to the dimension — from the starts `rled
 //! verify` uses (the scenario's w and the 3 worst of its Monte-Carlo samples), with the
 //! default search budget. It prints each design's best lower bound on the gain per
-//! variant and the runs; README (Calibrating the falsifier) states the numbers and the
+//! variant and the runs; docs/method.md ("Calibrating the falsifier") states the numbers and the
 //! choice. `RLED_MEASURE_VARIANTS` (comma-separated names) picks variants.
 //!
 //! `cargo test --release -p rled --test search_active -- --ignored --nocapture`

@@ -3,70 +3,20 @@
 //! bad `[tune]` input is refused before any work. Budgets are tiny (a 3-s scenario,
 //! `--quick`) so the suite stays fast.
 
+use super::common::{rled, s, small_with, tmpdir};
 use rled::Scenario;
 use rled::tuning::{Spec, design_scenario};
 use rled_synth::ControllerKind;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn rled(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rled"))
-        .args(args)
-        .output()
-        .expect("the rled binary runs")
-}
+/// [`super::common::SMALL`] with 8 samples, no sensitivity re-runs, and few tuning rounds.
+const VERIFY: &str = "[verify]\nsamples = 8\n[verify.sensitivity]\nsamples = 0\n";
+const TUNE: &str = "[tune]\nrounds = 4\npool_samples = 2\nattack_every = 2\nattack_samples = 6\n";
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-tune-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// 3-s runs (the reference's period is 2.5 s), few samples, a short search, few rounds.
-const SMALL: &str = r#"
-[simulation]
-horizon = 3.0
-
-[verify]
-samples = 8
-worst_rows = 3
-
-[verify.distribution]
-horizon = 2.5
-tail = 0.5
-energy_max = 2.0
-
-[verify.search]
-energy_levels = [1.0]
-segments = [4, 8]
-evaluations_per_stage = 10
-population = 5
-starts = 1
-
-[verify.sensitivity]
-ts = [0.001]
-samples = 0
-ts_min = 0.0005
-ts_max = 0.002
-bisection_steps = 1
-probes = 1
-
-[tune]
-rounds = 4
-pool_samples = 2
-attack_every = 2
-attack_samples = 6
-"#;
-
-fn small(dir: &Path, extra: &str) -> PathBuf {
+fn small(dir: &Path) -> PathBuf {
     let p = dir.join("small.toml");
-    std::fs::write(&p, format!("{SMALL}{extra}")).unwrap();
+    std::fs::write(&p, small_with(&[VERIFY, TUNE])).unwrap();
     p
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 fn without_timings(path: &Path) -> serde_json::Value {
@@ -82,7 +32,7 @@ fn without_timings(path: &Path) -> serde_json::Value {
 #[test]
 fn tuned_scenario_keeps_the_spec_and_replays_its_verdict() {
     let d = tmpdir("replay");
-    let cfg = small(&d, "");
+    let cfg = small(&d);
     let (o1, o2) = (d.join("t1"), d.join("t2"));
     for (out, threads) in [(&o1, "1"), (&o2, "2")] {
         let o = rled(&[
@@ -201,9 +151,7 @@ fn bad_tune_settings_are_refused_naming_the_field() {
         ("[tune]\npopulation = 1000000000\n", "tune.population"),
     ] {
         let cfg = d.join("bad.toml");
-        // The extra table replaces SMALL's [tune] so keys do not repeat.
-        let base = SMALL.split("[tune]").next().unwrap();
-        std::fs::write(&cfg, format!("{base}{extra}")).unwrap();
+        std::fs::write(&cfg, small_with(&[VERIFY, extra])).unwrap();
         let out = d.join("out");
         let o = rled(&["tune", "--config", s(&cfg), "--out", s(&out)]);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -213,7 +161,7 @@ fn bad_tune_settings_are_refused_naming_the_field() {
         assert!(!out.exists(), "{extra}: wrote output");
     }
     // A zero budget on the command line.
-    let cfg = small(&d, "");
+    let cfg = small(&d);
     let o = rled(&["tune", "--config", s(&cfg), "--budget", "0"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("tune.rounds"));
@@ -228,7 +176,7 @@ fn bad_tune_settings_are_refused_naming_the_field() {
 #[test]
 fn frontier_scans_gamma_upwards_and_stops_at_the_first_met() {
     let d = tmpdir("frontier");
-    let cfg = small(&d, "");
+    let cfg = small(&d);
     let out = d.join("f");
     let o = rled(&[
         "tune",

@@ -2,72 +2,15 @@
 //! replayable witness, determinism across thread counts and shards, and bad input.
 //! Budgets are tiny (a 3 s scenario, a few samples) so the suite stays fast.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use super::common::{SMALL, rled, rled_with, s, small, stderr, tmpdir};
+use std::path::Path;
+use std::process::Output;
 
 fn rled_env(args: &[&str], threads: Option<&str>) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rled"));
-    c.args(args);
-    if let Some(t) = threads {
-        c.env("RAYON_NUM_THREADS", t);
+    match threads {
+        Some(t) => rled_with(args, &[("RAYON_NUM_THREADS", t)]),
+        None => rled_with(args, &[]),
     }
-    c.output().expect("the rled binary runs")
-}
-
-fn rled(args: &[&str]) -> Output {
-    rled_env(args, None)
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rled-verify-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// A small scenario: 3 s runs (the reference's period is 2.5 s), few samples, a short search.
-const SMALL: &str = r#"
-[simulation]
-horizon = 3.0
-
-[verify]
-controllers = ["rbl"]
-gammas = [0.15]
-samples = 6
-worst_rows = 3
-
-[verify.distribution]
-horizon = 2.5
-tail = 0.5
-energy_max = 2.0
-
-[verify.search]
-energy_levels = [1.0]
-segments = [4, 8]
-evaluations_per_stage = 10
-population = 5
-starts = 1
-
-[verify.sensitivity]
-ts = [0.001]
-ts_min = 0.0005
-ts_max = 0.002
-bisection_steps = 1
-probes = 1
-"#;
-
-fn small(dir: &Path, extra: &str) -> PathBuf {
-    let p = dir.join("small.toml");
-    std::fs::write(&p, format!("{SMALL}{extra}")).unwrap();
-    p
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// RBL at γ = 0.15 cannot meet its claim at 1 ms (it fails on the paper's own
