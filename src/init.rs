@@ -80,7 +80,7 @@ const DOCS: &[(&str, &str)] = &[
     ),
     (
         "gains.zeta",
-        "[zeta0, zeta1, zeta2]; the paper sets zeta0 = 0 on purpose (NOTES.md)",
+        "[zeta0, zeta1, zeta2]; the paper sets zeta0 = 0 on purpose (docs/equations.md)",
     ),
     (
         "gains.xi",

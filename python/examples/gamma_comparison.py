@@ -1,4 +1,4 @@
-"""The README's γ comparison (docs/figures/0.1ms-rbl-gamma.png) from Python: RBL's
+"""The γ comparison of docs/results.md (docs/figures/0.1ms-rbl-gamma.png) from Python: RBL's
 tracking errors on the paper's arm for γ = 1.0, 0.3 and 0.15 at ts = 0.1 ms, drawn with
 matplotlib. Run it as a script (python examples/gamma_comparison.py [OUT.png]) or paste
 its cells into a notebook, where each result also shows itself as a table.

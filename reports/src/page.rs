@@ -99,7 +99,7 @@ fn verdict_cell(holds: bool) -> (String, String) {
     }
 }
 
-/// The claims as plain text (for the terminal and the README).
+/// The claims as plain text (for the terminal and docs/results.md).
 pub fn claims_text(ts: &[f64], sets: &[Vec<Claim>]) -> String {
     let mut o = String::new();
     let n = sets.first().map_or(0, Vec::len);
@@ -125,7 +125,7 @@ pub fn claims_text(ts: &[f64], sets: &[Vec<Claim>]) -> String {
     o
 }
 
-/// The claims as a Markdown table (the README's).
+/// The claims as a Markdown table (docs/results.md's).
 pub fn claims_markdown(ts: &[f64], sets: &[Vec<Claim>]) -> String {
     let mut o = String::from("| claim | inequality |");
     for &t in ts {

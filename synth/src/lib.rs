@@ -1,6 +1,6 @@
 //! `rled-synth`: the models and control laws of Ishii, Shen and Qu, *Lyapunov recursive
 //! design of robust adaptive tracking control with L2-gain performance for
-//! electrically-driven robot manipulators* (read `shared/paper/NOTES.md` for the
+//! electrically-driven robot manipulators* (read `docs/equations.md` for the
 //! corrected equations).
 //!
 //! * [`arm`] — the manipulator model trait ([`Arm`]): inertia `M(θ)`, Coriolis matrix

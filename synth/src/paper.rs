@@ -50,7 +50,7 @@ pub const SAMPLE_PERIOD: f64 = 1e-3;
 /// §5: `λmax = 0.3295`, the largest eigenvalue of `M(θ)` with `a(250 g)`, `θ2 ∈ [0, 2π]`.
 pub const LAMBDA_MAX: f64 = 0.3295;
 
-/// The parameters of a point payload of mass `m` kg, affine in `m` (NOTES.md):
+/// The parameters of a point payload of mass `m` kg, affine in `m` (docs/equations.md, "The experiment of §5"):
 /// `a(m) = a(0) + (m / 0.25 kg) (a(250) − a(0))`.
 pub fn params_at_payload(m: f64) -> Params<5> {
     let a0 = Params::<5>::from(PARAMS_EMPTY);
@@ -101,7 +101,7 @@ pub fn gains() -> Gains {
         zeta: [0.0, 10.0, 1.0],
         xi: [0.0, 1.0, 10.0, 15.0, 25.0],
         lambda_max: LAMBDA_MAX,
-        // NOTES.md correction 5: Γ is 5×5; the paper's diag{0.01, 0.01} means 0.01·I₅.
+        // docs/equations.md, correction 5: Γ is 5×5; the paper's diag{0.01, 0.01} means 0.01·I₅.
         adaptation: vec![0.01; 5],
         param_min: (0..5).map(|i| PARAM_MIN_FACTOR[i] * loaded[i]).collect(),
         param_max: (0..5).map(|i| PARAM_MAX_FACTOR[i] * loaded[i]).collect(),

@@ -1,6 +1,6 @@
 //! Physics identities of the two-link arm (paper Properties 1–3) on random states, and
 //! the voltage laws checked against an independent, component-wise transcription of
-//! NOTES.md.
+//! docs/equations.md.
 
 use proptest::prelude::*;
 use rled_synth::{
@@ -64,7 +64,7 @@ proptest! {
         prop_assert!(resid.amax() < 1e-10 * (1.0 + tau.amax() + qdd.amax()), "residual {resid:?}");
     }
 
-    /// RBL and RAL against an independent transcription of NOTES.md, joint by joint.
+    /// RBL and RAL against an independent transcription of docs/equations.md, joint by joint.
     #[test]
     fn laws_match_notes(q in vec2(), qd in vec2(), cur in vec2(), t in 0.0..10.0f64, gamma in 0.05..2.0f64,
                         payload in 0.0..=paper::PAYLOAD_MAX) {
@@ -84,7 +84,7 @@ proptest! {
     }
 }
 
-/// The laws written out from NOTES.md with explicit loops and the printed formulas for M
+/// The laws written out from docs/equations.md with explicit loops and the printed formulas for M
 /// and C (§5), sharing no code with `rled_synth::law` except the constants.
 fn notes_law(
     kind: ControllerKind,
