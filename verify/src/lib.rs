@@ -5,6 +5,7 @@
 pub mod cmaes;
 pub mod disturbance;
 pub mod families;
+pub mod l2;
 pub mod lanes;
 pub mod lti;
 pub mod mc;

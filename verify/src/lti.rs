@@ -6,6 +6,7 @@
 //! ([`window_optimum`], the top singular value of the lifted input–output matrix).
 
 use crate::disturbance::{Disturbance, DisturbanceSpec};
+use crate::l2::{L2Maxima, norm_of, rk4_combine};
 use crate::sim::Outcome;
 use crate::system::{Eval, TestSystem, diverged};
 use faer::Par;
@@ -234,8 +235,7 @@ fn run_dyn<const M: usize>(
     let mut x = vec![0.0; n];
     let mut u_term = vec![0.0; n]; // B_u u, held over the period
     let (mut zz, mut ww) = (0.0f64, 0.0f64);
-    let (mut req, mut ge, mut wt) = (0.0f64, 0.0f64, 0.0f64);
-    let mut signed = f64::NEG_INFINITY;
+    let mut l2 = L2Maxima::<f64>::default();
     let mut grid = [Vector::<M>::zeros(); 3];
     let mut plan = dist.grid_plan(0.5 * h, grid.len());
     // f(x, w) = (A x + B w + B_u u, ‖C x + D w‖², ‖w‖²).
@@ -300,11 +300,12 @@ fn run_dyn<const M: usize>(
                 tmp[i] = x[i] + h * k3[i];
             }
             let (q4, r4) = deriv(&tmp, &grid[2], &u_term, &mut k4, &mut zbuf);
+            let h6 = h / 6.0;
             for i in 0..n {
-                x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+                x[i] = rk4_combine(x[i], k1[i], k2[i], k3[i], k4[i], h6);
             }
-            zz += h / 6.0 * (q1 + 2.0 * (q2 + q3) + q4);
-            ww += h / 6.0 * (r1 + 2.0 * (r2 + r3) + r4);
+            zz = rk4_combine(zz, q1, q2, q3, q4, h6);
+            ww = rk4_combine(ww, r1, r2, r3, r4, h6);
             if !x.iter().all(|v| v.is_finite() && v.abs() < 1e12) {
                 return (diverged(), f64::NAN);
             }
@@ -313,34 +314,17 @@ fn run_dyn<const M: usize>(
                 deriv(&x, &grid[2], &u_term, &mut tmp, &mut zbuf);
                 r.extend_from_slice(&zbuf);
             }
-            let (zn, wn) = (zz.max(0.0).sqrt(), ww.max(0.0).sqrt());
-            let t1 = (idx + 1) as f64 * h;
-            if let Some(g) = gamma {
-                signed = signed.max(zn - g * wn);
-                if zn - g * wn > req {
-                    req = zn - g * wn;
-                    wt = t1;
-                }
-            }
-            if wn > 0.0 {
-                let g = (zn - sys.eps0).max(0.0) / wn;
-                if g > ge {
-                    ge = g;
-                    if gamma.is_none() {
-                        wt = t1;
-                    }
-                }
-            }
+            l2.update(true, zz, ww, (idx + 1) as f64 * h, gamma, sys.eps0);
         }
     }
-    let (zn, wn) = (zz.max(0.0).sqrt(), ww.max(0.0).sqrt());
+    let (zn, wn) = (norm_of(zz), norm_of(ww));
     let e = Eval {
         outcome: Outcome::Completed,
         ratio: (wn > 0.0).then(|| zn / wn),
-        eps0_required: gamma.map(|_| req),
-        gamma_eff: ge,
-        margin_signed: gamma.map(|_| signed),
-        worst_t: wt,
+        eps0_required: gamma.map(|_| l2.eps0_required),
+        gamma_eff: l2.gamma_eff,
+        margin_signed: gamma.map(|_| l2.margin_signed),
+        worst_t: l2.worst_t,
         peak_voltage: Vec::new(),
         w_norm: wn,
         dissipation: None,

@@ -15,6 +15,7 @@
 //! [`DivergenceSettings`]: crate::settings::DivergenceSettings
 
 use crate::disturbance::Disturbance;
+use crate::l2::{L2Maxima, norm_of, rk4_combine};
 use crate::settings::{SimSettings, VelocityMeasurement};
 use rled_synth::lanes::{LVec, Lane, LaneMask};
 use rled_synth::rate::desired_current_rate_lanes;
@@ -346,11 +347,11 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Loop<'_, A, T, N, P>
         let (k4, ok4) = self.deriv(&x.add_scaled(&k3, h), e1, v);
         let h6 = h / 6.0;
         let x1 = XL {
-            q: x.q + (k1.q + (k2.q + k3.q) * 2.0 + k4.q) * h6,
-            qd: x.qd + (k1.qd + (k2.qd + k3.qd) * 2.0 + k4.qd) * h6,
-            i: x.i + (k1.i + (k2.i + k3.i) * 2.0 + k4.i) * h6,
-            zz: x.zz + (k1.zz + (k2.zz + k3.zz) * 2.0 + k4.zz) * h6,
-            ww: x.ww + (k1.ww + (k2.ww + k3.ww) * 2.0 + k4.ww) * h6,
+            q: rk4_combine(x.q, k1.q, k2.q, k3.q, k4.q, h6),
+            qd: rk4_combine(x.qd, k1.qd, k2.qd, k3.qd, k4.qd, h6),
+            i: rk4_combine(x.i, k1.i, k2.i, k3.i, k4.i, h6),
+            zz: rk4_combine(x.zz, k1.zz, k2.zz, k3.zz, k4.zz, h6),
+            ww: rk4_combine(x.ww, k1.ww, k2.ww, k3.ww, k4.ww, h6),
         };
         (x1, ok1 & ok2 & ok3 & ok4)
     }
@@ -650,11 +651,7 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
     let mut ss_sq = LVec::<T, N>::zeros();
     let mut ss_n = 0usize;
     // The running maxima of the L2 figures, per lane, and the lanes still running.
-    let zero = T::splat(0.0);
-    let mut eps0_req = zero;
-    let mut margin_signed = T::splat(f64::NEG_INFINITY);
-    let mut gamma_eff = zero;
-    let mut worst_t = zero;
+    let mut l2 = L2Maxima::<T>::default();
     let mut alive = T::Mask::splat(true);
     // Reference and disturbance at the 2·substeps + 1 stage times of one period.
     let n_grid = 2 * n_sub + 1;
@@ -800,22 +797,7 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
                     break 'periods;
                 }
             }
-            let zn = xn.zz.max(zero).sqrt();
-            let wn = xn.ww.max(zero).sqrt();
-            let t1l = T::splat(t1);
-            if let Some(g) = gamma {
-                let d = zn - wn * g;
-                margin_signed = T::select(alive, margin_signed.max(d), margin_signed);
-                let m = alive & d.gt(eps0_req);
-                eps0_req = T::select(m, d, eps0_req);
-                worst_t = T::select(m, t1l, worst_t);
-            }
-            let ge = (zn - eps0).max(zero) / wn;
-            let m = alive & wn.gt(zero) & ge.gt(gamma_eff);
-            gamma_eff = T::select(m, ge, gamma_eff);
-            if gamma.is_none() {
-                worst_t = T::select(m, t1l, worst_t);
-            }
+            l2.update(alive, xn.zz, xn.ww, t1, gamma, eps0);
             if check_dissipation {
                 let ex = Check {
                     lp: &lp,
@@ -945,10 +927,10 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
         .enumerate()
         .map(|(l, s)| {
             let xl = x.lane(l);
-            let zn = xl.zz.max(0.0).sqrt();
-            let wn = xl.ww.max(0.0).sqrt();
+            let zn = norm_of(xl.zz);
+            let wn = norm_of(xl.ww);
             let completed = s.outcome == Outcome::Completed;
-            let eps0_req = eps0_req.lane(l);
+            let eps0_req = l2.eps0_required.lane(l);
             let diss = s.diss;
             let summary = RunSummary {
                 controller: kind,
@@ -965,9 +947,9 @@ pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
                     ratio: (wn > 0.0).then(|| zn / wn),
                     eps0,
                     eps0_required: gamma.map(|_| eps0_req),
-                    gamma_eff: gamma_eff.lane(l),
-                    margin_signed: gamma.map(|_| margin_signed.lane(l)),
-                    worst_t: worst_t.lane(l),
+                    gamma_eff: l2.gamma_eff.lane(l),
+                    margin_signed: gamma.map(|_| l2.margin_signed.lane(l)),
+                    worst_t: l2.worst_t.lane(l),
                 },
                 spec_holds: gamma.map(|_| completed && eps0_req <= eps0),
                 steady_state: SteadyState {

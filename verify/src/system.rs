@@ -4,6 +4,7 @@
 //! testing the tests) both implement it.
 
 use crate::disturbance::{Disturbance, DisturbanceSpec};
+use crate::l2::{L2Maxima, norm_of, rk4_combine};
 use crate::lanes::Exec;
 use crate::settings::SimSettings;
 use crate::sim::{Dissipation, Outcome, Plant, RunOptions, RunSummary, simulate};
@@ -362,8 +363,7 @@ impl TestSystem for FirstOrder {
         let steps = ((horizon / ts).round() as usize).max(1) * substeps;
         let f = |x: f64, w: f64| [-self.a * x + self.b * w, self.c * self.c * x * x, w * w];
         let (mut x, mut zz, mut ww) = (0.0f64, 0.0f64, 0.0f64);
-        let (mut req, mut ge, mut wt) = (0.0f64, 0.0f64, 0.0f64);
-        let mut signed = f64::NEG_INFINITY;
+        let mut l2 = L2Maxima::<f64>::default();
         let mut grid = [Vector::<1>::zeros(); 3];
         let mut plan = dist.grid_plan(0.5 * h, grid.len());
         for k in 0..steps {
@@ -374,28 +374,27 @@ impl TestSystem for FirstOrder {
             let k2 = f(x + 0.5 * h * k1[0], wm);
             let k3 = f(x + 0.5 * h * k2[0], wm);
             let k4 = f(x + h * k3[0], w1);
+            let h6 = h / 6.0;
             for (acc, i) in [(&mut x, 0), (&mut zz, 1), (&mut ww, 2)] {
-                *acc += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+                *acc = rk4_combine(*acc, k1[i], k2[i], k3[i], k4[i], h6);
             }
-            let (zn, wn) = (zz.max(0.0).sqrt(), ww.max(0.0).sqrt());
-            let t1 = (k + 1) as f64 * h;
-            signed = signed.max(zn - self.gamma * wn);
-            if zn - self.gamma * wn > req {
-                req = zn - self.gamma * wn;
-                wt = t1;
-            }
-            if wn > 0.0 {
-                ge = ge.max((zn - self.eps0).max(0.0) / wn);
-            }
+            l2.update(
+                true,
+                zz,
+                ww,
+                (k + 1) as f64 * h,
+                Some(self.gamma),
+                self.eps0,
+            );
         }
-        let (zn, wn) = (zz.max(0.0).sqrt(), ww.max(0.0).sqrt());
+        let (zn, wn) = (norm_of(zz), norm_of(ww));
         Eval {
             outcome: Outcome::Completed,
             ratio: (wn > 0.0).then(|| zn / wn),
-            eps0_required: Some(req),
-            gamma_eff: ge,
-            margin_signed: Some(signed),
-            worst_t: wt,
+            eps0_required: Some(l2.eps0_required),
+            gamma_eff: l2.gamma_eff,
+            margin_signed: Some(l2.margin_signed),
+            worst_t: l2.worst_t,
             peak_voltage: Vec::new(),
             w_norm: wn,
             dissipation: None,
