@@ -20,17 +20,97 @@ use crate::lanes::{LVec, Lane};
 pub struct TwoLinkHorizontal;
 
 impl TwoLinkHorizontal {
+    /// `(M11, M12)` of `M(θ)` from `j1, j2, j3` and `cos θ2` (`M21 = M12`, `M22 = j2`): the
+    /// one place the paper's inertia matrix is written, for one sample or several.
+    #[inline(always)]
+    fn mass_entries<T: Lane>(j1: T, j2: T, j3: T, c2: T) -> (T, T) {
+        (j1 + j2 + j3 * 2.0 * c2, j2 + j3 * c2)
+    }
+
+    /// `(C11, C12, C21)` of `C(θ, θ̇)` from `j3 sin θ2` (`C22 = 0`).
+    #[inline(always)]
+    fn coriolis_entries<T: Lane>(k: T, qd: [T; 2]) -> (T, T, T) {
+        (-k * qd[1], -k * (qd[0] + qd[1]), k * qd[0])
+    }
+
+    /// The rows of the regressor (56) at `(sin θ2, cos θ2)`:
+    /// `[φ1, φ1+φ2, s13, θ̇1, 0]` and `[0, φ1+φ2, s23, 0, θ̇2]`.
+    #[inline(always)]
+    fn regressor_rows<T: Lane>(s2: T, c2: T, qd: [T; 2], phi: [T; 2], psi: [T; 2]) -> [[T; 5]; 2] {
+        let s13 =
+            (phi[0] * 2.0 + phi[1]) * c2 - (qd[1] * psi[0] + qd[0] * psi[1] + qd[1] * psi[1]) * s2;
+        let s23 = phi[0] * c2 + qd[0] * psi[0] * s2;
+        let p01 = phi[0] + phi[1];
+        let zero = T::splat(0.0);
+        [
+            [phi[0], p01, s13, qd[0], zero],
+            [zero, p01, s23, zero, qd[1]],
+        ]
+    }
+
+    /// The rows of the regressor's time derivative along the motion (θ̇, θ̈), with the
+    /// rates of `φ` and `ψ`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn regressor_rate_rows<T: Lane>(
+        s2: T,
+        c2: T,
+        qd: [T; 2],
+        qdd: [T; 2],
+        phi: [T; 2],
+        phi_rate: [T; 2],
+        psi: [T; 2],
+        psi_rate: [T; 2],
+    ) -> [[T; 5]; 2] {
+        let w2 = qd[1]; // d(θ2)/dt
+        let b13 = qd[1] * psi[0] + qd[0] * psi[1] + qd[1] * psi[1];
+        let b13_rate = qdd[1] * psi[0]
+            + qd[1] * psi_rate[0]
+            + qdd[0] * psi[1]
+            + qd[0] * psi_rate[1]
+            + qdd[1] * psi[1]
+            + qd[1] * psi_rate[1];
+        let s13 = (phi_rate[0] * 2.0 + phi_rate[1]) * c2
+            - (phi[0] * 2.0 + phi[1]) * s2 * w2
+            - b13_rate * s2
+            - b13 * c2 * w2;
+        let s23 = phi_rate[0] * c2 - phi[0] * s2 * w2
+            + (qdd[0] * psi[0] + qd[0] * psi_rate[0]) * s2
+            + qd[0] * psi[0] * c2 * w2;
+        let p12 = phi_rate[0] + phi_rate[1];
+        let zero = T::splat(0.0);
+        [
+            [phi_rate[0], p12, s13, qdd[0], zero],
+            [zero, p12, s23, zero, qdd[1]],
+        ]
+    }
+
+    /// `rows · a` in nalgebra's order (the matrix–vector product's accumulation).
+    #[inline(always)]
+    fn rows_times<T: Lane>(rows: &[[T; 5]; 2], a: &LVec<T, 5>) -> LVec<T, 2> {
+        let mut p0 = rows[0][0] * a[0];
+        let mut p1 = rows[1][0] * a[0];
+        for k in 1..5 {
+            p0 = rows[0][k] * a[k] + p0;
+            p1 = rows[1][k] * a[k] + p1;
+        }
+        LVec([p0, p1])
+    }
+
+    fn regressor_of(rows: [[f64; 5]; 2]) -> Regressor<2, 5> {
+        Regressor::<2, 5>::from_fn(|i, k| rows[i][k])
+    }
+
     #[inline]
     fn mass_from_cos(a: &Params<5>, c2: f64) -> Matrix<2> {
-        let (j1, j2, j3) = (a[0], a[1], a[2]);
-        let m12 = j2 + j3 * c2;
-        Matrix::<2>::new(j1 + j2 + 2.0 * j3 * c2, m12, m12, j2)
+        let (m11, m12) = Self::mass_entries(a[0], a[1], a[2], c2);
+        Matrix::<2>::new(m11, m12, m12, a[1])
     }
 
     #[inline]
     fn coriolis_from_sin(a: &Params<5>, s2: f64, qd: &Vector<2>) -> Matrix<2> {
-        let k = a[2] * s2;
-        Matrix::<2>::new(-k * qd[1], -k * (qd[0] + qd[1]), k * qd[0], 0.0)
+        let (c11, c12, c21) = Self::coriolis_entries(a[2] * s2, [qd[0], qd[1]]);
+        Matrix::<2>::new(c11, c12, c21, 0.0)
     }
 }
 
@@ -63,16 +143,14 @@ impl Arm<2, 5> for TwoLinkHorizontal {
         phi: &Vector<2>,
         psi: &Vector<2>,
     ) -> Regressor<2, 5> {
-        let (s2, c2) = crate::arm::sin_cos(q[1]);
-        let s13 =
-            (2.0 * phi[0] + phi[1]) * c2 - (qd[1] * psi[0] + qd[0] * psi[1] + qd[1] * psi[1]) * s2;
-        let s23 = phi[0] * c2 + qd[0] * psi[0] * s2;
-        #[rustfmt::skip]
-        let phi_m = Regressor::<2, 5>::new(
-            phi[0], phi[0] + phi[1], s13, qd[0], 0.0,
-            0.0,    phi[0] + phi[1], s23, 0.0,   qd[1],
-        );
-        phi_m
+        let (s2, c2) = sin_cos(q[1]);
+        Self::regressor_of(Self::regressor_rows(
+            s2,
+            c2,
+            qd.data.0[0],
+            phi.data.0[0],
+            psi.data.0[0],
+        ))
     }
 
     fn has_exact_rates(&self) -> bool {
@@ -123,29 +201,17 @@ impl Arm<2, 5> for TwoLinkHorizontal {
         psi: &Vector<2>,
         psi_rate: &Vector<2>,
     ) -> Regressor<2, 5> {
-        let (s2, c2) = crate::arm::sin_cos(q[1]);
-        let w2 = qd[1]; // d(θ2)/dt
-        let b13 = qd[1] * psi[0] + qd[0] * psi[1] + qd[1] * psi[1];
-        let b13_rate = qdd[1] * psi[0]
-            + qd[1] * psi_rate[0]
-            + qdd[0] * psi[1]
-            + qd[0] * psi_rate[1]
-            + qdd[1] * psi[1]
-            + qd[1] * psi_rate[1];
-        let s13 = (2.0 * phi_rate[0] + phi_rate[1]) * c2
-            - (2.0 * phi[0] + phi[1]) * s2 * w2
-            - b13_rate * s2
-            - b13 * c2 * w2;
-        let s23 = phi_rate[0] * c2 - phi[0] * s2 * w2
-            + (qdd[0] * psi[0] + qd[0] * psi_rate[0]) * s2
-            + qd[0] * psi[0] * c2 * w2;
-        let p12 = phi_rate[0] + phi_rate[1];
-        #[rustfmt::skip]
-        let rate = Regressor::<2, 5>::new(
-            phi_rate[0], p12, s13, qdd[0], 0.0,
-            0.0,         p12, s23, 0.0,    qdd[1],
-        );
-        rate
+        let (s2, c2) = sin_cos(q[1]);
+        Self::regressor_of(Self::regressor_rate_rows(
+            s2,
+            c2,
+            qd.data.0[0],
+            qdd.data.0[0],
+            phi.data.0[0],
+            phi_rate.data.0[0],
+            psi.data.0[0],
+            psi_rate.data.0[0],
+        ))
     }
 
     fn inertia_structure(&self) -> InertiaStructure {
@@ -199,11 +265,9 @@ impl Arm<2, 5> for TwoLinkHorizontal {
         psi: &LVec<T, 2>,
     ) -> LVec<T, 2> {
         let (s2, c2) = q[1].sin_cos();
-        let (j1, j2, j3, d1, d2) = (a[0], a[1], a[2], a[3], a[4]);
-        let m11 = j1 + j2 + j3 * 2.0 * c2;
-        let m12 = j2 + j3 * c2;
-        let k = j3 * s2;
-        let (c11, c12, c21) = (-k * qd[1], -k * (qd[0] + qd[1]), k * qd[0]);
+        let (j2, d1, d2) = (a[1], a[3], a[4]);
+        let (m11, m12) = Self::mass_entries(a[0], j2, a[2], c2);
+        let (c11, c12, c21) = Self::coriolis_entries(a[2] * s2, qd.0);
         let zero = T::splat(0.0);
         let t0 = m11 * phi[0] + m12 * phi[1] + (c11 * psi[0] + c12 * psi[1]) + d1 * qd[0] + zero;
         let t1 = m12 * phi[0] + j2 * phi[1] + (c21 * psi[0] + psi[1] * 0.0) + d2 * qd[1] + zero;
@@ -223,22 +287,11 @@ impl Arm<2, 5> for TwoLinkHorizontal {
         y: &LVec<T, 2>,
     ) -> (LVec<T, 2>, LVec<T, 5>) {
         let (s2, c2) = q[1].sin_cos();
-        let s13 =
-            (phi[0] * 2.0 + phi[1]) * c2 - (qd[1] * psi[0] + qd[0] * psi[1] + qd[1] * psi[1]) * s2;
-        let s23 = phi[0] * c2 + qd[0] * psi[0] * s2;
-        let p01 = phi[0] + phi[1];
-        let zero = T::splat(0.0);
-        // Rows of Φ: [φ0, φ0+φ1, s13, θ̇0, 0] and [0, φ0+φ1, s23, 0, θ̇1].
-        let row0 = [phi[0], p01, s13, qd[0], zero];
-        let row1 = [zero, p01, s23, zero, qd[1]];
-        let mut pa0 = row0[0] * a[0];
-        let mut pa1 = row1[0] * a[0];
-        for k in 1..5 {
-            pa0 = row0[k] * a[k] + pa0;
-            pa1 = row1[k] * a[k] + pa1;
-        }
-        let pty = LVec(std::array::from_fn(|k| row0[k] * y[0] + row1[k] * y[1]));
-        (LVec([pa0, pa1]), pty)
+        let rows = Self::regressor_rows(s2, c2, qd.0, phi.0, psi.0);
+        let pty = LVec(std::array::from_fn(|k| {
+            rows[0][k] * y[0] + rows[1][k] * y[1]
+        }));
+        (Self::rows_times(&rows, a), pty)
     }
 
     /// `M v` entry by entry in nalgebra's order (`M`'s columns times `v0`, then `v1`).
@@ -250,10 +303,8 @@ impl Arm<2, 5> for TwoLinkHorizontal {
         v: &LVec<T, 2>,
     ) -> LVec<T, 2> {
         let c2 = q[1].sin_cos().1;
-        let (j1, j2, j3) = (a[0], a[1], a[2]);
-        let m11 = j1 + j2 + j3 * 2.0 * c2;
-        let m12 = j2 + j3 * c2;
-        LVec([m12 * v[1] + m11 * v[0], j2 * v[1] + m12 * v[0]])
+        let (m11, m12) = Self::mass_entries(a[0], a[1], a[2], c2);
+        LVec([m12 * v[1] + m11 * v[0], a[1] * v[1] + m12 * v[0]])
     }
 
     /// [`Arm::regressor_rate`] applied to `a`: the entries of `Φ̇` as the scalar method
@@ -272,32 +323,9 @@ impl Arm<2, 5> for TwoLinkHorizontal {
         a: &LVec<T, 5>,
     ) -> LVec<T, 2> {
         let (s2, c2) = q[1].sin_cos();
-        let w2 = qd[1];
-        let b13 = qd[1] * psi[0] + qd[0] * psi[1] + qd[1] * psi[1];
-        let b13_rate = qdd[1] * psi[0]
-            + qd[1] * psi_rate[0]
-            + qdd[0] * psi[1]
-            + qd[0] * psi_rate[1]
-            + qdd[1] * psi[1]
-            + qd[1] * psi_rate[1];
-        let s13 = (phi_rate[0] * 2.0 + phi_rate[1]) * c2
-            - (phi[0] * 2.0 + phi[1]) * s2 * w2
-            - b13_rate * s2
-            - b13 * c2 * w2;
-        let s23 = phi_rate[0] * c2 - phi[0] * s2 * w2
-            + (qdd[0] * psi[0] + qd[0] * psi_rate[0]) * s2
-            + qd[0] * psi[0] * c2 * w2;
-        let p12 = phi_rate[0] + phi_rate[1];
-        let zero = T::splat(0.0);
-        let row0 = [phi_rate[0], p12, s13, qdd[0], zero];
-        let row1 = [zero, p12, s23, zero, qdd[1]];
-        let mut r0 = row0[0] * a[0];
-        let mut r1 = row1[0] * a[0];
-        for k in 1..5 {
-            r0 = row0[k] * a[k] + r0;
-            r1 = row1[k] * a[k] + r1;
-        }
-        LVec([r0, r1])
+        let rows =
+            Self::regressor_rate_rows(s2, c2, qd.0, qdd.0, phi.0, phi_rate.0, psi.0, psi_rate.0);
+        Self::rows_times(&rows, a)
     }
 
     /// The scalar [`Arm::forward_dynamics`] is this with one lane: one `sin_cos` of θ2,
@@ -311,11 +339,10 @@ impl Arm<2, 5> for TwoLinkHorizontal {
         tau: &LVec<T, 2>,
     ) -> (LVec<T, 2>, T::Mask) {
         let (s2, c2) = q[1].sin_cos();
-        let (j1, j2, j3, d1, d2) = (a[0], a[1], a[2], a[3], a[4]);
-        let m11 = j1 + j2 + j3 * c2 * 2.0;
-        let m12 = j2 + j3 * c2;
-        let m22 = j2;
-        let k = j3 * s2;
+        let (d1, d2) = (a[3], a[4]);
+        let (m11, m12) = Self::mass_entries(a[0], a[1], a[2], c2);
+        let m22 = a[1];
+        let k = a[2] * s2;
         // τ − C θ̇ − D (G = 0).
         let r1 = tau[0] + k * qd[1] * (qd[0] * 2.0 + qd[1]) - d1 * qd[0];
         let r2 = tau[1] - k * qd[0] * qd[0] - d2 * qd[1];

@@ -2,10 +2,9 @@
 //! repository's files and the small scenario (`tests/data/small.toml`, which
 //! `python/tests` reads too).
 
-use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The small scenario: 3 s runs, six samples of one design (RBL, γ = 0.15), a short search.
 pub const SMALL: &str = include_str!("../data/small.toml");
@@ -44,15 +43,12 @@ pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// A new, empty scratch directory for one test. All tests run in one process, so a name
-/// may be taken once: a second request panics rather than let two tests share files.
+/// A new, empty scratch directory, unique to this call (all tests run in one process, in
+/// parallel: a counter keeps two calls with the same name apart).
 pub fn tmpdir(name: &str) -> PathBuf {
-    static TAKEN: Mutex<BTreeSet<String>> = Mutex::new(BTreeSet::new());
-    assert!(
-        TAKEN.lock().unwrap().insert(name.to_string()),
-        "two tests asked for the scratch directory {name:?}"
-    );
-    let d = std::env::temp_dir().join(format!("rled-test-{}-{name}", std::process::id()));
+    static NEXT: AtomicUsize = AtomicUsize::new(0);
+    let n = NEXT.fetch_add(1, Ordering::Relaxed);
+    let d = std::env::temp_dir().join(format!("rled-test-{}-{n}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
@@ -83,6 +79,13 @@ pub fn small(dir: &Path, extra: &str) -> PathBuf {
     let p = dir.join("small.toml");
     std::fs::write(&p, format!("{SMALL}{extra}")).unwrap();
     p
+}
+
+#[test]
+fn scratch_directories_are_new_and_distinct() {
+    let (a, b) = (tmpdir("same"), tmpdir("same"));
+    assert_ne!(a, b);
+    assert!(a.is_dir() && std::fs::read_dir(&a).unwrap().next().is_none());
 }
 
 #[test]

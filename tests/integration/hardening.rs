@@ -77,7 +77,7 @@ fn refused(name: &str, files: &[(&str, &str)], args: &[&str], needles: &[&str]) 
     refused_in(&d, args, &[], needles);
 }
 
-/// Class 1: inputs that used to crash the process (capacity overflow, division by zero,
+/// Class 1: inputs that must not crash the process (capacity overflow, division by zero,
 /// failed allocations) are refused before anything is allocated.
 #[test]
 fn class1_former_crashes_are_refused() {
@@ -206,7 +206,7 @@ fn urdf_case(name: &str, from: &str, to: &str, needles: &[&str]) {
     );
 }
 
-/// Class 3: input that used to be accepted silently (truncated, dropped, run twice).
+/// Class 3: input that must not be accepted silently (truncated, dropped, run twice).
 #[test]
 fn class3_wrong_input_is_no_longer_accepted_silently() {
     refused(

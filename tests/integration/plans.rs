@@ -1,7 +1,7 @@
 //! The library's budget, the reproduction's verify budget and `verify`'s shard plans,
-//! through their public functions. (They were the `rled` library's unit tests; the library
-//! has none, so that `cargo test` does not compile it a second time with `cfg(test)`: it
-//! instantiates the whole simulator for every arm, the longest compile of the workspace.)
+//! through their public functions. (The `rled` library has no unit tests, so that `cargo
+//! test` does not compile it a second time with `cfg(test)`: it instantiates the whole
+//! simulator for every arm, the longest compile of the workspace.)
 
 mod budget {
     use rled::budget::*;

@@ -116,7 +116,7 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
     type Output = Runs;
     /// One group, inlined into pulp's `#[target_feature]` function, so that the lane
     /// arithmetic is compiled for the dispatched instruction set (one function per width
-    /// and level: one body holding every width took the compiler ten times as long).
+    /// and level: one body holding every width costs the compiler far more).
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Runs {
         let (b, start, end) = (&self.batch, self.start, self.end);

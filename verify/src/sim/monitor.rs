@@ -219,9 +219,9 @@ fn ratio_of(a: usize, b: usize) -> f64 {
 
 /// The dissipation check's evaluations at one time, for the lanes of a batch: out of
 /// line, and compiled for the batch's instruction set by dispatching themselves
-/// ([`rled_synth::lanes::dispatch`]; the closed forms' batch loops are dispatched, and
-/// inlining the law, its exact rate and the storage function into every one of them made
-/// the Monte-Carlo bench take 24 minutes to compile). One lane and the chains (whose loop is
+/// ([`rled_synth::lanes::dispatch`]: the closed forms' batch loops are dispatched, and
+/// the law, its exact rate and the storage function inlined into every one of them would
+/// multiply the compile time by the number of loops). One lane and the chains (whose loop is
 /// baseline code, `Arm::LANE_LOOP_DISPATCH`) run the body directly.
 pub(super) struct Check<'a, A, T, const N: usize, const P: usize> {
     lp: &'a Loop<'a, A, T, N, P>,
