@@ -16,9 +16,9 @@ use nalgebra::{ClosedAddAssign, ClosedMulAssign, ClosedSubAssign, SVector, Scala
 use num_traits::{One, Zero};
 use std::ops::{Add, AddAssign, BitAnd, BitOr, Div, Mul, MulAssign, Neg, Not, Sub, SubAssign};
 
-/// A scalar the spatial algebra and the chain's recursions run on: `f64`, [`Dual`] for
-/// derivatives ([`crate::dual::Dual`]), or [`Lanes`] for several samples at once. Constants enter
-/// through `From<f64>`.
+/// A scalar the spatial algebra and the chain's recursions run on: `f64`,
+/// [`crate::dual::Dual`] for derivatives, or [`Lanes`] for several samples at once.
+/// Constants enter through `From<f64>`.
 pub trait Real:
     Scalar
     + Copy
@@ -592,11 +592,12 @@ impl<T, const N: usize> std::ops::IndexMut<usize> for LVec<T, N> {
     }
 }
 
-/// The instruction set that out-of-line lane code ([`dispatch`]: the chain's forward
-/// dynamics) is compiled for on this thread. The batch loop of `rled_verify::lanes` is
-/// compiled for its level by inlining; a function too large to inline into every stage of
-/// every loop dispatches itself through this. Like the batch, its results do not depend
-/// on the level.
+/// An instruction-set level lane code is compiled for: the one a batch runs at
+/// (`rled_verify::lanes`, at most [`Level::process`]) and the one out-of-line lane code
+/// ([`dispatch`]: the chain's forward dynamics) is dispatched at on this thread
+/// ([`level`]). The batch loop is compiled for its level by inlining; a function too large
+/// to inline into every stage of every loop dispatches itself. Results never depend on
+/// the level.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default)]
 pub enum Level {
     /// What the build targets (x86-64: SSE2).
