@@ -7,7 +7,7 @@
 //! variant and the runs; docs/method.md ("Calibrating the falsifier") states the numbers and the
 //! choice. `RLED_MEASURE_VARIANTS` (comma-separated names) picks variants.
 //!
-//! `cargo test --release -p rled --test search_active -- --ignored --nocapture`
+//! `cargo test --release -p rled --test integration search_active:: -- --ignored --nocapture`
 //! (`RLED_MEASURE_SAMPLES` sets the Monte-Carlo samples the starts are picked from;
 //! default 1000, as `rled verify`).
 
