@@ -118,6 +118,20 @@ fn crate_references(text: &str, modules: &[String]) -> Vec<String> {
         .collect()
 }
 
+/// Each module of `mods` (name, text) with the other modules of the list it imports.
+fn module_graph(mods: &[(String, String)]) -> Vec<(String, Vec<String>)> {
+    let names: Vec<String> = mods.iter().map(|m| m.0.clone()).collect();
+    mods.iter()
+        .map(|(n, t)| {
+            let deps = crate_references(t, &names)
+                .into_iter()
+                .filter(|d| d != n)
+                .collect();
+            (n.clone(), deps)
+        })
+        .collect()
+}
+
 /// The one module a cycle of `graph` passes through first, with the cycle, if any.
 fn find_cycle(graph: &[(String, Vec<String>)]) -> Option<Vec<String>> {
     fn visit(
@@ -170,16 +184,7 @@ fn the_library_modules_form_no_cycle() {
     files.sort();
     let names: Vec<String> = files.iter().map(|f| f.0.clone()).collect();
     assert!(names.len() >= 10, "expected the library modules: {names:?}");
-    let graph: Vec<(String, Vec<String>)> = files
-        .iter()
-        .map(|(n, t)| {
-            let deps = crate_references(t, &names)
-                .into_iter()
-                .filter(|d| d != n)
-                .collect();
-            (n.clone(), deps)
-        })
-        .collect();
+    let graph = module_graph(&files);
     assert!(
         graph
             .iter()
@@ -268,21 +273,12 @@ fn no_crate_has_an_import_cycle() {
             .into_iter()
             .filter(|(n, _)| n != "lib" && n != "main")
             .collect();
-        let names: Vec<String> = mods.iter().map(|m| m.0.clone()).collect();
+        let names: Vec<&String> = mods.iter().map(|m| &m.0).collect();
         assert!(
             names.len() >= 2,
             "{krate}: expected modules, found {names:?}"
         );
-        let graph: Vec<(String, Vec<String>)> = mods
-            .iter()
-            .map(|(n, t)| {
-                let deps = crate_references(t, &names)
-                    .into_iter()
-                    .filter(|d| d != n)
-                    .collect();
-                (n.clone(), deps)
-            })
-            .collect();
+        let graph = module_graph(&mods);
         if let Some(c) = find_cycle(&graph) {
             panic!(
                 "{krate}: modules import each other in a cycle: {}",
