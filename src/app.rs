@@ -14,17 +14,18 @@ use rled_verify::{
 pub const MAX_ENERGY: f64 = 1e12;
 
 /// Check a scenario for `rled verify`.
-pub fn validate(s: &Scenario) -> anyhow::Result<()> {
+pub fn validate(s: &Scenario) -> crate::Result<()> {
     s.validate()?;
     s.verify.validate(s.arm.payload_max)?;
     if let Some(sys) = &s.system {
         sys.build()?;
         if s.verify.gammas.is_empty() {
-            anyhow::bail!(rled_synth::error::SynthError::new(
+            return Err(rled_synth::error::SynthError::new(
                 "verify.gammas",
                 "[]",
-                "list at least one γ for the [system]"
-            ));
+                "list at least one γ for the [system]",
+            )
+            .into());
         }
     }
     for (i, &g) in s.verify.gammas.iter().enumerate() {
@@ -49,7 +50,7 @@ pub fn validate(s: &Scenario) -> anyhow::Result<()> {
 fn lti_systems(
     s: &Scenario,
     spec: &rled_verify::lti::SystemSpec,
-) -> anyhow::Result<Vec<Box<dyn TestSystem>>> {
+) -> crate::Result<Vec<Box<dyn TestSystem>>> {
     let base = spec.build()?;
     Ok(s.verify
         .gammas
@@ -108,7 +109,7 @@ pub fn design_list(s: &Scenario) -> Vec<(ControllerKind, Option<f64>)> {
 }
 
 /// The closed loops of the scenario's designs, in [`design_list`] order.
-pub fn systems(s: &Scenario) -> anyhow::Result<Vec<Box<dyn TestSystem>>> {
+pub fn systems(s: &Scenario) -> crate::Result<Vec<Box<dyn TestSystem>>> {
     match &s.system {
         Some(spec) => lti_systems(s, spec),
         None => crate::with_arm!(s, arm_systems, [s], []),
@@ -116,7 +117,7 @@ pub fn systems(s: &Scenario) -> anyhow::Result<Vec<Box<dyn TestSystem>>> {
 }
 
 /// `rled verify` of the whole scenario (no shards): every sample, then the finishing phase.
-pub fn verify(s: &Scenario, progress: &dyn Progress) -> anyhow::Result<Report> {
+pub fn verify(s: &Scenario, progress: &dyn Progress) -> crate::Result<Report> {
     validate(s)?;
     let indices: Vec<u64> = (0..s.verify.sample_count()).collect();
     progress.phase("monte carlo", indices.len() as u64);
@@ -129,8 +130,8 @@ pub fn verify(s: &Scenario, progress: &dyn Progress) -> anyhow::Result<Report> {
 /// Build the closed loops and run `f` on them.
 pub fn with_systems<R>(
     s: &Scenario,
-    f: impl FnOnce(&[&dyn TestSystem]) -> anyhow::Result<R>,
-) -> anyhow::Result<R> {
+    f: impl FnOnce(&[&dyn TestSystem]) -> crate::Result<R>,
+) -> crate::Result<R> {
     let systems = systems(s)?;
     let refs: Vec<&dyn TestSystem> = systems.iter().map(|b| b.as_ref()).collect();
     f(&refs)
@@ -139,7 +140,7 @@ pub fn with_systems<R>(
 fn arm_systems<A: Arm<N, P> + Sync + 'static, const N: usize, const P: usize>(
     s: &Scenario,
     arm: A,
-) -> anyhow::Result<Vec<Box<dyn TestSystem>>> {
+) -> crate::Result<Vec<Box<dyn TestSystem>>> {
     let motors = s.motors_for::<N>()?;
     let traj = s.trajectory_for::<N>()?.trajectory;
     let mut out: Vec<Box<dyn TestSystem>> = Vec::new();
@@ -192,7 +193,7 @@ pub fn header(
     s: &Scenario,
     shard: Option<String>,
     designs: Vec<DesignReport>,
-) -> anyhow::Result<Report> {
+) -> crate::Result<Report> {
     Ok(Report {
         schema_version: SCHEMA_VERSION,
         tool: format!("rled {}", env!("CARGO_PKG_VERSION")),
@@ -210,7 +211,7 @@ pub fn complete(
     s: &Scenario,
     rows: Vec<Vec<Row>>,
     progress: &dyn Progress,
-) -> anyhow::Result<Report> {
+) -> crate::Result<Report> {
     complete_with(s, rows, progress, &rled_verify::Exec::detect())
 }
 
@@ -221,7 +222,7 @@ pub fn complete_with(
     rows: Vec<Vec<Row>>,
     progress: &dyn Progress,
     exec: &rled_verify::Exec,
-) -> anyhow::Result<Report> {
+) -> crate::Result<Report> {
     let designs = with_systems(s, |sys| {
         Ok(rled_verify::finish_with(
             sys,
@@ -248,7 +249,7 @@ pub fn replay_scenario(
     ts: f64,
     substeps: usize,
     horizon: f64,
-) -> anyhow::Result<Scenario> {
+) -> crate::Result<Scenario> {
     let mut r = s.clone();
     r.controller.kind = match controller {
         "rb" => ControllerKind::Rb,
@@ -259,7 +260,14 @@ pub fn replay_scenario(
             r.verify.gammas = gamma.into_iter().collect();
             r.controller.kind
         }
-        other => anyhow::bail!("controller = {other:?}: not rb, rbl or ral"),
+        other => {
+            let value = format!("{other:?}");
+            return Err(crate::Error::input(
+                "controller",
+                value,
+                "not rb, rbl or ral",
+            ));
+        }
     };
     if let Some(g) = gamma {
         r.gains.gamma = g;
@@ -277,7 +285,7 @@ pub fn replay_scenario(
 /// first): the system at `[controller] gamma` (which a witness file sets to the design's
 /// γ) with the scenario's `w`, sampling, horizon and `simulation.eps0`, through the code
 /// `rled verify` evaluates it with. `None` for an arm scenario.
-pub fn run_system(s: &Scenario) -> anyhow::Result<Option<rled_verify::LtiRun>> {
+pub fn run_system(s: &Scenario) -> crate::Result<Option<rled_verify::LtiRun>> {
     let Some(spec) = &s.system else {
         return Ok(None);
     };
@@ -292,7 +300,7 @@ pub fn run_system(s: &Scenario) -> anyhow::Result<Option<rled_verify::LtiRun>> {
 }
 
 /// Run the scenario's closed loop once (validating it first).
-pub fn run_scenario(s: &Scenario, opts: RunOptions) -> anyhow::Result<(RunSummary, Option<Trace>)> {
+pub fn run_scenario(s: &Scenario, opts: RunOptions) -> crate::Result<(RunSummary, Option<Trace>)> {
     s.validate()?;
     crate::with_arm!(s, run_arm, [s], [opts])
 }
@@ -301,7 +309,7 @@ fn run_arm<A: Arm<N, P>, const N: usize, const P: usize>(
     s: &Scenario,
     arm: A,
     opts: RunOptions,
-) -> anyhow::Result<(RunSummary, Option<Trace>)> {
+) -> crate::Result<(RunSummary, Option<Trace>)> {
     let motors = s.motors_for::<N>()?;
     let plant = Plant {
         arm: arm.clone(),
@@ -332,14 +340,16 @@ fn run_arm<A: Arm<N, P>, const N: usize, const P: usize>(
 /// not depend on the thread count; only the wall time does.
 pub fn with_threads<R: Send>(
     threads: Option<usize>,
-    f: impl FnOnce() -> anyhow::Result<R> + Send,
-) -> anyhow::Result<R> {
+    f: impl FnOnce() -> crate::Result<R> + Send,
+) -> crate::Result<R> {
     match threads {
         None => f(),
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
-            .map_err(|e| anyhow::anyhow!("--threads = {n}: cannot start the thread pool: {e}"))?
+            .map_err(|e| {
+                crate::Error::input("--threads", n, format!("cannot start the thread pool: {e}"))
+            })?
             .install(f),
     }
 }

@@ -10,7 +10,7 @@
 //! Every command (and any new one) builds a [`Budget`], adds what it will run, and calls
 //! [`Budget::finish`] before the work.
 
-use anyhow::bail;
+use crate::error::Error;
 use rled_synth::error::num;
 
 /// RK4 stages (derivative evaluations) of one closed-loop run: `4 · substeps · horizon / ts`.
@@ -143,36 +143,39 @@ impl Budget {
         }
     }
 
-    fn limit(&self, field: &str, noun: &str, estimate: f64, limit: f64) -> anyhow::Result<()> {
+    fn limit(&self, field: &str, noun: &str, estimate: f64, limit: f64) -> crate::Result<()> {
         if !self.force && !within(estimate, limit) {
-            bail!(
-                "{field}: {} {noun}, more than the limit {} (see `Limits` in the README); reduce it, or pass --force-large if you mean it",
-                sci(estimate),
-                sci(limit)
-            );
+            return Err(Error::setting(
+                field,
+                format!(
+                    "{} {noun}, more than the limit {} (see `Limits` in the README); reduce it, or pass --force-large if you mean it",
+                    sci(estimate),
+                    sci(limit)
+                ),
+            ));
         }
         Ok(())
     }
 
     /// A count of `noun` (`field` names the setting that drives it).
-    pub fn count(&mut self, field: &str, noun: &str, n: f64) -> anyhow::Result<()> {
+    pub fn count(&mut self, field: &str, noun: &str, n: f64) -> crate::Result<()> {
         self.limit(field, noun, n, MAX_SAMPLES)
     }
 
     /// The worker threads: `--threads` (`flag`), else `RAYON_NUM_THREADS`, else the cores.
     /// A malformed `RAYON_NUM_THREADS` is refused like a malformed `--threads`; more than
     /// [`MAX_THREADS_PER_CORE`] × the cores is refused unless forced.
-    pub fn threads(&mut self, flag: Option<usize>) -> anyhow::Result<usize> {
-        let env = match std::env::var_os("RAYON_NUM_THREADS") {
-            None => None,
-            Some(v) => {
-                let text = v.to_string_lossy().into_owned();
-                Some(
-                    parse_thread_count(&text)
-                        .map_err(|why| anyhow::anyhow!("RAYON_NUM_THREADS = {text:?}: {why}"))?,
-                )
-            }
-        };
+    pub fn threads(&mut self, flag: Option<usize>) -> crate::Result<usize> {
+        let env =
+            match std::env::var_os("RAYON_NUM_THREADS") {
+                None => None,
+                Some(v) => {
+                    let text = v.to_string_lossy().into_owned();
+                    Some(parse_thread_count(&text).map_err(|why| {
+                        Error::input("RAYON_NUM_THREADS", format!("{text:?}"), why)
+                    })?)
+                }
+            };
         let (field, n) = match (flag, env) {
             (Some(n), _) => ("--threads", n),
             (None, Some(n)) => ("RAYON_NUM_THREADS", n),
@@ -180,17 +183,21 @@ impl Budget {
         };
         let max = MAX_THREADS_PER_CORE * cores();
         if !self.force && n > max {
-            bail!(
-                "{field} = {n}: more than {MAX_THREADS_PER_CORE} × the {} cores of this machine ({max}); pass --force-large if you mean it",
-                cores()
-            );
+            return Err(Error::input(
+                field,
+                n,
+                format!(
+                    "more than {MAX_THREADS_PER_CORE} × the {} cores of this machine ({max}); pass --force-large if you mean it",
+                    cores()
+                ),
+            ));
         }
         self.threads = n.max(1);
         Ok(n)
     }
 
     /// A count of samples (`field` names the setting).
-    pub fn samples(&mut self, field: &str, n: f64) -> anyhow::Result<()> {
+    pub fn samples(&mut self, field: &str, n: f64) -> crate::Result<()> {
         self.limit(field, "samples", n, MAX_SAMPLES)
     }
 
@@ -202,26 +209,30 @@ impl Budget {
         count: f64,
         joints: usize,
         chain: bool,
-    ) -> anyhow::Result<()> {
+    ) -> crate::Result<()> {
         let periods = run.horizon.0 / run.ts.0;
         let stages = run.stages();
         if !self.force && !within(stages, MAX_STAGES_PER_RUN) {
-            bail!(
-                "{}: one run needs {} RK4 stages ({}), more than the limit {} (see `Limits` in the README); reduce it, or pass --force-large if you mean it",
+            return Err(Error::setting(
                 run.culprit(),
-                sci(stages),
-                run.formula(),
-                sci(MAX_STAGES_PER_RUN)
-            );
+                format!(
+                    "one run needs {} RK4 stages ({}), more than the limit {} (see `Limits` in the README); reduce it, or pass --force-large if you mean it",
+                    sci(stages),
+                    run.formula(),
+                    sci(MAX_STAGES_PER_RUN)
+                ),
+            ));
         }
         if !within(periods, MAX_PERIODS) {
-            bail!(
-                "{}: {} sampling periods per run (horizon / ts = {} s / {} s) cannot be simulated (the limit, even with --force-large, is 2^53)",
+            return Err(Error::setting(
                 run.culprit(),
-                sci(periods),
-                num(run.horizon.0),
-                num(run.ts.0)
-            );
+                format!(
+                    "{} sampling periods per run (horizon / ts = {} s / {} s) cannot be simulated (the limit, even with --force-large, is 2^53)",
+                    sci(periods),
+                    num(run.horizon.0),
+                    num(run.ts.0)
+                ),
+            ));
         }
         // The stage grid of one period: reference and disturbance at 2·substeps + 1 times.
         let grid = (2.0 * run.substeps.0 as f64 + 1.0) * joints as f64 * 3.0 * 8.0;
@@ -232,14 +243,14 @@ impl Budget {
     }
 
     /// A trace of `rows` rows of `columns` values (`field` drives the row count).
-    pub fn trace(&mut self, field: &str, rows: f64, columns: usize) -> anyhow::Result<()> {
+    pub fn trace(&mut self, field: &str, rows: f64, columns: usize) -> crate::Result<()> {
         self.limit(field, "trace rows", rows, MAX_TRACE_ROWS)?;
         // Eight bytes per value in memory, about 24 more as CSV text.
         self.hold(field, "the trace", rows * columns as f64 * 32.0)
     }
 
     /// A search of `dimension` unknowns (`field` drives it).
-    pub fn search_dimension(&mut self, field: &str, dimension: f64) -> anyhow::Result<()> {
+    pub fn search_dimension(&mut self, field: &str, dimension: f64) -> crate::Result<()> {
         self.limit(
             field,
             "unknowns in the worst-case search",
@@ -251,21 +262,27 @@ impl Budget {
     }
 
     /// `bytes` held at once for `what` (`field` drives it).
-    pub fn hold(&mut self, field: &str, what: &str, bytes: f64) -> anyhow::Result<()> {
+    pub fn hold(&mut self, field: &str, what: &str, bytes: f64) -> crate::Result<()> {
         self.bytes += bytes;
         if !self.force && !within(self.bytes, MAX_BYTES) {
-            bail!(
-                "{field}: {what} would need {} of memory, more than the limit {} (see `Limits` in the README); reduce it, or pass --force-large if you mean it",
-                human_bytes(self.bytes),
-                human_bytes(MAX_BYTES)
-            );
+            return Err(Error::setting(
+                field,
+                format!(
+                    "{what} would need {} of memory, more than the limit {} (see `Limits` in the README); reduce it, or pass --force-large if you mean it",
+                    human_bytes(self.bytes),
+                    human_bytes(MAX_BYTES)
+                ),
+            ));
         }
         if !within(self.bytes, physical_memory()) {
-            bail!(
-                "{field}: {what} would need {} of memory; this machine has {} (not lifted by --force-large)",
-                human_bytes(self.bytes),
-                human_bytes(physical_memory())
-            );
+            return Err(Error::setting(
+                field,
+                format!(
+                    "{what} would need {} of memory; this machine has {} (not lifted by --force-large)",
+                    human_bytes(self.bytes),
+                    human_bytes(physical_memory())
+                ),
+            ));
         }
         if self.bytes_what.is_empty() {
             self.bytes_what = what.to_string();
@@ -289,7 +306,7 @@ impl Budget {
     }
 
     /// Check the totals; the line that announces a long job's estimate, if it is long.
-    pub fn check(&self, field: &str) -> anyhow::Result<Option<String>> {
+    pub fn check(&self, field: &str) -> crate::Result<Option<String>> {
         self.limit(
             field,
             &format!("RK4 stages in all for `rled {}`", self.command),
@@ -309,7 +326,7 @@ impl Budget {
     }
 
     /// [`Budget::check`], printing the announcement on stderr (the command line's way).
-    pub fn finish(&self, field: &str) -> anyhow::Result<()> {
+    pub fn finish(&self, field: &str) -> crate::Result<()> {
         if let Some(line) = self.check(field)? {
             eprintln!("{line}");
         }
@@ -372,11 +389,7 @@ pub fn scenario_run(s: &crate::scenario::Scenario) -> RunShape<'static> {
 }
 
 /// One closed-loop run of a validated scenario (`rled simulate`), with a trace if `trace`.
-pub fn simulation(
-    b: &mut Budget,
-    s: &crate::scenario::Scenario,
-    trace: bool,
-) -> anyhow::Result<()> {
+pub fn simulation(b: &mut Budget, s: &crate::scenario::Scenario, trace: bool) -> crate::Result<()> {
     let (joints, chain) = arm_size(s);
     let run = scenario_run(s);
     b.runs(&run, 1.0, joints, chain)?;
@@ -400,7 +413,7 @@ pub fn replays(
     b: &mut Budget,
     s: &crate::scenario::Scenario,
     runs: &[(f64, f64, usize)],
-) -> anyhow::Result<()> {
+) -> crate::Result<()> {
     let (joints, chain) = arm_size(s);
     for &(horizon, ts, substeps) in runs {
         let run = RunShape {
@@ -415,7 +428,7 @@ pub fn replays(
 }
 
 /// `rled bounds` of a validated scenario.
-pub fn bounds(b: &mut Budget, s: &crate::scenario::Scenario) -> anyhow::Result<()> {
+pub fn bounds(b: &mut Budget, s: &crate::scenario::Scenario) -> crate::Result<()> {
     let st = &s.bounds;
     let (joints, chain) = arm_size(s);
     for (field, n) in [
@@ -442,7 +455,7 @@ pub fn verification(
     s: &crate::scenario::Scenario,
     monte_carlo: Option<u64>,
     finishing: bool,
-) -> anyhow::Result<()> {
+) -> crate::Result<()> {
     let v = &s.verify;
     let (joints, chain) = arm_size(s);
     let n = v.sample_count() as f64;
@@ -574,7 +587,7 @@ pub fn reproduction(
     b: &mut Budget,
     s: &crate::scenario::Scenario,
     batches: &[Batch],
-) -> anyhow::Result<()> {
+) -> crate::Result<()> {
     bounds(b, s)?;
     let (joints, chain) = arm_size(s);
     let mut rows = 0.0;
@@ -609,7 +622,7 @@ pub fn tuning(
     b: &mut Budget,
     designs: &[crate::scenario::Scenario],
     t: &crate::tune_settings::TuneSettings,
-) -> anyhow::Result<()> {
+) -> crate::Result<()> {
     let Some(first) = designs.first() else {
         return Ok(());
     };

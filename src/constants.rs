@@ -2,14 +2,14 @@
 //! reports) and applied from a `bounds.json` (what `simulate --bounds` and `[controller]
 //! bounds` read). Below the command modules, which all reach it from here.
 
+use crate::error::Error;
 use crate::scenario::Scenario;
-use anyhow::Context;
 use rled_bounds::{BoundsReport, Model, Problem, Selected};
 use rled_synth::{Arm, ControllerKind, Gains};
 use std::path::Path;
 
 /// Compute the bounds of a scenario (validating it first).
-pub fn compute(s: &Scenario) -> anyhow::Result<BoundsReport> {
+pub fn compute(s: &Scenario) -> crate::Result<BoundsReport> {
     s.validate()?;
     crate::with_arm!(s, compute_arm, [s], [])
 }
@@ -17,12 +17,13 @@ pub fn compute(s: &Scenario) -> anyhow::Result<BoundsReport> {
 fn compute_arm<A: Arm<N, P>, const N: usize, const P: usize>(
     s: &Scenario,
     arm: A,
-) -> anyhow::Result<BoundsReport> {
+) -> crate::Result<BoundsReport> {
     let motors = s.motors_for::<N>()?;
     let traj = s.trajectory_for::<N>()?;
     let period = traj.period.ok_or_else(|| {
-        anyhow::anyhow!(
-            "trajectory: `rled bounds` needs a periodic reference (one period is the time domain)"
+        Error::setting(
+            "trajectory",
+            "`rled bounds` needs a periodic reference (one period is the time domain)",
         )
     })?;
     let pb = Problem {
@@ -46,21 +47,19 @@ fn compute_arm<A: Arm<N, P>, const N: usize, const P: usize>(
 /// Load `bounds.json` and overwrite `gains.zeta`, `gains.xi` and `gains.lambda_max` with its
 /// `selected` constants (λmax: the certified bound over RAL's box). The file must have been
 /// computed at the same `γ` (the constants depend on it through `k_y`).
-pub fn apply_bounds_file(path: &Path, gains: &mut Gains) -> anyhow::Result<()> {
+pub fn apply_bounds_file(path: &Path, gains: &mut Gains) -> crate::Result<()> {
     let text = crate::output::read_input(path)
-        .with_context(|| format!("cannot read bounds file {}", path.display()))?;
+        .map_err(|e| Error::io("cannot read bounds file", path, e))?;
     let value: serde_json::Value = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not a JSON document", path.display()))?;
-    let sel = value.get("selected").cloned().with_context(|| {
-        format!(
-            "{}: no `selected` constants (not a bounds.json?)",
-            path.display()
-        )
-    })?;
-    let sel: Selected = serde_json::from_value(sel).with_context(|| {
-        format!(
-            "{}: `selected` is incomplete (a fit or the λ certificate did not solve?)",
-            path.display()
+        .map_err(|e| Error::invalid(path, format!("not a JSON document: {e}")))?;
+    let sel = value
+        .get("selected")
+        .cloned()
+        .ok_or_else(|| Error::invalid(path, "no `selected` constants (not a bounds.json?)"))?;
+    let sel: Selected = serde_json::from_value(sel).map_err(|e| {
+        Error::invalid(
+            path,
+            format!("`selected` is incomplete (a fit or the λ certificate did not solve?): {e}"),
         )
     })?;
     apply_selected(path, &sel, gains)
@@ -72,32 +71,35 @@ pub fn apply_bounds_file_for(
     path: &Path,
     kind: ControllerKind,
     gains: &mut Gains,
-) -> anyhow::Result<()> {
+) -> crate::Result<()> {
     let text = crate::output::read_input(path)
-        .with_context(|| format!("cannot read bounds file {}", path.display()))?;
+        .map_err(|e| Error::io("cannot read bounds file", path, e))?;
     let report: BoundsReport = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not a complete bounds.json", path.display()))?;
+        .map_err(|e| Error::invalid(path, format!("not a complete bounds.json: {e}")))?;
     let sel = report
         .constants_for(kind, report.settings.mode)
-        .with_context(|| format!("{}: no constants for {kind}", path.display()))?;
+        .ok_or_else(|| Error::invalid(path, format!("no constants for {kind}")))?;
     apply_selected(path, &sel, gains)
 }
 
-fn apply_selected(path: &Path, sel: &Selected, gains: &mut Gains) -> anyhow::Result<()> {
+fn apply_selected(path: &Path, sel: &Selected, gains: &mut Gains) -> crate::Result<()> {
     let all = sel.zeta.iter().chain(&sel.xi).chain([&sel.lambda_max]);
     if all.into_iter().any(|x| !x.is_finite() || *x < 0.0) {
-        anyhow::bail!(
-            "{}: selected constants are not finite and non-negative",
-            path.display()
-        );
+        return Err(Error::invalid(
+            path,
+            "selected constants are not finite and non-negative",
+        ));
     }
     if let Some(g) = sel.gamma {
         if (g - gains.gamma).abs() > 1e-12 * g.abs().max(1.0) {
-            anyhow::bail!(
-                "gains.gamma = {}: {} was computed at gamma = {g}; ζ and ξ depend on γ (re-run `rled bounds` with this γ)",
+            return Err(Error::input(
+                "gains.gamma",
                 gains.gamma,
-                path.display()
-            );
+                format!(
+                    "{} was computed at gamma = {g}; ζ and ξ depend on γ (re-run `rled bounds` with this γ)",
+                    path.display()
+                ),
+            ));
         }
     }
     gains.zeta = sel.zeta;

@@ -388,7 +388,7 @@ fn doc(path: &str) -> Option<&'static str> {
 }
 
 /// The default scenario as commented TOML.
-pub fn default_scenario_toml() -> anyhow::Result<String> {
+pub fn default_scenario_toml() -> crate::Result<String> {
     let body = toml::to_string(&Scenario::default())?;
     let mut out = String::from(
         "# rled scenario: the paper's experiment (Ishii, Shen and Qu, section 5).\n\

@@ -6,6 +6,7 @@ pub mod budget;
 pub mod cli;
 pub mod commands;
 pub mod constants;
+pub mod error;
 pub mod init;
 pub mod output;
 pub mod pages;
@@ -17,4 +18,5 @@ pub mod tuning;
 pub mod verification;
 pub mod verify_output;
 
+pub use error::{Error, Result};
 pub use scenario::Scenario;

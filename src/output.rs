@@ -5,6 +5,7 @@
 //! ([`write_set`]), so a failed or interrupted run leaves no file, and never half of a
 //! command's outputs.
 
+use crate::error::Error;
 use std::path::{Path, PathBuf};
 
 fn parent_of(path: &Path) -> &Path {
@@ -32,35 +33,46 @@ fn writable(dir: &Path) -> bool {
 
 /// Check, before the work, that `flag` (e.g. `--out`) can be written as a file at `path`:
 /// not a directory, in an existing directory that accepts new files.
-pub fn check_file(flag: &str, path: &Path) -> anyhow::Result<()> {
-    let shown = path.display();
+pub fn check_file(flag: &str, path: &Path) -> crate::Result<()> {
     if path.file_name().is_none() {
-        anyhow::bail!("{flag} {shown}: not a file path");
+        return Err(Error::output(flag, path, "not a file path"));
     }
     if path.is_dir() {
-        anyhow::bail!("{flag} {shown}: is a directory; a file name is wanted here");
+        return Err(Error::output(
+            flag,
+            path,
+            "is a directory; a file name is wanted here",
+        ));
     }
     // The file is replaced by a rename: refuse to replace a device, FIFO or socket
     // (`--out /dev/null` would otherwise become a regular file).
     if let Ok(m) = std::fs::symlink_metadata(path) {
         if !m.is_file() && !m.file_type().is_symlink() {
-            anyhow::bail!(
-                "{flag} {shown}: exists and is not a regular file (outputs replace the file)"
-            );
+            return Err(Error::output(
+                flag,
+                path,
+                "exists and is not a regular file (outputs replace the file)",
+            ));
         }
     }
     let dir = parent_of(path);
     if !dir.exists() {
-        anyhow::bail!("{flag} {shown}: directory {} does not exist", dir.display());
+        let why = format!("directory {} does not exist", dir.display());
+        return Err(Error::output(flag, path, why));
     }
     if !dir.is_dir() {
-        anyhow::bail!("{flag} {shown}: {} is not a directory", dir.display());
+        return Err(Error::output(
+            flag,
+            path,
+            format!("{} is not a directory", dir.display()),
+        ));
     }
     if !writable(dir) {
-        anyhow::bail!(
-            "{flag} {shown}: cannot create files in {} (permission denied or read-only)",
+        let why = format!(
+            "cannot create files in {} (permission denied or read-only)",
             dir.display()
         );
+        return Err(Error::output(flag, path, why));
     }
     Ok(())
 }
@@ -68,16 +80,17 @@ pub fn check_file(flag: &str, path: &Path) -> anyhow::Result<()> {
 /// Check, before the work, that `flag` (e.g. `--witness-dir`) can be used as a directory:
 /// an existing writable directory, or a path whose nearest existing ancestor is one (it is
 /// created when the outputs are written).
-pub fn check_dir(flag: &str, dir: &Path) -> anyhow::Result<()> {
-    let shown = dir.display();
+pub fn check_dir(flag: &str, dir: &Path) -> crate::Result<()> {
     if dir.exists() {
         if !dir.is_dir() {
-            anyhow::bail!("{flag} {shown}: exists and is not a directory");
+            return Err(Error::output(flag, dir, "exists and is not a directory"));
         }
         if !writable(dir) {
-            anyhow::bail!(
-                "{flag} {shown}: cannot create files in it (permission denied or read-only)"
-            );
+            return Err(Error::output(
+                flag,
+                dir,
+                "cannot create files in it (permission denied or read-only)",
+            ));
         }
         return Ok(());
     }
@@ -85,13 +98,18 @@ pub fn check_dir(flag: &str, dir: &Path) -> anyhow::Result<()> {
     loop {
         if up.exists() {
             if !up.is_dir() {
-                anyhow::bail!("{flag} {shown}: {} is not a directory", up.display());
+                return Err(Error::output(
+                    flag,
+                    dir,
+                    format!("{} is not a directory", up.display()),
+                ));
             }
             if !writable(up) {
-                anyhow::bail!(
-                    "{flag} {shown}: cannot create it in {} (permission denied or read-only)",
+                let why = format!(
+                    "cannot create it in {} (permission denied or read-only)",
                     up.display()
                 );
+                return Err(Error::output(flag, dir, why));
             }
             return Ok(());
         }
@@ -103,12 +121,16 @@ pub fn check_dir(flag: &str, dir: &Path) -> anyhow::Result<()> {
 }
 
 /// Refuse two output flags naming the same path.
-pub fn check_distinct(paths: &[(&str, Option<&Path>)]) -> anyhow::Result<()> {
+pub fn check_distinct(paths: &[(&str, Option<&Path>)]) -> crate::Result<()> {
     for (i, (fa, a)) in paths.iter().enumerate() {
         for (fb, b) in &paths[..i] {
             if let (Some(a), Some(b)) = (a, b) {
                 if a == b {
-                    anyhow::bail!("{fa} {}: the same path as {fb}", a.display());
+                    return Err(Error::argument(
+                        *fa,
+                        a.display(),
+                        format!("the same path as {fb}"),
+                    ));
                 }
             }
         }
@@ -121,7 +143,7 @@ pub fn check_outputs(
     out: Option<&Path>,
     junit: Option<&Path>,
     witness_dir: Option<&Path>,
-) -> anyhow::Result<()> {
+) -> crate::Result<()> {
     check_distinct(&[
         ("--out", out),
         ("--junit", junit),
@@ -144,7 +166,7 @@ pub fn check_outputs(
 /// all have been written are they renamed into place. On failure, the temporary files and
 /// the directories created here are removed, and the error names the target, never the
 /// temporary name.
-pub fn write_set(files: &[(PathBuf, Vec<u8>)]) -> anyhow::Result<()> {
+pub fn write_set(files: &[(PathBuf, Vec<u8>)]) -> crate::Result<()> {
     let pid = std::process::id();
     let mut created: Vec<PathBuf> = Vec::new();
     let mut staged: Vec<(PathBuf, &Path)> = Vec::with_capacity(files.len());
@@ -170,19 +192,20 @@ pub fn write_set(files: &[(PathBuf, Vec<u8>)]) -> anyhow::Result<()> {
             }
             if let Err(e) = std::fs::create_dir_all(dir) {
                 undo(&staged, &created);
-                anyhow::bail!("cannot create directory {}: {e}", dir.display());
+                return Err(Error::io("cannot create directory", dir, e));
             }
             created.extend(missing.into_iter().rev());
         }
         let Some(name) = path.file_name() else {
             undo(&staged, &created);
-            anyhow::bail!("{} is not a file path", path.display());
+            let message = format!("{} is not a file path", path.display());
+            return Err(Error::file(path, "not a file path", None, message));
         };
         let tmp = dir.join(format!(".{}.tmp-{pid}", name.to_string_lossy()));
         if let Err(e) = std::fs::write(&tmp, contents) {
             let _ = std::fs::remove_file(&tmp);
             undo(&staged, &created);
-            anyhow::bail!("cannot write {}: {e}", path.display());
+            return Err(Error::io("cannot write", path, e));
         }
         staged.push((tmp, path));
     }
@@ -191,19 +214,20 @@ pub fn write_set(files: &[(PathBuf, Vec<u8>)]) -> anyhow::Result<()> {
             // Files already renamed stay (a rename of a fully written file cannot be
             // undone safely); the rest are removed.
             undo(&staged[i..], &[]);
-            anyhow::bail!("cannot move {} into place: {e}", target.display());
+            let message = format!("cannot move {} into place: {e}", target.display());
+            return Err(Error::file(target, e.to_string(), Some(e), message));
         }
     }
     Ok(())
 }
 
 /// Write `contents` to `path` atomically (temporary file + rename).
-pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
+pub fn write_atomic(path: &Path, contents: &[u8]) -> crate::Result<()> {
     write_set(&[(path.to_path_buf(), contents.to_vec())])
 }
 
 /// Write several files into `dir` (created if missing), together (see [`write_set`]).
-pub fn write_all_atomic(dir: &Path, files: &[(&str, Vec<u8>)]) -> anyhow::Result<()> {
+pub fn write_all_atomic(dir: &Path, files: &[(&str, Vec<u8>)]) -> crate::Result<()> {
     let set: Vec<(PathBuf, Vec<u8>)> = files
         .iter()
         .map(|(n, b)| (dir.join(n), b.clone()))
@@ -212,7 +236,7 @@ pub fn write_all_atomic(dir: &Path, files: &[(&str, Vec<u8>)]) -> anyhow::Result
 }
 
 /// Pretty JSON with a trailing newline.
-pub fn json_bytes<T: serde::Serialize>(value: &T) -> anyhow::Result<Vec<u8>> {
+pub fn json_bytes<T: serde::Serialize>(value: &T) -> crate::Result<Vec<u8>> {
     let mut v = serde_json::to_vec_pretty(value)?;
     v.push(b'\n');
     Ok(v)

@@ -3,8 +3,8 @@
 //! with full traces, the verify section (verdicts, histograms, witnesses, sensitivity), the
 //! rendered figures as files, and the page's small blocks. Nothing here prints or exits.
 
+use crate::error::{Context, Error};
 use crate::scenario::Scenario;
-use anyhow::Context;
 use rayon::prelude::*;
 use rled_reports::NamedFigure;
 use rled_reports::html::{Block, document};
@@ -18,38 +18,39 @@ use rled_verify::report::Report;
 use std::path::{Path, PathBuf};
 
 /// Read and check a verify report.
-pub fn load_report(path: &Path) -> anyhow::Result<Report> {
-    let text = crate::output::read_input(path)
-        .with_context(|| format!("cannot read report {}", path.display()))?;
+pub fn load_report(path: &Path) -> crate::Result<Report> {
+    let text =
+        crate::output::read_input(path).map_err(|e| Error::io("cannot read report", path, e))?;
     parse_report(path, &text)
 }
 
 /// Check a verify report given as JSON text; `path` names it in errors.
-pub fn parse_report(path: &Path, text: &str) -> anyhow::Result<Report> {
+pub fn parse_report(path: &Path, text: &str) -> crate::Result<Report> {
     let value: serde_json::Value = serde_json::from_str(text)
-        .with_context(|| format!("{}: not a JSON document", path.display()))?;
+        .map_err(|e| Error::invalid(path, format!("not a JSON document: {e}")))?;
     if value.get("periods").is_some() && value.get("verify").is_some() {
-        anyhow::bail!(
-            "{}: this is the summary of `rled reproduce`; draw its verify report instead (verify.json beside it)",
-            path.display()
-        );
+        return Err(Error::invalid(
+            path,
+            "this is the summary of `rled reproduce`; draw its verify report instead (verify.json beside it)",
+        ));
     }
     let report: Report = serde_json::from_value(value)
-        .with_context(|| format!("{}: not a verify report", path.display()))?;
+        .map_err(|e| Error::invalid(path, format!("not a verify report: {e}")))?;
     if report.schema_version != rled_verify::SCHEMA_VERSION {
-        anyhow::bail!(
-            "{}: schema_version = {}: this rled reads version {}",
-            path.display(),
+        return Err(Error::input(
+            "schema_version",
             report.schema_version,
-            rled_verify::SCHEMA_VERSION
-        );
+            format!("this rled reads version {}", rled_verify::SCHEMA_VERSION),
+        )
+        .context(path.display().to_string()));
     }
-    if report.shard.is_some() {
-        anyhow::bail!(
-            "{}: shard = {}: a shard report has no statistics; combine the shards with `rled merge` first",
-            path.display(),
-            report.shard.as_deref().unwrap_or("")
-        );
+    if let Some(shard) = &report.shard {
+        return Err(Error::input(
+            "shard",
+            shard,
+            "a shard report has no statistics; combine the shards with `rled merge` first",
+        )
+        .context(path.display().to_string()));
     }
     check_designs(path, &report)?;
     Ok(report)
@@ -57,17 +58,17 @@ pub fn parse_report(path: &Path, text: &str) -> anyhow::Result<Report> {
 
 /// The per-design values a report replays with, checked and named as the report names
 /// them (`designs[0].gamma`), not as the scenario they are copied into.
-fn check_designs(path: &Path, r: &Report) -> anyhow::Result<()> {
+fn check_designs(path: &Path, r: &Report) -> crate::Result<()> {
     use rled_synth::error::{non_negative, positive};
-    let bad = |e: rled_synth::SynthError| anyhow::anyhow!("{}: {e}", path.display());
+    let bad = |e: rled_synth::SynthError| Error::from(e).context(path.display().to_string());
     for (i, d) in r.designs.iter().enumerate() {
         let f = |name: &str| format!("designs[{i}].{name}");
         if !matches!(d.controller.as_str(), "rb" | "rbl" | "ral") {
-            anyhow::bail!(
-                "{}: designs[{i}].controller = {}: not rb, rbl or ral",
-                path.display(),
-                d.controller
-            );
+            return Err(bad(rled_synth::SynthError::new(
+                f("controller"),
+                &d.controller,
+                "not rb, rbl or ral",
+            )));
         }
         if let Some(g) = d.gamma {
             positive(&f("gamma"), g).map_err(bad)?;
@@ -75,10 +76,11 @@ fn check_designs(path: &Path, r: &Report) -> anyhow::Result<()> {
         non_negative(&f("eps0"), d.eps0).map_err(bad)?;
         positive(&f("ts"), d.ts).map_err(bad)?;
         if d.substeps == 0 {
-            anyhow::bail!(
-                "{}: designs[{i}].substeps = 0: must be >= 1",
-                path.display()
-            );
+            return Err(bad(rled_synth::SynthError::new(
+                f("substeps"),
+                0,
+                "must be >= 1",
+            )));
         }
         let w = d.verdict.as_ref().and_then(|v| v.witness.as_ref());
         for (k, c) in d.candidates.iter().chain(w).enumerate() {
@@ -93,7 +95,11 @@ fn check_designs(path: &Path, r: &Report) -> anyhow::Result<()> {
             positive(&f("horizon"), c.horizon).map_err(bad)?;
             non_negative(&f("payload"), c.payload).map_err(bad)?;
             if c.substeps == 0 {
-                anyhow::bail!("{}: {} = 0: must be >= 1", path.display(), f("substeps"));
+                return Err(bad(rled_synth::SynthError::new(
+                    f("substeps"),
+                    0,
+                    "must be >= 1",
+                )));
             }
         }
     }
@@ -101,7 +107,7 @@ fn check_designs(path: &Path, r: &Report) -> anyhow::Result<()> {
 }
 
 /// The scenario stored in a report.
-pub fn report_scenario(path: &Path, r: &Report) -> anyhow::Result<Scenario> {
+pub fn report_scenario(path: &Path, r: &Report) -> crate::Result<Scenario> {
     let s = Scenario::from_json(r.scenario.clone())
         .with_context(|| format!("{}: scenario", path.display()))?;
     s.validate()
@@ -111,7 +117,7 @@ pub fn report_scenario(path: &Path, r: &Report) -> anyhow::Result<Scenario> {
 
 /// Replay each design's worst case (validated counter-example, else the search's best)
 /// with a trace row at every sample instant.
-pub fn replay_witnesses(s: &Scenario, r: &Report) -> anyhow::Result<Vec<WitnessRun>> {
+pub fn replay_witnesses(s: &Scenario, r: &Report) -> crate::Result<Vec<WitnessRun>> {
     let choices = witness_choices(r);
     choices
         .into_par_iter()
@@ -120,7 +126,7 @@ pub fn replay_witnesses(s: &Scenario, r: &Report) -> anyhow::Result<Vec<WitnessR
                 .designs
                 .iter()
                 .find(|d| rled_reports::verification::design_id(d) == c.design)
-                .context("witness without a design")?;
+                .ok_or_else(|| Error::Internal("witness without a design".into()))?;
             let horizon = c
                 .horizon
                 .unwrap_or_else(|| s.verify.distribution.run_horizon());
@@ -147,7 +153,7 @@ pub fn replay_witnesses(s: &Scenario, r: &Report) -> anyhow::Result<Vec<WitnessR
                 gamma: d.gamma.unwrap_or(f64::NAN),
                 eps0: d.eps0,
                 q: (w.gains.q1, w.gains.q2),
-                trace: trace.context("no trace")?,
+                trace: trace.ok_or_else(|| Error::Internal("no trace".into()))?,
                 diverged_at: summary.diverged_at,
                 choice: c,
             })
@@ -156,9 +162,9 @@ pub fn replay_witnesses(s: &Scenario, r: &Report) -> anyhow::Result<Vec<WitnessR
 }
 
 /// Render figures in parallel (order kept).
-pub fn render_all(figs: &[NamedFigure]) -> anyhow::Result<Vec<Rendered>> {
+pub fn render_all(figs: &[NamedFigure]) -> crate::Result<Vec<Rendered>> {
     figs.par_iter()
-        .map(|f| render(f).map_err(anyhow::Error::from))
+        .map(|f| render(f).map_err(Error::from))
         .collect()
 }
 
@@ -185,7 +191,7 @@ pub struct VerifySection {
 }
 
 /// Build the verify section of a page.
-pub fn verify_section(s: &Scenario, r: &Report) -> anyhow::Result<VerifySection> {
+pub fn verify_section(s: &Scenario, r: &Report) -> crate::Result<VerifySection> {
     let witnesses = replay_witnesses(s, r)?;
     let mut figs = report_figures(r);
     for w in &witnesses {
@@ -238,7 +244,7 @@ pub fn verify_section(s: &Scenario, r: &Report) -> anyhow::Result<VerifySection>
 }
 
 /// The scenario as TOML, collapsed (`<details>`), for the end of a page.
-pub fn scenario_block(s: &Scenario) -> anyhow::Result<Block> {
+pub fn scenario_block(s: &Scenario) -> crate::Result<Block> {
     Ok(Block::Details {
         summary: "Scenario (TOML; rled verify --config reads it)".into(),
         body: vec![Block::Pre(toml::to_string(s)?)],
@@ -257,7 +263,7 @@ pub fn links(files: &[String]) -> Block {
 
 /// Refuse a report whose witness replays exceed the limits (`label` names the report);
 /// the estimate of a long replay is the returned line.
-pub fn check_replays(label: &str, s: &Scenario, report: &Report) -> anyhow::Result<Option<String>> {
+pub fn check_replays(label: &str, s: &Scenario, report: &Report) -> crate::Result<Option<String>> {
     let mut budget = crate::budget::Budget::new("report", false);
     let runs: Vec<(f64, f64, usize)> = witness_choices(report)
         .iter()
@@ -270,7 +276,7 @@ pub fn check_replays(label: &str, s: &Scenario, report: &Report) -> anyhow::Resu
             )
         })
         .collect();
-    crate::budget::replays(&mut budget, s, &runs).map_err(|e| anyhow::anyhow!("{label}: {e}"))?;
+    crate::budget::replays(&mut budget, s, &runs).context(label)?;
     budget.check("report")
 }
 
@@ -301,7 +307,7 @@ pub struct Page {
 
 /// The page of a verify report (`rled report`): verdicts first, the files, the scenario
 /// collapsed at the end. `label` is the report's name in the title.
-pub fn verify_page(label: &str, s: &Scenario, report: &Report) -> anyhow::Result<Page> {
+pub fn verify_page(label: &str, s: &Scenario, report: &Report) -> crate::Result<Page> {
     let sec = verify_section(s, report)?;
     let mut listed: Vec<String> = vec!["report.json".into()];
     listed.extend(sec.traces.iter().map(|(n, _)| format!("traces/{n}")));
@@ -340,10 +346,10 @@ pub fn verify_page(label: &str, s: &Scenario, report: &Report) -> anyhow::Result
 /// `verify.json` of `rled reproduce`) or a `tune.json` (`rled tune`); `label` names it in
 /// errors and the title. The verify report's worst cases are replayed first and must
 /// reproduce what it states; `note` gets the estimate of a long replay before it runs.
-pub fn report_page(label: &str, text: &str, note: &dyn Fn(&str)) -> anyhow::Result<Page> {
+pub fn report_page(label: &str, text: &str, note: &dyn Fn(&str)) -> crate::Result<Page> {
     let path = Path::new(label);
-    let value: serde_json::Value =
-        serde_json::from_str(text).with_context(|| format!("{label}: not a JSON document"))?;
+    let value: serde_json::Value = serde_json::from_str(text)
+        .map_err(|e| Error::invalid(path, format!("not a JSON document: {e}")))?;
     if value.get("kind").and_then(|k| k.as_str()) == Some("tune") {
         return tune_page(label, &value, text);
     }
@@ -359,9 +365,9 @@ fn field<'a>(
     v: &'a serde_json::Value,
     path: &str,
     what: &str,
-) -> anyhow::Result<&'a serde_json::Value> {
+) -> crate::Result<&'a serde_json::Value> {
     v.pointer(path)
-        .with_context(|| format!("tune.json: {what}: missing {path}"))
+        .ok_or_else(|| Error::invalid("tune.json", format!("{what}: missing {path}")))
 }
 
 fn gamma_effs(v: &serde_json::Value) -> Vec<f64> {
@@ -403,34 +409,34 @@ fn verdict_cell(v: &serde_json::Value) -> (String, String) {
 /// the γ_eff distributions of the given and tuned gains, the scenario's own run with both
 /// (replayed here), the frontier, and a table. `text` is the document as given: the page's
 /// `tune.json` is that text, unchanged.
-pub fn tune_page(label: &str, v: &serde_json::Value, text: &str) -> anyhow::Result<Page> {
+pub fn tune_page(label: &str, v: &serde_json::Value, text: &str) -> crate::Result<Page> {
     use rled_reports::tuning::{FrontierPoint, TunedDesign, design_figures, frontier_figure};
     let s = Scenario::from_json(field(v, "/scenario", "scenario")?.clone())
         .with_context(|| format!("{label}: scenario"))?;
     let designs = field(v, "/designs", "designs")?
         .as_array()
-        .context("tune.json: designs is not a list")?;
+        .ok_or_else(|| Error::invalid("tune.json", "designs is not a list"))?;
     let mut figs = Vec::new();
     let mut rows = Vec::new();
     let mut listed = vec!["tune.json".to_string()];
     for (i, d) in designs.iter().enumerate() {
         let what = format!("designs[{i}]");
-        let num = |p: &str| -> anyhow::Result<f64> {
+        let num = |p: &str| -> crate::Result<f64> {
             field(d, p, &what)?
                 .as_f64()
-                .with_context(|| format!("tune.json: {what}{p}: not a number"))
+                .ok_or_else(|| Error::invalid("tune.json", format!("{what}{p}: not a number")))
         };
         let ts = num("/ts")?;
         let gamma = num("/gamma")?;
         let controller: rled_synth::ControllerKind =
             serde_json::from_value(field(d, "/controller", &what)?.clone())?;
-        let gains = |p: &str| -> anyhow::Result<rled_synth::Gains> {
+        let gains = |p: &str| -> crate::Result<rled_synth::Gains> {
             Ok(serde_json::from_value(field(d, p, &what)?.clone())?)
         };
         let mut base = crate::tuning::design_scenario(&s, controller, gamma);
         base.simulation.ts = ts;
         base.simulation.trace_every = 1;
-        let run = |g: rled_synth::Gains| -> anyhow::Result<rled_verify::Trace> {
+        let run = |g: rled_synth::Gains| -> crate::Result<rled_verify::Trace> {
             let mut sc = base.clone();
             sc.gains = g;
             crate::app::run_scenario(
@@ -441,7 +447,7 @@ pub fn tune_page(label: &str, v: &serde_json::Value, text: &str) -> anyhow::Resu
                 },
             )?
             .1
-            .context("no trace")
+            .ok_or_else(|| Error::Internal("no trace".into()))
         };
         let (run_start, run_tuned) = (run(gains("/gains_start")?)?, run(gains("/gains_tuned")?)?);
         let objective: Vec<(usize, f64)> = field(d, "/rounds", &what)?

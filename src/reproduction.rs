@@ -134,7 +134,7 @@ fn run_jobs(
     stage: &str,
     progress: &dyn Progress,
     trace: bool,
-) -> anyhow::Result<Vec<Run>> {
+) -> crate::Result<Vec<Run>> {
     progress.phase(stage, jobs.len() as u64);
     jobs.par_iter()
         .map(|j| {
@@ -162,11 +162,11 @@ fn run_jobs(
 }
 
 /// The plant's parameters `a(payload)` and the arm's parameter names.
-fn true_params(s: &Scenario) -> anyhow::Result<(Vec<f64>, Vec<String>)> {
+fn true_params(s: &Scenario) -> crate::Result<(Vec<f64>, Vec<String>)> {
     fn of<A: rled_synth::Arm<N, P>, const N: usize, const P: usize>(
         s: &Scenario,
         arm: A,
-    ) -> anyhow::Result<(Vec<f64>, Vec<String>)> {
+    ) -> crate::Result<(Vec<f64>, Vec<String>)> {
         Ok((
             s.params_at::<P>(s.arm.payload).iter().copied().collect(),
             arm.param_names().iter().map(|n| n.to_string()).collect(),
@@ -252,7 +252,7 @@ const VERIFY_SECONDS_QUICK: f64 = 120.0;
 const VERIFY_SECONDS_DEFAULT: f64 = 1200.0;
 
 /// The verify pass's estimated single-core seconds.
-pub fn verify_seconds(s: &Scenario) -> anyhow::Result<f64> {
+pub fn verify_seconds(s: &Scenario) -> crate::Result<f64> {
     // Forced: only the estimate is wanted here; the limits are checked on the whole
     // reproduction afterwards.
     let mut b = crate::budget::Budget::new("reproduce", true);
@@ -311,7 +311,7 @@ impl Scaled {
 }
 
 /// Scale `s.verify` down, step by step, until its estimate fits the target of the mode.
-pub fn scale_verify(s: &mut Scenario, quick: bool) -> anyhow::Result<Option<Scaled>> {
+pub fn scale_verify(s: &mut Scenario, quick: bool) -> crate::Result<Option<Scaled>> {
     let target = if quick {
         VERIFY_SECONDS_QUICK
     } else {
@@ -401,7 +401,7 @@ pub struct ReproducePlan {
 
 impl ReproducePlan {
     /// Set the verify budget of the mode on `s`, check it, and scale it for the arm.
-    pub fn new(mut s: Scenario, quick: bool, source: Option<String>) -> anyhow::Result<Self> {
+    pub fn new(mut s: Scenario, quick: bool, source: Option<String>) -> crate::Result<Self> {
         verify_budget(&mut s, quick);
         s.validate()?;
         crate::app::validate(&s)?;
@@ -419,7 +419,7 @@ impl ReproducePlan {
     }
 
     /// Add the whole reproduction's work to `budget` (checked against the limits there).
-    pub fn estimate(&self, budget: &mut crate::budget::Budget) -> anyhow::Result<()> {
+    pub fn estimate(&self, budget: &mut crate::budget::Budget) -> crate::Result<()> {
         let mut batches = Vec::new();
         for &ts in &PERIODS {
             batches.push(crate::budget::Batch {
@@ -466,7 +466,7 @@ impl Reproduction {
 
 /// Run a plan: the bounds, the §5 runs at each period, the γ sweep, the verify pass, then
 /// the claims, figures and page. Nothing is written; `progress` gets one phase per stage.
-pub fn run(plan: &ReproducePlan, progress: &dyn Progress) -> anyhow::Result<Reproduction> {
+pub fn run(plan: &ReproducePlan, progress: &dyn Progress) -> crate::Result<Reproduction> {
     let s = &plan.scenario;
     let gammas = paper::GAMMAS.to_vec();
     let extra = plan.sweep();
@@ -718,7 +718,7 @@ fn page(
     quick: bool,
     config: Option<&str>,
     scaled: Option<&Scaled>,
-) -> anyhow::Result<String> {
+) -> crate::Result<String> {
     let budget = if quick {
         " --quick (reduced verify budget)"
     } else {

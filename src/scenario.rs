@@ -2,7 +2,7 @@
 //! optional; whatever is left out takes the paper's value (the `Default` impls, which take
 //! their numbers from `rled_synth::paper`). Unknown keys are errors.
 
-use anyhow::Context;
+use crate::error::Error;
 use rled_bounds::BoundsSettings;
 use rled_synth::error::{SynthError, finite, length, non_negative, positive};
 use rled_synth::{Arm, ControllerKind, Gains, Params, paper};
@@ -185,7 +185,7 @@ impl Default for ArmSpec {
 /// Calls `f::<A, N, P>(pre…, arm, post…)` with the scenario's arm, for every model and
 /// every supported number of chain joints (1–7, URDF or DH). `f` is a generic function
 /// `fn f<A: Arm<N, P>, const N: usize, const P: usize>(…)`; the macro evaluates to its
-/// result, or to an `anyhow` error if the arm cannot be built.
+/// result, or to an [`Error`](crate::Error) if the arm cannot be built.
 #[macro_export]
 macro_rules! with_arm {
     ($s:expr, $f:ident, [$($pre:expr),*], [$($post:expr),*]) => {{
@@ -201,7 +201,7 @@ macro_rules! with_arm {
                 Ok(5) => $f::<_, 5, 55>($($pre,)* s.chain::<5, 55>()? $(, $post)*),
                 Ok(6) => $f::<_, 6, 66>($($pre,)* s.chain::<6, 66>()? $(, $post)*),
                 Ok(7) => $f::<_, 7, 77>($($pre,)* s.chain::<7, 77>()? $(, $post)*),
-                Ok(n) => Err(anyhow::anyhow!("arm: {n} joints: rled handles 1 to 7")),
+                Ok(n) => Err($crate::Error::setting("arm", format!("{n} joints: rled handles 1 to 7"))),
                 Err(e) => Err(e),
             },
         }
@@ -318,11 +318,10 @@ impl Scenario {
     /// Read and parse a scenario file, resolving the paths in it (`controller.bounds`,
     /// `arm.urdf`) relative to the file, reading the URDF, and deriving the gains left
     /// as empty lists. Errors name the file, the line and the key.
-    pub fn from_file(path: &Path) -> anyhow::Result<Self> {
+    pub fn from_file(path: &Path) -> crate::Result<Self> {
         let text = crate::output::read_input(path)
-            .with_context(|| format!("cannot read scenario file {}", path.display()))?;
-        let mut s =
-            Self::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            .map_err(|e| Error::io("cannot read scenario file", path, e))?;
+        let mut s = Self::from_toml(&text).map_err(|e| Error::invalid(path, e))?;
         let dir = path.parent().unwrap_or(Path::new(""));
         // Absolute paths, so that a report's copy of the scenario works from anywhere.
         let dir = std::fs::canonicalize(if dir.as_os_str().is_empty() {
@@ -345,7 +344,7 @@ impl Scenario {
 
     /// A scenario stored in a report (JSON): the same as reading its file, but the paths
     /// in it are taken as they are.
-    pub fn from_json(value: serde_json::Value) -> anyhow::Result<Self> {
+    pub fn from_json(value: serde_json::Value) -> crate::Result<Self> {
         let mut s: Scenario = serde_json::from_value(value)?;
         s.resolve()?;
         Ok(s)
@@ -353,14 +352,14 @@ impl Scenario {
 
     /// A scenario from TOML text whose paths are already absolute (a file this program
     /// wrote): parsed and resolved as [`Scenario::from_file`] does.
-    pub fn from_toml_resolved(text: &str) -> anyhow::Result<Self> {
-        let mut s = Self::from_toml(text).map_err(|e| anyhow::anyhow!("{e}"))?;
+    pub fn from_toml_resolved(text: &str) -> crate::Result<Self> {
+        let mut s = Self::from_toml(text).map_err(Error::Parse)?;
         s.resolve()?;
         Ok(s)
     }
 
     /// Read a URDF arm's file or check a DH table, and derive the gains given as empty lists.
-    fn resolve(&mut self) -> anyhow::Result<()> {
+    fn resolve(&mut self) -> crate::Result<()> {
         if self.arm.resolved.is_none() {
             match self.arm.model {
                 ArmModel::Urdf => self.resolve_urdf()?,
@@ -373,7 +372,7 @@ impl Scenario {
     }
 
     /// Check `arm.convention` and `[[arm.links]]` and compute `a(0)` and `a(payload_max)`.
-    fn resolve_dh(&mut self) -> anyhow::Result<()> {
+    fn resolve_dh(&mut self) -> crate::Result<()> {
         let a = &self.arm;
         a.reject_params("model = \"dh\": the parameters come from arm.links")?;
         if a.urdf.is_some() {
@@ -433,15 +432,16 @@ impl Scenario {
     }
 
     /// Read `arm.urdf` and compute `a(0)` and `a(payload_max)` from it.
-    fn resolve_urdf(&mut self) -> anyhow::Result<()> {
+    fn resolve_urdf(&mut self) -> crate::Result<()> {
         let a = &self.arm;
         let path = a.urdf.as_ref().ok_or_else(|| {
             SynthError::new("arm.urdf", "<missing>", "is required with model = \"urdf\"")
         })?;
         a.reject_params("model = \"urdf\": the parameters come from the URDF")?;
         let text = crate::output::read_input(path)
-            .with_context(|| format!("arm.urdf: cannot read {}", path.display()))?;
-        let urdf_err = |e: SynthError| anyhow::anyhow!("arm.urdf {}: {e}", path.display());
+            .map_err(|e| Error::io("cannot read", path, e).context("arm.urdf"))?;
+        let urdf_err =
+            |e: SynthError| Error::from(e).context(format!("arm.urdf {}", path.display()));
         for (field, given) in [
             ("arm.convention", a.convention.is_some()),
             ("arm.links", !a.links.is_empty()),
@@ -472,10 +472,10 @@ impl Scenario {
             5 => chain_param_lists::<5, 55>(&source, gravity, a),
             6 => chain_param_lists::<6, 66>(&source, gravity, a),
             7 => chain_param_lists::<7, 77>(&source, gravity, a),
-            n => anyhow::bail!(
-                "arm.urdf {}: {n} moving joints: rled handles 1 to 7",
-                path.display()
-            ),
+            n => {
+                let why = format!("{n} moving joints: rled handles 1 to 7");
+                return Err(Error::argument("arm.urdf", path.display(), why));
+            }
         }
         .map_err(urdf_err)?;
         self.arm.resolved = Some(ResolvedChain {
@@ -489,10 +489,11 @@ impl Scenario {
     }
 
     /// Number of joints of a serial-chain arm (`urdf`, `dh`).
-    pub fn chain_joints(&self) -> anyhow::Result<usize> {
+    pub fn chain_joints(&self) -> crate::Result<usize> {
         self.arm.resolved.as_ref().map(|r| r.joints).ok_or_else(|| {
-            anyhow::anyhow!(
-                "arm: the chain was not read (model = \"urdf\" or \"dh\" needs a scenario file)"
+            Error::setting(
+                "arm",
+                "the chain was not read (model = \"urdf\" or \"dh\" needs a scenario file)",
             )
         })
     }
@@ -500,12 +501,12 @@ impl Scenario {
     /// The serial-chain arm (`urdf`, `dh`) as a chain of `N` joints.
     pub fn chain<const N: usize, const P: usize>(
         &self,
-    ) -> anyhow::Result<rled_synth::chain::SerialChain<N, P>> {
+    ) -> crate::Result<rled_synth::chain::SerialChain<N, P>> {
         let r = self
             .arm
             .resolved
             .as_ref()
-            .ok_or_else(|| anyhow::anyhow!("arm: the chain was not read"))?;
+            .ok_or_else(|| Error::setting("arm", "the chain was not read"))?;
         Ok(build_chain::<N, P>(&r.source, r.gravity)?.0)
     }
 
@@ -568,7 +569,7 @@ impl Scenario {
     }
 
     /// Check the whole scenario for its arm. Errors name the field, the value and the reason.
-    pub fn validate(&self) -> anyhow::Result<()> {
+    pub fn validate(&self) -> crate::Result<()> {
         with_arm!(self, validate_arm, [self], [])
     }
 
@@ -869,7 +870,7 @@ fn inertia_check_points<const N: usize>(
 fn validate_arm<A: Arm<N, P>, const N: usize, const P: usize>(
     s: &Scenario,
     arm: A,
-) -> anyhow::Result<()> {
+) -> crate::Result<()> {
     Ok(s.validate_for(&arm)?)
 }
 

@@ -88,7 +88,7 @@ pub fn tuned_scenario(
     base: &Scenario,
     free: &[FreeGain],
     x: &[f64],
-) -> anyhow::Result<(Scenario, String)> {
+) -> crate::Result<(Scenario, String)> {
     let mut s = base.clone();
     s.gains = apply(&base.gains, free, x);
     let text = toml::to_string(&s)?;
@@ -127,7 +127,7 @@ pub struct Full<'a> {
 
 impl FullVerify for Full<'_> {
     fn verify(&self, x: &[f64], progress: &dyn Progress) -> Result<DesignReport, SynthError> {
-        let err = |e: anyhow::Error| SynthError::new("tune", "<final verify>", format!("{e:#}"));
+        let err = |e: crate::Error| SynthError::new("tune", "<final verify>", format!("{e:#}"));
         let (s, _) = tuned_scenario(self.base, self.free, x).map_err(err)?;
         let r = app::verify(&s, progress).map_err(err)?;
         r.designs
@@ -203,7 +203,7 @@ pub fn tune_design(
     s: &Scenario,
     settings: &TuneSettings,
     progress: &dyn Progress,
-) -> anyhow::Result<(DesignTuning, String)> {
+) -> crate::Result<(DesignTuning, String)> {
     let kind = s.controller.kind;
     let free = settings.free_gains(kind, &s.gains)?;
     let factory = Factory {
@@ -231,7 +231,7 @@ pub fn tune_design(
         start_verify_s: t.elapsed().as_secs_f64(),
     };
     let final_verify = app::header(&tuned, None, vec![out.final_verify.clone()])?;
-    let run = |sc: &Scenario| -> anyhow::Result<rled_verify::RunSummary> {
+    let run = |sc: &Scenario| -> crate::Result<rled_verify::RunSummary> {
         Ok(app::run_scenario(sc, RunOptions::default())?.0)
     };
     let name = design_stem(kind, s.gains.gamma);
@@ -302,7 +302,7 @@ impl TunePlan {
         frontier: bool,
         ts_list: Option<Vec<f64>>,
         flag: &str,
-    ) -> anyhow::Result<Self> {
+    ) -> crate::Result<Self> {
         let name = |n: &str| option_name(flag, n);
         let controllers: Vec<ControllerKind> = match controllers {
             Some(c) => c,
@@ -315,22 +315,25 @@ impl TunePlan {
                 .collect(),
         };
         if let Some(c) = controllers.iter().find(|c| !c.has_gamma()) {
-            anyhow::bail!(
-                "{}: {c}: has no γ to tune for (tune rbl or ral; rb is reported by rled verify for comparison)",
-                name("controllers")
-            );
+            return Err(crate::Error::setting(
+                name("controllers"),
+                format!(
+                    "{c}: has no γ to tune for (tune rbl or ral; rb is reported by rled verify for comparison)"
+                ),
+            ));
         }
         if controllers.is_empty() {
-            anyhow::bail!(
-                "{}: no controller with a γ (rbl, ral) to tune",
-                name("controllers")
-            );
+            return Err(crate::Error::setting(
+                name("controllers"),
+                "no controller with a γ (rbl, ral) to tune",
+            ));
         }
         let mut gammas = gammas.unwrap_or_else(|| s.verify.gammas.clone());
         for (i, g) in gammas.iter().enumerate() {
             rled_synth::error::positive(&format!("{}[{i}]", name("gammas")), *g)?;
             if gammas[..i].contains(g) {
-                anyhow::bail!("{}[{i}] = {g}: listed twice", name("gammas"));
+                let field = format!("{}[{i}]", name("gammas"));
+                return Err(crate::Error::input(field, g, "listed twice"));
             }
         }
         if frontier {
@@ -503,7 +506,7 @@ pub fn run(
     plan: &TunePlan,
     progress: &dyn Progress,
     note: &dyn Fn(&str),
-) -> anyhow::Result<TuneRun> {
+) -> crate::Result<TuneRun> {
     let t0 = std::time::Instant::now();
     let s = &plan.scenario;
     let total = plan.designs().len();

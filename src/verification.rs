@@ -3,6 +3,7 @@
 //! The CLI's `verify` and `merge` commands and the Python module both go through here.
 
 use crate::app::{complete, header, validate, with_systems};
+use crate::error::{Context, Error};
 use crate::scenario::Scenario;
 use rled_synth::error::SynthError;
 use rled_verify::report::{DesignReport, Report, Row, SCHEMA_VERSION};
@@ -40,7 +41,7 @@ pub struct VerifyPlan {
 
 impl VerifyPlan {
     /// Check the scenario and the shard (`K/N`, named `field` in errors).
-    pub fn new(s: Scenario, shard: Option<&str>, field: &str) -> anyhow::Result<Self> {
+    pub fn new(s: Scenario, shard: Option<&str>, field: &str) -> crate::Result<Self> {
         validate(&s)?;
         let shard = shard.map(|t| parse_shard(field, t)).transpose()?;
         Ok(Self { scenario: s, shard })
@@ -72,7 +73,7 @@ impl VerifyPlan {
 
     /// Run the plan: the samples (`lanes` per SIMD pass, default the widest), then, for the
     /// whole run, the finishing phase. A shard's report carries its rows and no verdicts.
-    pub fn run(&self, lanes: Option<usize>, progress: &dyn Progress) -> anyhow::Result<Report> {
+    pub fn run(&self, lanes: Option<usize>, progress: &dyn Progress) -> crate::Result<Report> {
         let s = &self.scenario;
         let indices = self.indices();
         progress.phase("monte carlo", indices.len() as u64);
@@ -131,22 +132,29 @@ impl MergePlan {
     /// Check `(label, report)` pairs (a label is the file name, or `reports[i]`): same
     /// tool, samples and scenario, shards `1..N` each exactly once, and rows covering every
     /// sample index once.
-    pub fn new(shards: Vec<(String, Report)>) -> anyhow::Result<Self> {
-        anyhow::ensure!(!shards.is_empty(), "no shard reports given");
+    pub fn new(shards: Vec<(String, Report)>) -> crate::Result<Self> {
+        if shards.is_empty() {
+            return Err(Error::setting("", "no shard reports given"));
+        }
         let mut parts: Vec<(String, Report, u64, u64)> = Vec::new();
         for (label, r) in shards {
             if r.schema_version != SCHEMA_VERSION {
-                anyhow::bail!(
-                    "{label}: schema_version = {}: this rled reads schema_version {SCHEMA_VERSION}",
-                    r.schema_version
-                );
+                return Err(Error::input(
+                    "schema_version",
+                    r.schema_version,
+                    format!("this rled reads schema_version {SCHEMA_VERSION}"),
+                )
+                .context(label));
             }
             let Some(tag) = &r.shard else {
-                anyhow::bail!(
-                    "{label}: shard = null: a full report, not a shard report (made with --shard K/N)"
-                );
+                return Err(Error::input(
+                    "shard",
+                    "null",
+                    "a full report, not a shard report (made with --shard K/N)",
+                )
+                .context(label));
             };
-            let (k, n) = parse_shard("shard", tag).map_err(|e| anyhow::anyhow!("{label}: {e}"))?;
+            let (k, n) = parse_shard("shard", tag).context(&label)?;
             parts.push((label, r, k, n));
         }
         let (first_label, first, _, n) = &parts[0];
@@ -158,33 +166,44 @@ impl MergePlan {
                     })
                     .or_else(|| first_difference("scenario", &first.scenario, &r.scenario));
             if let Some((key, a, b)) = differs {
-                anyhow::bail!(
-                    "{label}: {key} = {b}, but {first_label} has {key} = {a} (shards of different scenarios, settings or rled versions cannot be merged)"
-                );
+                return Err(Error::input(
+                    &key,
+                    b,
+                    format!("but {first_label} has {key} = {a} (shards of different scenarios, settings or rled versions cannot be merged)"),
+                )
+                .context(label));
             }
             if m != n {
-                anyhow::bail!("{label}: shard = {k}/{m}: {first_label} is a shard of {n}");
+                return Err(Error::input(
+                    "shard",
+                    format!("{k}/{m}"),
+                    format!("{first_label} is a shard of {n}"),
+                )
+                .context(label));
             }
         }
         for k in 1..=*n {
             let c = parts.iter().filter(|s| s.2 == k).count();
             if c != 1 {
-                anyhow::bail!(
-                    "shard = {k}/{n}: given {c} times; every shard 1..{n} must be given exactly once"
-                );
+                return Err(Error::input(
+                    "shard",
+                    format!("{k}/{n}"),
+                    format!("given {c} times; every shard 1..{n} must be given exactly once"),
+                ));
             }
         }
         let s = Scenario::from_json(first.scenario.clone())
-            .map_err(|e| anyhow::anyhow!("{first_label}: scenario: {e:#}"))?;
+            .context(format!("{first_label}: scenario"))?;
         validate(&s)?;
         let designs = first.designs.len();
         let mut rows: Vec<Vec<Row>> = vec![Vec::new(); designs];
         for (label, r, _, _) in &parts {
             if r.designs.len() != designs {
-                anyhow::bail!(
-                    "{label}: designs: {} entries, expected {designs}",
-                    r.designs.len()
-                );
+                return Err(Error::setting(
+                    "designs",
+                    format!("{} entries, expected {designs}", r.designs.len()),
+                )
+                .context(label));
             }
             for (d, dr) in r.designs.iter().enumerate() {
                 rows[d].extend(dr.rows.iter().cloned());
@@ -195,11 +214,14 @@ impl MergePlan {
             let complete_set = rs.len() as u64 == first.samples
                 && rs.iter().enumerate().all(|(i, r)| r.index == i as u64);
             if !complete_set {
-                anyhow::bail!(
-                    "designs[{d}].rows: {} rows do not cover the sample indices 0..{} exactly once",
-                    rs.len(),
-                    first.samples
-                );
+                return Err(Error::setting(
+                    format!("designs[{d}].rows"),
+                    format!(
+                        "{} rows do not cover the sample indices 0..{} exactly once",
+                        rs.len(),
+                        first.samples
+                    ),
+                ));
             }
         }
         Ok(Self { scenario: s, rows })
@@ -207,7 +229,7 @@ impl MergePlan {
 
     /// The finishing phase on the merged rows: the report one whole run makes, byte for
     /// byte (it depends only on the rows).
-    pub fn run(self, progress: &dyn Progress) -> anyhow::Result<Report> {
+    pub fn run(self, progress: &dyn Progress) -> crate::Result<Report> {
         complete(&self.scenario, self.rows, progress)
     }
 }

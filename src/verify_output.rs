@@ -5,7 +5,6 @@
 use crate::app::replay_scenario;
 use crate::output::{json_bytes, write_set};
 use crate::scenario::Scenario;
-use anyhow::Context;
 use rled_verify::report::{Candidate, DesignReport, Report, Status};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -18,7 +17,7 @@ pub fn emit(
     junit: Option<&Path>,
     witness_dir: Option<&Path>,
     json: bool,
-) -> anyhow::Result<ExitCode> {
+) -> crate::Result<ExitCode> {
     // Everything is rendered first, then written together (or not at all).
     let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
     if let Some(p) = out {
@@ -41,7 +40,7 @@ pub fn emit(
     if let Some(d) = witness_dir {
         // An empty witness directory still says "no witness".
         std::fs::create_dir_all(d)
-            .with_context(|| format!("cannot create directory {}", d.display()))?;
+            .map_err(|e| crate::Error::io("cannot create directory", d, e))?;
     }
     if json {
         print!("{}", String::from_utf8(json_bytes(report)?)?);
@@ -82,7 +81,7 @@ pub fn witness_name(d: &DesignReport) -> String {
 }
 
 /// A scenario that `rled simulate --config` runs to reproduce the witness exactly.
-pub fn witness_toml(s: &Scenario, w: &Candidate) -> anyhow::Result<String> {
+pub fn witness_toml(s: &Scenario, w: &Candidate) -> crate::Result<String> {
     let r = replay_scenario(
         s,
         &w.controller,

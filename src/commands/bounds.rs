@@ -40,13 +40,13 @@ pub struct BoundsArgs {
 }
 
 /// `rled bounds`.
-pub fn run(args: &BoundsArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: &BoundsArgs) -> crate::Result<ExitCode> {
     let mut budget = crate::budget::Budget::new("bounds", args.force_large);
     budget.threads(args.threads)?;
     super::with_threads(args.threads, || run_on_pool(args, budget))
 }
 
-fn run_on_pool(args: &BoundsArgs, mut budget: crate::budget::Budget) -> anyhow::Result<ExitCode> {
+fn run_on_pool(args: &BoundsArgs, mut budget: crate::budget::Budget) -> crate::Result<ExitCode> {
     let mut s = super::load_scenario(args.config.as_deref())?;
     if let Some(n) = args.samples {
         s.bounds.samples = n;

@@ -18,17 +18,18 @@ pub struct InitArgs {
 }
 
 /// Print or write the default scenario.
-pub fn run(args: &InitArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: &InitArgs) -> crate::Result<ExitCode> {
     let text = default_scenario_toml()?;
     match &args.out {
         None => print!("{text}"),
         Some(path) => {
             crate::output::check_file("--out", path)?;
             if path.exists() && !args.force {
-                anyhow::bail!(
-                    "--out {}: file exists; pass --force to overwrite it",
-                    path.display()
-                );
+                return Err(crate::Error::output(
+                    "--out",
+                    path,
+                    "file exists; pass --force to overwrite it",
+                ));
             }
             write_atomic(path, text.as_bytes())?;
             eprintln!("wrote {}", path.display());

@@ -5,7 +5,6 @@
 use crate::progress::Bar;
 use crate::verification::MergePlan;
 use crate::verify_output::emit;
-use anyhow::Context;
 use clap::Args;
 use rled_verify::report::Report;
 use std::path::PathBuf;
@@ -39,13 +38,13 @@ pub struct MergeArgs {
 }
 
 /// `rled merge`.
-pub fn run(args: &MergeArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: &MergeArgs) -> crate::Result<ExitCode> {
     let mut budget = crate::budget::Budget::new("merge", args.force_large);
     budget.threads(args.threads)?;
     super::with_threads(args.threads, || run_on_pool(args, budget))
 }
 
-fn run_on_pool(args: &MergeArgs, mut budget: crate::budget::Budget) -> anyhow::Result<ExitCode> {
+fn run_on_pool(args: &MergeArgs, mut budget: crate::budget::Budget) -> crate::Result<ExitCode> {
     crate::output::check_outputs(
         Some(&args.out),
         args.junit.as_deref(),
@@ -54,9 +53,9 @@ fn run_on_pool(args: &MergeArgs, mut budget: crate::budget::Budget) -> anyhow::R
     let mut shards: Vec<(String, Report)> = Vec::new();
     for f in &args.files {
         let text =
-            crate::output::read_input(f).with_context(|| format!("cannot read {}", f.display()))?;
+            crate::output::read_input(f).map_err(|e| crate::Error::io("cannot read", f, e))?;
         let r: Report = serde_json::from_str(&text)
-            .map_err(|e| anyhow::anyhow!("{}: not an rled verify report: {e}", f.display()))?;
+            .map_err(|e| crate::Error::invalid(f, format!("not an rled verify report: {e}")))?;
         shards.push((f.display().to_string(), r));
     }
     let plan = MergePlan::new(shards)?;

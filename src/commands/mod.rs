@@ -24,7 +24,7 @@ pub fn parse_threads(text: &str) -> Result<usize, String> {
 pub use crate::app::with_threads;
 
 /// The scenario from `--config`, or the built-in paper scenario.
-pub fn load_scenario(config: Option<&Path>) -> anyhow::Result<Scenario> {
+pub fn load_scenario(config: Option<&Path>) -> crate::Result<Scenario> {
     match config {
         Some(p) => Scenario::from_file(p),
         None => Ok(Scenario::default()),

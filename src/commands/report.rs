@@ -4,7 +4,6 @@
 //! trace), the gain against the sampling period, and the verdicts with their statistics.
 
 use crate::pages::{PageKind, page_size, report_page};
-use anyhow::Context;
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -26,15 +25,15 @@ pub struct ReportArgs {
 }
 
 /// `rled report`.
-pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: &ReportArgs) -> crate::Result<ExitCode> {
     crate::budget::Budget::new("report", false).threads(args.threads)?;
     super::with_threads(args.threads, || run_on_pool(args))
 }
 
-fn run_on_pool(args: &ReportArgs) -> anyhow::Result<ExitCode> {
+fn run_on_pool(args: &ReportArgs) -> crate::Result<ExitCode> {
     crate::output::check_dir("--out", &args.out)?;
     let text = crate::output::read_input(&args.report)
-        .with_context(|| format!("cannot read report {}", args.report.display()))?;
+        .map_err(|e| crate::Error::io("cannot read report", &args.report, e))?;
     let page = report_page(&args.report.display().to_string(), &text, &|l| {
         eprintln!("{l}")
     })?;

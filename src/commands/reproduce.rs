@@ -37,16 +37,13 @@ pub struct ReproduceArgs {
 }
 
 /// `rled reproduce`.
-pub fn run(args: &ReproduceArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: &ReproduceArgs) -> crate::Result<ExitCode> {
     let mut budget = crate::budget::Budget::new("reproduce", args.force_large);
     budget.threads(args.threads)?;
     super::with_threads(args.threads, || run_on_pool(args, budget))
 }
 
-fn run_on_pool(
-    args: &ReproduceArgs,
-    mut budget: crate::budget::Budget,
-) -> anyhow::Result<ExitCode> {
+fn run_on_pool(args: &ReproduceArgs, mut budget: crate::budget::Budget) -> crate::Result<ExitCode> {
     let t0 = Instant::now();
     crate::output::check_dir("--out", &args.out)?;
     let s = super::load_scenario(args.config.as_deref())?;

@@ -83,7 +83,7 @@ pub fn apply_overrides(s: &mut Scenario, a: &SimulateArgs) {
 }
 
 /// Replace the gains' ζ, ξ and λmax by those of `controller.bounds`, if it is set.
-pub fn apply_bounds(s: &mut Scenario) -> anyhow::Result<()> {
+pub fn apply_bounds(s: &mut Scenario) -> crate::Result<()> {
     if let Some(path) = s.controller.bounds.clone() {
         crate::constants::apply_bounds_file_for(&path, s.controller.kind, &mut s.gains)?;
     }
@@ -91,7 +91,7 @@ pub fn apply_bounds(s: &mut Scenario) -> anyhow::Result<()> {
 }
 
 /// `rled simulate`.
-pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: &SimulateArgs) -> crate::Result<ExitCode> {
     let mut s = super::load_scenario(args.config.as_deref())?;
     apply_overrides(&mut s, args);
     apply_bounds(&mut s)?;

@@ -82,7 +82,7 @@ pub struct TuneArgs {
 }
 
 /// `rled tune`.
-pub fn run(args: &TuneArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: &TuneArgs) -> crate::Result<ExitCode> {
     // RAYON_NUM_THREADS and --threads against the cores; the work is estimated once the
     // scenario is read (`crate::budget::tuning`).
     let mut budget = crate::budget::Budget::new("tune", args.force_large);
@@ -90,7 +90,7 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<ExitCode> {
     super::with_threads(args.threads, || run_on_pool(args, budget))
 }
 
-fn prepare(args: &TuneArgs) -> anyhow::Result<TunePlan> {
+fn prepare(args: &TuneArgs) -> crate::Result<TunePlan> {
     let mut s = super::load_scenario(args.config.as_deref())?;
     if let Some(ts) = args.ts {
         s.simulation.ts = ts;
@@ -123,7 +123,7 @@ fn prepare(args: &TuneArgs) -> anyhow::Result<TunePlan> {
     Ok(plan)
 }
 
-fn run_on_pool(args: &TuneArgs, mut budget: crate::budget::Budget) -> anyhow::Result<ExitCode> {
+fn run_on_pool(args: &TuneArgs, mut budget: crate::budget::Budget) -> crate::Result<ExitCode> {
     let plan = prepare(args)?;
     crate::budget::tuning(&mut budget, &plan.designs(), &plan.scenario.tune)?;
     budget.finish("tune.rounds")?;

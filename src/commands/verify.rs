@@ -133,13 +133,13 @@ fn apply_overrides(s: &mut Scenario, a: &VerifyArgs) {
 }
 
 /// `rled verify`.
-pub fn run(args: &VerifyArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: &VerifyArgs) -> crate::Result<ExitCode> {
     let mut budget = crate::budget::Budget::new("verify", args.force_large);
     budget.threads(args.threads)?;
     super::with_threads(args.threads, || run_on_pool(args, budget))
 }
 
-fn run_on_pool(args: &VerifyArgs, mut budget: crate::budget::Budget) -> anyhow::Result<ExitCode> {
+fn run_on_pool(args: &VerifyArgs, mut budget: crate::budget::Budget) -> crate::Result<ExitCode> {
     let mut s = super::load_scenario(args.config.as_deref())?;
     apply_overrides(&mut s, args);
     let plan = VerifyPlan::new(s, args.shard.as_deref(), "--shard")?;
