@@ -3,8 +3,10 @@ controllers for electrically-driven robot arms (Ishii, Shen and Qu's RB, RBL and
 
 Every function runs the same library code as the ``rled`` command line and returns what
 its JSON files hold, as Python objects; traces come as numpy arrays. Units are SI (rad,
-rad/s, N·m, A, V, s). Bad input raises ``ValueError`` with the command line's one-line
-message (field, value, reason). Long runs show progress on ``sys.stderr``, release the
+rad/s, N·m, A, V, s). Bad input raises :class:`InputError` (a ``ValueError``) with the
+command line's one-line message and its ``field``, ``value`` and ``reason``; a file that
+cannot be read or written, or is not what it should be, raises :class:`FileError` (an
+``OSError``) with its ``path``. Long runs show progress on ``sys.stderr``, release the
 GIL, and stop at the next sample on Ctrl-C (``KeyboardInterrupt``).
 
 >>> import rled
@@ -28,6 +30,7 @@ from typing import Any, Dict, Iterable, List, Optional, Union
 import numpy as _np
 
 from . import _rled
+from ._rled import FileError, InputError
 
 __version__ = _rled.version()
 
@@ -46,6 +49,8 @@ __all__ = [
     "tune",
     "reproduce",
     "report",
+    "InputError",
+    "FileError",
 ]
 
 #: Short names accepted by :meth:`Scenario.with_`, as ``rled simulate``'s flags name them.

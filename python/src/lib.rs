@@ -6,9 +6,10 @@
 //! and watches for Ctrl-C, and returns what the command's JSON files hold, as text.
 //! `python/rled/__init__.py` turns that into Python objects and numpy arrays.
 
-use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyValueError};
+use pyo3::exceptions::{PyBaseException, PyKeyboardInterrupt, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
+use rled::Error;
 use rled::Scenario as Sc;
 use rled::budget::Budget;
 use rled::output::json_bytes;
@@ -25,17 +26,99 @@ struct Scenario {
     inner: Sc,
 }
 
-/// An error of the library as Python raises it: input and usage errors as `ValueError`
-/// with the message the command line prints after `error: `, I/O errors as `OSError`.
-fn py_err(e: anyhow::Error) -> PyErr {
+pyo3::create_exception!(
+    _rled,
+    InputError,
+    PyValueError,
+    "A setting, argument or environment variable that cannot be used: `field` (e.g. \
+     `gains.gamma`), `value` as written (None if the error names no one value) and `reason`."
+);
+pyo3::create_exception!(
+    _rled,
+    FileError,
+    PyOSError,
+    "A file or directory that cannot be read, written or created, or that is not what it \
+     should be: `path` (also `filename`), `reason`, and `errno`/`strerror` when the \
+     operating system gave the cause."
+);
+
+/// An error of the library as Python raises it, with the message the command line prints
+/// after `error: `: input errors as `InputError` (a `ValueError`), file errors as
+/// `FileError` (an `OSError`), anything else as `ValueError`. Under a context
+/// (`reports[0]: …`) the kind and the evidence are the inner error's.
+fn py_err(e: Error) -> PyErr {
     let msg = format!("{e:#}");
-    if e.chain()
-        .any(|c| c.downcast_ref::<std::io::Error>().is_some())
-    {
-        PyOSError::new_err(msg)
-    } else {
-        PyValueError::new_err(msg)
-    }
+    Python::attach(|py| {
+        let set = |err: PyErr, attrs: Vec<(&str, Py<PyAny>)>| -> PyErr {
+            let value = err.value(py);
+            for (name, v) in attrs {
+                if let Err(e) = value.setattr(name, v) {
+                    return e;
+                }
+            }
+            err
+        };
+        match e.innermost() {
+            Error::Input(s) | Error::Argument(s) => {
+                let value = (!s.value.is_empty()).then(|| s.value.clone());
+                set(
+                    InputError::new_err(msg),
+                    vec![
+                        (
+                            "field",
+                            s.field
+                                .clone()
+                                .into_pyobject(py)
+                                .unwrap()
+                                .into_any()
+                                .unbind(),
+                        ),
+                        (
+                            "value",
+                            value.into_pyobject(py).unwrap().into_any().unbind(),
+                        ),
+                        (
+                            "reason",
+                            s.reason
+                                .clone()
+                                .into_pyobject(py)
+                                .unwrap()
+                                .into_any()
+                                .unbind(),
+                        ),
+                    ],
+                )
+            }
+            Error::File {
+                path,
+                reason,
+                source,
+                ..
+            } => {
+                let path = path.display().to_string();
+                let errno = source.as_ref().and_then(std::io::Error::raw_os_error);
+                let strerror = errno.map(|_| reason.clone());
+                let obj = |x: &str| x.into_pyobject(py).unwrap().into_any().unbind();
+                set(
+                    FileError::new_err(msg),
+                    vec![
+                        ("path", obj(&path)),
+                        ("filename", obj(&path)),
+                        ("reason", obj(reason)),
+                        (
+                            "errno",
+                            errno.into_pyobject(py).unwrap().into_any().unbind(),
+                        ),
+                        (
+                            "strerror",
+                            strerror.into_pyobject(py).unwrap().into_any().unbind(),
+                        ),
+                    ],
+                )
+            }
+            _ => PyValueError::new_err(msg),
+        }
+    })
 }
 
 #[pymethods]
@@ -96,14 +179,12 @@ impl Scenario {
                     let mut one = base.clone();
                     set_path(&mut one, path, value).map_err(py_err)?;
                     let parsed = toml::to_string(&one)
-                        .map_err(anyhow::Error::from)
-                        .and_then(|t| toml::from_str::<Sc>(&t).map_err(anyhow::Error::from));
-                    if let Err(e) = parsed {
-                        let reason = match e.downcast_ref::<toml::de::Error>() {
-                            Some(d) => d.message().trim().to_string(),
-                            None => format!("{e:#}"),
-                        };
-                        return Err(PyValueError::new_err(format!("{path} = {value}: {reason}")));
+                        .map_err(|e| e.to_string())
+                        .and_then(|t| {
+                            toml::from_str::<Sc>(&t).map_err(|d| d.message().trim().to_string())
+                        });
+                    if let Err(reason) = parsed {
+                        return Err(py_err(Error::input(path.as_str(), value, reason)));
                     }
                 }
                 return Err(py_err(e));
@@ -125,10 +206,13 @@ impl Scenario {
 }
 
 /// Set `a.b.c` in a TOML table to a JSON value (`null`: remove it).
-fn set_path(t: &mut toml::Table, path: &str, value: &serde_json::Value) -> anyhow::Result<()> {
+fn set_path(t: &mut toml::Table, path: &str, value: &serde_json::Value) -> rled::Result<()> {
     let keys: Vec<&str> = path.split('.').collect();
     if keys.iter().any(|k| k.is_empty()) {
-        anyhow::bail!("{path}: not a dotted key path such as gains.gamma");
+        return Err(Error::setting(
+            path,
+            "not a dotted key path such as gains.gamma",
+        ));
     }
     let (last, parents) = keys.split_last().expect("non-empty");
     let mut cur = t;
@@ -138,14 +222,14 @@ fn set_path(t: &mut toml::Table, path: &str, value: &serde_json::Value) -> anyho
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         cur = match entry {
             toml::Value::Table(t) => t,
-            _ => anyhow::bail!("{path}: {k} is a value, not a table"),
+            _ => return Err(Error::setting(path, format!("{k} is a value, not a table"))),
         };
     }
     if value.is_null() {
         cur.remove(*last);
     } else {
         let v = toml::Value::try_from(value)
-            .map_err(|e| anyhow::anyhow!("{path} = {value}: cannot be written as TOML: {e}"))?;
+            .map_err(|e| Error::input(path, value, format!("cannot be written as TOML: {e}")))?;
         cur.insert((*last).to_string(), v);
     }
     Ok(())
@@ -167,7 +251,7 @@ struct Cancelled;
 
 impl Watch {
     /// Check a budget's totals; its announcement of a long job goes to `sys.stderr`.
-    fn budget(&self, budget: &Budget, field: &str) -> anyhow::Result<()> {
+    fn budget(&self, budget: &Budget, field: &str) -> rled::Result<()> {
         if let Some(line) = budget.check(field)? {
             self.note(&line);
         }
@@ -213,12 +297,14 @@ fn run<T: Send>(
     py: Python<'_>,
     show: bool,
     threads: Option<usize>,
-    f: impl FnOnce(&Watch) -> anyhow::Result<T> + Send,
+    f: impl FnOnce(&Watch) -> rled::Result<T> + Send,
 ) -> PyResult<T> {
     if threads == Some(0) {
-        return Err(PyValueError::new_err(
-            "threads = 0: must be a whole number >= 1 (worker threads)",
-        ));
+        return Err(py_err(Error::input(
+            "threads",
+            0,
+            "must be a whole number >= 1 (worker threads)",
+        )));
     }
     let watch = Watch::default();
     let (joined, interrupt) = py.detach(|| {
@@ -390,7 +476,11 @@ fn verify(
     run(py, progress, threads, |watch| {
         if let Some(n) = lanes {
             if !rled_verify::lanes::WIDTHS.contains(&n) {
-                anyhow::bail!("lanes = {n}: must be 1, 2, 4, 8, 16 or 32 (samples per SIMD pass)");
+                return Err(Error::input(
+                    "lanes",
+                    n,
+                    "must be 1, 2, 4, 8, 16 or 32 (samples per SIMD pass)",
+                ));
             }
         }
         let plan = rled::verification::VerifyPlan::new(s, shard.as_deref(), "shard")?;
@@ -423,8 +513,9 @@ fn merge(
         let mut shards = Vec::new();
         for (i, text) in reports.iter().enumerate() {
             let label = format!("reports[{i}]");
-            let r: rled_verify::report::Report = serde_json::from_str(text)
-                .map_err(|e| anyhow::anyhow!("{label}: not an rled verify report: {e}"))?;
+            let r: rled_verify::report::Report = serde_json::from_str(text).map_err(|e| {
+                Error::Parse(format!("not an rled verify report: {e}")).context(&label)
+            })?;
             shards.push((label, r));
         }
         let plan = rled::verification::MergePlan::new(shards)?;
@@ -447,7 +538,7 @@ fn py_files(py: Python<'_>, files: Vec<(String, Vec<u8>)>) -> Files<'_> {
 }
 
 /// Write `(relative path, bytes)` files into `dir`, together or not at all.
-fn write_into(dir: &str, files: &[(String, Vec<u8>)]) -> anyhow::Result<()> {
+fn write_into(dir: &str, files: &[(String, Vec<u8>)]) -> rled::Result<()> {
     let refs: Vec<(&str, Vec<u8>)> = files.iter().map(|(n, b)| (n.as_str(), b.clone())).collect();
     rled::output::write_all_atomic(std::path::Path::new(dir), &refs)
 }
@@ -513,11 +604,13 @@ fn tune<'py>(
                         "rb" => Ok(rled_synth::ControllerKind::Rb),
                         "rbl" => Ok(rled_synth::ControllerKind::Rbl),
                         "ral" => Ok(rled_synth::ControllerKind::Ral),
-                        other => Err(anyhow::anyhow!(
-                            "controllers[{i}] = {other:?}: not rb, rbl or ral"
+                        other => Err(Error::input(
+                            format!("controllers[{i}]"),
+                            format!("{other:?}"),
+                            "not rb, rbl or ral",
                         )),
                     })
-                    .collect::<anyhow::Result<Vec<_>>>()
+                    .collect::<rled::Result<Vec<_>>>()
             })
             .transpose()?;
         if quick {
@@ -574,6 +667,15 @@ fn version() -> &'static str {
 #[pymodule]
 fn _rled(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Scenario>()?;
+    let py = m.py();
+    m.add("InputError", py.get_type::<InputError>())?;
+    m.add("FileError", py.get_type::<FileError>())?;
+    // The message as the command line prints it, not OSError's `[Errno n] …: 'path'`
+    // (which it would show once `filename` is set).
+    py.get_type::<FileError>().setattr(
+        "__str__",
+        py.get_type::<PyBaseException>().getattr("__str__")?,
+    )?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(bounds, m)?)?;
     m.add_function(wrap_pyfunction!(verify, m)?)?;

@@ -117,6 +117,56 @@ def test_bad_input_raises_value_error_naming_the_field():
     assert "simulation.ts" in str(e.value)
 
 
+def test_input_errors_carry_the_field_value_and_reason():
+    sc = rled.Scenario.default()
+    with pytest.raises(rled.InputError) as e:
+        sc.with_(gamma=-1.5)
+    assert isinstance(e.value, ValueError)
+    assert (e.value.field, e.value.value, e.value.reason) == ("gains.gamma", "-1.5", "must be > 0")
+    assert str(e.value) == "gains.gamma = -1.5: must be > 0"
+    # A change that does not parse names its dotted path and the value as given.
+    with pytest.raises(rled.InputError) as e:
+        sc.with_(controller="pid")
+    assert e.value.field == "controller.kind" and e.value.value == '"pid"'
+    with pytest.raises(rled.InputError) as e:
+        rled.verify(rled.Scenario.from_toml(SMALL), threads=0)
+    assert (e.value.field, e.value.value) == ("threads", "0")
+    # Under a context (`reports[1]: …`) the evidence is the inner error's.
+    sc = rled.Scenario.from_toml(SMALL)
+    whole = rled.verify(sc, seed=3, progress=False)
+    with pytest.raises(rled.InputError) as e:
+        rled.merge([rled.verify(sc, seed=3, shard="1/2", progress=False), whole], progress=False)
+    assert (e.value.field, e.value.value) == ("shard", "null")
+    assert str(e.value).startswith("reports[1]: shard = null: a full report")
+
+
+def test_file_errors_carry_the_path(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    out = blocker / "page"
+    res = rled.verify(rled.Scenario.from_toml(SMALL), seed=3, progress=False)
+    with pytest.raises(rled.FileError) as e:
+        rled.report(res, out)
+    assert isinstance(e.value, OSError)
+    assert e.value.path == str(out) and e.value.filename == str(out)
+    assert e.value.reason == f"{blocker} is not a directory"
+    assert str(e.value) == f"out_dir {out}: {blocker} is not a directory"
+    assert not out.exists()
+    # A file that cannot be read: the operating system's errno comes along.
+    missing = tmp_path / "missing.toml"
+    with pytest.raises(rled.FileError) as e:
+        rled.Scenario.from_toml(missing)
+    assert e.value.path == str(missing) and e.value.errno == 2
+    assert str(e.value).startswith(f"cannot read scenario file {missing}: ")
+    # A file that is not what it should be: the path and the parser's reason.
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[gains\n")
+    with pytest.raises(rled.FileError) as e:
+        rled.Scenario.from_toml(bad)
+    assert e.value.path == str(bad) and e.value.errno is None
+    assert str(e.value) == f"{bad}: {e.value.reason}" and e.value.reason.startswith("line 1: ")
+
+
 def test_the_cli_and_python_print_the_same_message(binary, tmp_path):
     cfg = tmp_path / "bad.toml"
     cfg.write_text("[gains]\ngamma = -2.0\n")
