@@ -647,7 +647,14 @@ fn report(
     run(py, true, threads, |watch| {
         let out = std::path::Path::new(out_dir);
         rled::output::check_dir("out_dir", out)?;
-        let page = rled::pages::report_page("result", report_json, &|l| watch.note(l))?;
+        let page = rled::pages::report_page("result", report_json, &|l| watch.note(l)).map_err(
+            |e| match e.innermost() {
+                // `result` is the text given, not a file: what is wrong with it is a
+                // ValueError, as for any other text.
+                Error::File { source: None, .. } => Error::Parse(e.to_string()),
+                _ => e,
+            },
+        )?;
         let files: Vec<(String, Vec<u8>)> = page
             .files
             .into_iter()

@@ -152,6 +152,11 @@ def test_file_errors_carry_the_path(tmp_path):
     assert e.value.reason == f"{blocker} is not a directory"
     assert str(e.value) == f"out_dir {out}: {blocker} is not a directory"
     assert not out.exists()
+    # A result that is not a report is not a file: a plain ValueError.
+    with pytest.raises(ValueError) as e:
+        rled.report({"x": 1}, tmp_path / "page")
+    assert not isinstance(e.value, OSError)
+    assert str(e.value).startswith("result: not a verify report")
     # A file that cannot be read: the operating system's errno comes along.
     missing = tmp_path / "missing.toml"
     with pytest.raises(rled.FileError) as e:
