@@ -4,10 +4,11 @@
 //! than from each other.
 
 use crate::scenario::Scenario;
-use rled_synth::{Arm, ControllerKind, VoltageLaw};
+use rled_synth::{ControllerKind, VoltageLaw};
 use rled_verify::report::{DesignReport, Report, Row, SCHEMA_VERSION};
 use rled_verify::{
-    ArmSystem, Plant, Probe, Progress, RunOptions, RunSummary, TestSystem, Trace, simulate,
+    ArmSystem, Compiled, Plant, Probe, Progress, RunOptions, RunSummary, TestSystem, Trace,
+    simulate,
 };
 
 /// Largest `verify.distribution.energy_max`, N²m²s.
@@ -137,7 +138,7 @@ pub fn with_systems<R>(
     f(&refs)
 }
 
-fn arm_systems<A: Arm<N, P> + Sync + 'static, const N: usize, const P: usize>(
+fn arm_systems<A: Compiled<N, P>, const N: usize, const P: usize>(
     s: &Scenario,
     arm: A,
 ) -> crate::Result<Vec<Box<dyn TestSystem>>> {
@@ -157,7 +158,7 @@ fn arm_systems<A: Arm<N, P> + Sync + 'static, const N: usize, const P: usize>(
             gains,
         )?;
         let sc = s.clone();
-        out.push(Box::new(ArmSystem {
+        out.push(A::system(ArmSystem {
             plant: Plant {
                 arm: arm.clone(),
                 params: s.params_at::<P>(s.arm.payload),
@@ -305,7 +306,7 @@ pub fn run_scenario(s: &Scenario, opts: RunOptions) -> crate::Result<(RunSummary
     crate::with_arm!(s, run_arm, [s], [opts])
 }
 
-fn run_arm<A: Arm<N, P>, const N: usize, const P: usize>(
+fn run_arm<A: Compiled<N, P>, const N: usize, const P: usize>(
     s: &Scenario,
     arm: A,
     opts: RunOptions,

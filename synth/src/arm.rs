@@ -383,24 +383,6 @@ pub trait Arm<const N: usize, const P: usize>: Clone + Send + Sync + std::fmt::D
         out
     }
 
-    /// Whether [`Arm::forward_dynamics_lanes`] is lane arithmetic (the closed forms) rather
-    /// than one scalar call per lane. The simulator batches samples into SIMD lanes only
-    /// for such arms: for the others a batch would cost code size and no time.
-    const LANE_ARITHMETIC: bool = false;
-
-    /// The narrowest and the widest lane groups a batch of this arm runs in (powers of two
-    /// from 2 to 32): each width is one more copy of the batch loop per instruction set,
-    /// which an arm with a large loop body (the chains, seven sizes) cannot afford at
-    /// every width.
-    const LANE_WIDTHS: (usize, usize) = (2, 32);
-
-    /// Whether a batch's loop is compiled for each dispatch level (the closed forms: their
-    /// lane code is inlined into it). `false` for an arm whose lane code is out of line and
-    /// dispatches itself ([`crate::lanes::dispatch`], the chains): the loop around it is
-    /// then compiled once, for the baseline, which costs little time (the forward dynamics
-    /// are most of it) and saves two copies of the loop per width and chain size.
-    const LANE_LOOP_DISPATCH: bool = true;
-
     /// [`Arm::forward_dynamics`] for `T::WIDTH` samples at once (parameters and state per
     /// lane), with the mask of the lanes where `M` is positive-definite; elsewhere the
     /// acceleration is unspecified. Lane `i` is bit for bit the scalar call on lane `i`'s

@@ -492,23 +492,11 @@ impl<const N: usize, const P: usize> Arm<N, P> for SerialChain<N, P> {
         solve_spd(&m, &(tau - bias))
     }
 
-    /// On: the chain's forward dynamics on lanes below are lane arithmetic, 8 lanes of them
-    /// 2–4.7× the trajectories per second of one lane (docs/performance.md, "The chain on lanes").
-    const LANE_ARITHMETIC: bool = true;
-
-    /// 8 lanes only: the most trajectories per second at every level, also for a last
-    /// group of 4 (16 spills; docs/performance.md), and every width is seven more batch
-    /// loops and 21 more forward dynamics to compile.
-    const LANE_WIDTHS: (usize, usize) = (8, 8);
-
-    /// The forward dynamics dispatch themselves; the loop around them is baseline code.
-    const LANE_LOOP_DISPATCH: bool = false;
-
     /// [`Arm::forward_dynamics`] on lanes: at one lane the scalar code itself; wider, the
     /// array version (`flat`), whose lane `i` is the scalar call bit for bit, compiled for
     /// the level [`crate::lanes::dispatch`] picks. Out of line (one function per chain
-    /// size and width): inlined into each RK4 stage of each dispatched batch loop it made
-    /// the `rled` crate take over half an hour to compile.
+    /// size and width): inlined, it would be compiled again into every RK4 stage of every
+    /// batch loop.
     #[inline(never)]
     fn forward_dynamics_lanes<T: Lane>(
         &self,

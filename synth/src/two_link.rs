@@ -250,8 +250,6 @@ impl Arm<2, 5> for TwoLinkHorizontal {
         ok.then(|| qdd.lane(0))
     }
 
-    const LANE_ARITHMETIC: bool = true;
-
     /// `M φ + C ψ + D` in lanes, in the order of the default [`Arm::torque_terms`] over
     /// [`Arm::terms`] (nalgebra's products, the zero entries of `C` and `G` included), so
     /// that one lane is that scalar call bit for bit.

@@ -9,10 +9,12 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use rled_synth::{ControllerKind, TwoLinkHorizontal, VoltageLaw, paper};
 use rled_verify::disturbance::DisturbanceSpec;
-use rled_verify::{ArmSystem, Plant, Probe, Silent, SimSettings, TestSystem, VerifySettings};
+use rled_verify::{
+    ArmSystem, Compiled, Plant, Probe, Silent, SimSettings, TestSystem, VerifySettings,
+};
 
-fn system(kind: ControllerKind) -> ArmSystem<TwoLinkHorizontal, rled_synth::Sinusoid<2>, 2, 5> {
-    ArmSystem {
+fn system(kind: ControllerKind) -> Box<dyn TestSystem> {
+    TwoLinkHorizontal::system(ArmSystem {
         plant: Plant {
             arm: TwoLinkHorizontal,
             params: paper::params_at_payload(paper::PAYLOAD_MAX),
@@ -29,12 +31,12 @@ fn system(kind: ControllerKind) -> ArmSystem<TwoLinkHorizontal, rled_synth::Sinu
         trajectory: paper::trajectory(),
         settings: SimSettings::default(),
         params_at: Box::new(paper::params_at_payload),
-    }
+    })
 }
 
 fn bench_mc(c: &mut Criterion) {
     let sys = system(ControllerKind::Rbl);
-    let designs: [&dyn TestSystem; 1] = [&sys];
+    let designs: [&dyn TestSystem; 1] = [&*sys];
     let mut vs = VerifySettings::default();
     vs.distribution.tail = 0.0;
     let idx: Vec<u64> = (0..128).collect();
@@ -73,7 +75,7 @@ fn bench_level(c: &mut Criterion) {
     let mut g = c.benchmark_group("worst case");
     g.sample_size(10);
     g.bench_function("one energy level, 4→64 segments, 200 runs", |b| {
-        b.iter(|| rled_verify::worst::search(&sys, &vs, std::slice::from_ref(&start), &Silent))
+        b.iter(|| rled_verify::worst::search(&*sys, &vs, std::slice::from_ref(&start), &Silent))
     });
     g.finish();
 }

@@ -7,8 +7,8 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rled_synth::lanes::Level;
 use rled_synth::{ControllerKind, TwoLinkHorizontal, Vector, VoltageLaw, paper};
 use rled_verify::disturbance::Sinusoid;
-use rled_verify::lanes::{Exec, simulate_batch};
-use rled_verify::{Plant, PlantState, RunOptions, SimSettings, simulate};
+use rled_verify::lanes::Exec;
+use rled_verify::{Plant, PlantState, RunOptions, SimSettings, simulate, simulate_batch};
 use std::hint::black_box;
 
 fn plant() -> Plant<TwoLinkHorizontal, 2, 5> {
@@ -118,7 +118,7 @@ fn bench_closed_loop_lanes(c: &mut Criterion) {
 
 /// One benchmark per `(lanes, isa)` of `runs` (those the CPU can dispatch): the whole
 /// batch through [`simulate_batch`].
-fn bench_batches<A: rled_synth::Arm<N, P>, const N: usize, const P: usize>(
+fn bench_batches<A: rled_verify::Compiled<N, P>, const N: usize, const P: usize>(
     g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     runs: &[(usize, Level)],
     plants: &[Plant<A, N, P>],
@@ -240,7 +240,7 @@ fn bench_closed_loop_6_lanes(c: &mut Criterion) {
     let mut g = c.benchmark_group("closed loop 10 s, 6 joints, 8 trajectories");
     g.sample_size(10);
     g.throughput(Throughput::Elements(8));
-    // Chains run 8 lanes (`SerialChain::LANE_WIDTHS`).
+    // Chains run 8 lanes (`Batching::CHAIN`).
     let runs = [
         (1, Level::Baseline),
         (8, Level::Baseline),

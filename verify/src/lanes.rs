@@ -5,7 +5,7 @@
 //! the most trajectories per second there ([`Level::lanes`]): 32 lanes with AVX-512 (four
 //! `zmm` registers per value, so that four independent dependency chains hide the
 //! latency), 16 with AVX2 (four `ymm`), 4 otherwise, within the widths the arm allows
-//! ([`Arm::LANE_WIDTHS`]: 8 for chains) and the level's [`Level::max_lanes`] (four
+//! ([`crate::batching::Batching::widths`]: 8 for chains) and the level's [`Level::max_lanes`] (four
 //! registers per value: 8 at the baseline, 16 with AVX2). A batch runs in groups of that
 //! width, its last group at the narrowest allowed width that holds the rest. The results
 //! never depend on either choice: lane arithmetic is per-lane IEEE arithmetic without
@@ -18,11 +18,12 @@
 //! `RLED_SIMD=baseline|avx2|avx512` caps the dispatch level (for tests of exactly that
 //! claim); `--lanes` on `rled verify` sets the width.
 
+use crate::batching::Batched;
 use crate::disturbance::Disturbance;
 use crate::settings::SimSettings;
 use crate::sim::{Plant, RunOptions, RunSummary, Trace, simulate_lanes};
 use rled_synth::lanes::{Lane, Lanes, Level};
-use rled_synth::{Arm, Trajectory, VoltageLaw};
+use rled_synth::{Trajectory, VoltageLaw};
 
 /// How batches of runs execute. The results do not depend on it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -88,7 +89,8 @@ impl<A, const N: usize, const P: usize> Clone for Batch<'_, A, N, P> {
 }
 impl<A, const N: usize, const P: usize> Copy for Batch<'_, A, N, P> {}
 
-type Runs = Vec<(RunSummary, Option<Trace>)>;
+/// The results of a batch, in input order.
+pub type Runs = Vec<(RunSummary, Option<Trace>)>;
 
 /// The width of the next group of a batch when `left` runs remain and `widest` is the
 /// most allowed: `widest` while it fills, then the narrowest width that holds the rest
@@ -110,7 +112,7 @@ struct Group<'a, A, T, const N: usize, const P: usize> {
     lanes: std::marker::PhantomData<T>,
 }
 
-impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
+impl<A: Batched<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
     for Group<'_, A, T, N, P>
 {
     type Output = Runs;
@@ -133,7 +135,7 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
 /// `group` compiled for `isa`, which the CPU supports and which holds the group's width
 /// ([`Level::for_width`]): the levels that do not hold it are never compiled for it.
 #[inline(always)]
-fn vectorize_group<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
+fn vectorize_group<A: Batched<N, P>, T: Lane, const N: usize, const P: usize>(
     isa: Level,
     group: Group<'_, A, T, N, P>,
 ) -> Runs {
@@ -163,8 +165,9 @@ fn vectorize_group<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
 
 /// [`crate::sim::simulate`] of every `(plants[i], dists[i])`, batched by `exec`: groups of
 /// [`group_width`] runs, each dispatched to `exec.isa`; result `i` is bit for bit the
-/// one-sample run.
-pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
+/// one-sample run. Instantiated by [`crate::instances`] only; callers use
+/// [`crate::instances::simulate_batch`].
+pub(crate) fn simulate_batch<A: Batched<N, P>, const N: usize, const P: usize>(
     exec: &Exec,
     plants: &[Plant<A, N, P>],
     law: &VoltageLaw<A, N, P>,
@@ -174,7 +177,7 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
     opts: RunOptions,
 ) -> Runs {
     assert_eq!(plants.len(), dists.len(), "one disturbance per plant");
-    if !A::LANE_ARITHMETIC || exec.lanes == 1 {
+    if !A::BATCHING.lanes || exec.lanes == 1 {
         // One sample at a time: the scalar simulator itself.
         return plants
             .iter()
@@ -190,7 +193,7 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
         settings,
         opts,
     };
-    fn at<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
+    fn at<A: Batched<N, P>, T: Lane, const N: usize, const P: usize>(
         isa: Level,
         batch: Batch<'_, A, N, P>,
         start: usize,
@@ -204,9 +207,9 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
         };
         let isa = isa.for_width(T::WIDTH);
         // The arm's out-of-line lane code (the chains) dispatches itself at this level;
-        // the loop around it is then compiled once (`Arm::LANE_LOOP_DISPATCH`).
+        // the loop around it is then compiled once (`Batching::loop_dispatch`).
         rled_synth::lanes::at_level(isa, || {
-            if const { A::LANE_LOOP_DISPATCH } {
+            if const { A::BATCHING.loop_dispatch } {
                 vectorize_group(isa, group)
             } else {
                 pulp::WithSimd::with_simd(group, pulp::Scalar::new())
@@ -227,23 +230,23 @@ pub fn simulate_batch<A: Arm<N, P>, const N: usize, const P: usize>(
             out.push(crate::sim::simulate(p, law, traj, d, settings, opts));
             break;
         }
-        let (narrowest, widest) = A::LANE_WIDTHS;
+        let (narrowest, widest) = A::BATCHING.widths;
         let w = group_width(n - start, lanes.clamp(narrowest, widest), narrowest);
         let end = (start + w).min(n);
         // Only the arm's widths are compiled (`const` conditions: the others are never
         // instantiated), each for the levels that hold it (`vectorize_group`).
-        out.extend(if w == 2 && const { A::LANE_WIDTHS.0 <= 2 } {
+        out.extend(if w == 2 && const { A::BATCHING.widths.0 <= 2 } {
             at::<A, Lanes<2>, N, P>(isa, batch, start, end)
-        } else if w == 4 && const { A::LANE_WIDTHS.0 <= 4 && A::LANE_WIDTHS.1 >= 4 } {
+        } else if w == 4 && const { A::BATCHING.widths.0 <= 4 && A::BATCHING.widths.1 >= 4 } {
             at::<A, Lanes<4>, N, P>(isa, batch, start, end)
-        } else if w == 8 && const { A::LANE_WIDTHS.0 <= 8 && A::LANE_WIDTHS.1 >= 8 } {
+        } else if w == 8 && const { A::BATCHING.widths.0 <= 8 && A::BATCHING.widths.1 >= 8 } {
             at::<A, Lanes<8>, N, P>(isa, batch, start, end)
-        } else if w == 16 && const { A::LANE_WIDTHS.0 <= 16 && A::LANE_WIDTHS.1 >= 16 } {
+        } else if w == 16 && const { A::BATCHING.widths.0 <= 16 && A::BATCHING.widths.1 >= 16 } {
             at::<A, Lanes<16>, N, P>(isa, batch, start, end)
-        } else if const { A::LANE_WIDTHS.1 >= 32 } {
+        } else if const { A::BATCHING.widths.1 >= 32 } {
             at::<A, Lanes<32>, N, P>(isa, batch, start, end)
         } else {
-            unreachable!("group width {w} outside the arm's {:?}", A::LANE_WIDTHS)
+            unreachable!("group width {w} outside the arm's {:?}", A::BATCHING.widths)
         });
         start = end;
     }

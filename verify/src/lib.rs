@@ -1,10 +1,12 @@
 //! `rled-verify`: the sampled-data closed loop of the RB/RBL/RAL voltage laws and its L2
 //! accounting (`‖z‖_T ≤ γ‖w‖_T + ε0`), and the Monte-Carlo and worst-case verification
-//! built on [`sim::simulate`] ([`mc`], [`worst`], [`report`]).
+//! built on [`simulate`] ([`mc`], [`worst`], [`report`]).
 
+pub mod batching;
 pub mod cmaes;
 pub mod disturbance;
 pub mod families;
+pub mod instances;
 pub mod l2;
 pub mod lanes;
 pub mod lti;
@@ -21,6 +23,7 @@ pub mod worst;
 
 pub use disturbance::{Disturbance, DisturbanceSpec, Signal};
 pub use families::{Distribution, Family};
+pub use instances::{Compiled, simulate, simulate_batch};
 pub use lanes::Exec;
 pub use lti::{Lti, LtiRun, hinf_norm, window_optimum};
 pub use mc::{Progress, RowsKept, Silent, VerifySettings, run_samples, run_samples_with};
@@ -29,7 +32,7 @@ pub use rled_synth::lanes::Level;
 pub use settings::{DivergenceSettings, MeasurementSettings, SimSettings, VelocityMeasurement};
 pub use sim::{
     Dissipation, L2Figures, Outcome, Plant, PlantState, RunOptions, RunSummary, SteadyState, Trace,
-    open_loop, simulate,
+    open_loop,
 };
 pub use system::{ArmSystem, Eval, EvalInput, FirstOrder, TestSystem};
 pub use verdict::{finish, finish_with};

@@ -3,12 +3,13 @@
 //! loop ([`ArmSystem`]) and a linear plant with a closed-form L2 gain ([`FirstOrder`], for
 //! testing the tests) both implement it.
 
+use crate::batching::Batched;
 use crate::disturbance::{Disturbance, DisturbanceSpec};
 use crate::l2::{L2Maxima, norm_of, rk4_combine};
 use crate::lanes::Exec;
 use crate::settings::SimSettings;
 use crate::sim::{Dissipation, Outcome, Plant, RunOptions, RunSummary, simulate};
-use rled_synth::{Arm, ControllerKind, Params, Trajectory, Vector, VoltageLaw};
+use rled_synth::{Arm, ControllerKind, Params, Sinusoid, Vector, VoltageLaw};
 use serde::{Deserialize, Serialize};
 
 /// The figures of one run that the verdict needs.
@@ -121,30 +122,30 @@ pub trait TestSystem: Sync + std::fmt::Debug {
 }
 
 /// The arm's sampled-data closed loop with one voltage law, the plant's parameters a
-/// function of the payload.
-pub struct ArmSystem<A, T, const N: usize, const P: usize> {
+/// function of the payload. As a [`TestSystem`] through
+/// [`crate::instances::Compiled::system`], which compiles it once per arm model.
+pub struct ArmSystem<A, const N: usize, const P: usize> {
     /// The plant with the scenario's payload (its parameters are replaced per run).
     pub plant: Plant<A, N, P>,
     /// The law.
     pub law: VoltageLaw<A, N, P>,
     /// The reference.
-    pub trajectory: T,
+    pub trajectory: Sinusoid<N>,
     /// The scenario's simulation settings (ts, substeps and horizon are replaced per run).
     pub settings: SimSettings,
     /// `a(m)`: the plant's parameters at payload `m` (kg).
     pub params_at: Box<dyn Fn(f64) -> Params<P> + Send + Sync>,
 }
 
-impl<A, T, const N: usize, const P: usize> std::fmt::Debug for ArmSystem<A, T, N, P> {
+impl<A, const N: usize, const P: usize> std::fmt::Debug for ArmSystem<A, N, P> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ArmSystem").finish_non_exhaustive()
     }
 }
 
-impl<A, T, const N: usize, const P: usize> TestSystem for ArmSystem<A, T, N, P>
+impl<A, const N: usize, const P: usize> TestSystem for ArmSystem<A, N, P>
 where
-    A: Arm<N, P> + Sync,
-    T: Trajectory<N>,
+    A: Batched<N, P> + Sync,
 {
     fn controller(&self) -> String {
         self.law.kind().name().to_string()
@@ -267,7 +268,7 @@ where
     }
 }
 
-impl<A: Arm<N, P>, T, const N: usize, const P: usize> ArmSystem<A, T, N, P> {
+impl<A: Arm<N, P>, const N: usize, const P: usize> ArmSystem<A, N, P> {
     fn run_options(&self, dissipation: bool) -> RunOptions {
         RunOptions {
             trace: false,

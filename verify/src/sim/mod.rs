@@ -20,6 +20,7 @@ mod plant;
 mod record;
 mod sensing;
 
+use crate::batching::Batched;
 use crate::disturbance::Disturbance;
 use crate::l2::L2Maxima;
 use crate::settings::SimSettings;
@@ -321,8 +322,9 @@ pub fn open_loop<A: Arm<N, P>, const N: usize, const P: usize>(
     out
 }
 
-/// Run the closed loop once. The settings must have been validated.
-pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
+/// Run the closed loop once. The settings must have been validated. Instantiated by
+/// [`crate::instances`] only; callers use [`crate::instances::simulate`].
+pub(crate) fn simulate<A: Batched<N, P>, const N: usize, const P: usize>(
     plant: &Plant<A, N, P>,
     law: &VoltageLaw<A, N, P>,
     traj: &dyn Trajectory<N>,
@@ -346,7 +348,7 @@ pub fn simulate<A: Arm<N, P>, const N: usize, const P: usize>(
 /// lane and the instruction set. Written to be inlined into a caller compiled for wider
 /// SIMD (`rled_verify::lanes`).
 #[inline(always)]
-pub fn simulate_lanes<T: Lane, A: Arm<N, P>, const N: usize, const P: usize>(
+pub(crate) fn simulate_lanes<T: Lane, A: Batched<N, P>, const N: usize, const P: usize>(
     plants: &[&Plant<A, N, P>],
     law: &VoltageLaw<A, N, P>,
     traj: &dyn Trajectory<N>,

@@ -5,6 +5,7 @@
 
 use super::Dissipation;
 use super::plant::{Loop, XL};
+use crate::batching::Batched;
 use rled_synth::lanes::{LVec, Lane, LaneMask};
 use rled_synth::rate::desired_current_rate_lanes;
 use rled_synth::{Arm, ControllerKind, Trajectory, Vector, VoltageLaw};
@@ -53,7 +54,7 @@ pub(super) struct Monitor {
 
 impl Monitor {
     /// The monitor at `t = 0`, with `V2(0)` of every lane.
-    pub(super) fn new<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
+    pub(super) fn new<A: Batched<N, P>, T: Lane, const N: usize, const P: usize>(
         lp: &Loop<'_, A, T, N, P>,
         law: &VoltageLaw<A, N, P>,
         traj: &dyn Trajectory<N>,
@@ -100,7 +101,7 @@ impl Monitor {
     /// After the substep `[t0, t1]` (step `h`) to the state `x` under the disturbance `w`
     /// at `t1`, for the lanes `alive`.
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn substep<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
+    pub(super) fn substep<A: Batched<N, P>, T: Lane, const N: usize, const P: usize>(
         &mut self,
         lp: &Loop<'_, A, T, N, P>,
         law: &VoltageLaw<A, N, P>,
@@ -150,7 +151,7 @@ impl Monitor {
     /// At the end of the period `[t_k, t_end]` with the state `x` and the advanced
     /// estimate `a_hat` (RAL's ã jumps here), for the lanes `alive` (some).
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn period_end<A: Arm<N, P>, T: Lane, const N: usize, const P: usize>(
+    pub(super) fn period_end<A: Batched<N, P>, T: Lane, const N: usize, const P: usize>(
         &mut self,
         lp: &Loop<'_, A, T, N, P>,
         law: &VoltageLaw<A, N, P>,
@@ -222,7 +223,7 @@ fn ratio_of(a: usize, b: usize) -> f64 {
 /// ([`rled_synth::lanes::dispatch`]: the closed forms' batch loops are dispatched, and
 /// the law, its exact rate and the storage function inlined into every one of them would
 /// multiply the compile time by the number of loops). One lane and the chains (whose loop is
-/// baseline code, `Arm::LANE_LOOP_DISPATCH`) run the body directly.
+/// baseline code, `Batching::loop_dispatch`) run the body directly.
 pub(super) struct Check<'a, A, T, const N: usize, const P: usize> {
     lp: &'a Loop<'a, A, T, N, P>,
     law: &'a VoltageLaw<A, N, P>,
@@ -232,11 +233,11 @@ pub(super) struct Check<'a, A, T, const N: usize, const P: usize> {
     a_hat: &'a LVec<T, P>,
 }
 
-impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Check<'_, A, T, N, P> {
+impl<A: Batched<N, P>, T: Lane, const N: usize, const P: usize> Check<'_, A, T, N, P> {
     /// The storage function `V2` of the proof, per lane, with the exact state.
     #[inline(never)]
     fn storage(self) -> T {
-        if T::WIDTH == 1 || !A::LANE_LOOP_DISPATCH {
+        if T::WIDTH == 1 || !A::BATCHING.loop_dispatch {
             return self.storage_body();
         }
         rled_synth::lanes::dispatch_lanes::<T, _>(Storage(self))
@@ -246,7 +247,7 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Check<'_, A, T, N, P
     /// update included) and `‖Δf‖` at the plant's true acceleration.
     #[inline(never)]
     fn exact(self, w: &LVec<T, N>) -> Exact<T> {
-        if T::WIDTH == 1 || !A::LANE_LOOP_DISPATCH {
+        if T::WIDTH == 1 || !A::BATCHING.loop_dispatch {
             return self.exact_body(w);
         }
         rled_synth::lanes::dispatch_lanes::<T, _>(ExactAt(self, w))
@@ -283,7 +284,7 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Check<'_, A, T, N, P
 
 struct Storage<'a, A, T, const N: usize, const P: usize>(Check<'a, A, T, N, P>);
 
-impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
+impl<A: Batched<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
     for Storage<'_, A, T, N, P>
 {
     type Output = T;
@@ -295,7 +296,7 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
 
 struct ExactAt<'a, A, T, const N: usize, const P: usize>(Check<'a, A, T, N, P>, &'a LVec<T, N>);
 
-impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
+impl<A: Batched<N, P>, T: Lane, const N: usize, const P: usize> pulp::WithSimd
     for ExactAt<'_, A, T, N, P>
 {
     type Output = Exact<T>;

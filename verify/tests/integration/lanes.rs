@@ -5,7 +5,8 @@
 use rled_synth::lanes::Level;
 use rled_synth::{ControllerKind, Gains, Trajectory, TwoLinkHorizontal, VoltageLaw, paper};
 use rled_verify::families::{Distribution, draw};
-use rled_verify::lanes::{Exec, WIDTHS, simulate_batch};
+use rled_verify::lanes::{Exec, WIDTHS};
+use rled_verify::simulate_batch;
 use rled_verify::{
     Disturbance, MeasurementSettings, Outcome, Plant, RunOptions, SimSettings, VelocityMeasurement,
     simulate,
@@ -81,7 +82,7 @@ fn check(
 }
 
 /// [`check`] for any arm and reference.
-fn check_on<A: rled_synth::Arm<N, P>, const N: usize, const P: usize>(
+fn check_on<A: rled_verify::Compiled<N, P>, const N: usize, const P: usize>(
     law: &VoltageLaw<A, N, P>,
     plants: &[Plant<A, N, P>],
     dists: &[&dyn Disturbance<N>],

@@ -9,18 +9,15 @@ use rled_synth::{ControllerKind, TwoLinkHorizontal, VoltageLaw, paper};
 use rled_verify::disturbance::DisturbanceSpec;
 use rled_verify::lanes::{Exec, WIDTHS};
 use rled_verify::{
-    ArmSystem, Lti, Plant, Probe, Progress, SimSettings, TestSystem, VerifySettings, finish_with,
-    run_samples,
+    ArmSystem, Compiled, Lti, Plant, Probe, Progress, SimSettings, TestSystem, VerifySettings,
+    finish_with, run_samples,
 };
 use std::sync::Mutex;
 
-fn arm(
-    kind: ControllerKind,
-    gamma: f64,
-) -> ArmSystem<TwoLinkHorizontal, rled_synth::Sinusoid<2>, 2, 5> {
+fn arm(kind: ControllerKind, gamma: f64) -> Box<dyn TestSystem> {
     let mut gains = paper::gains();
     gains.gamma = gamma;
-    ArmSystem {
+    TwoLinkHorizontal::system(ArmSystem {
         plant: Plant {
             arm: TwoLinkHorizontal,
             params: paper::params_at_payload(paper::PAYLOAD_MAX),
@@ -40,7 +37,7 @@ fn arm(
             ..SimSettings::default()
         },
         params_at: Box::new(paper::params_at_payload),
-    }
+    })
 }
 
 /// `π²/(s² + 0.4πs + π²)` with γ = 2 (the case; it has an adjoint, so the finest
@@ -147,7 +144,7 @@ fn arm_search_progress_ends_at_its_total() {
         arm(ControllerKind::Rbl, 0.3),
         arm(ControllerKind::Ral, 0.3),
     );
-    let designs: [&dyn TestSystem; 3] = [&rb, &rbl, &ral];
+    let designs: [&dyn TestSystem; 3] = [&*rb, &*rbl, &*ral];
     let (total, done, reported) = count(&designs, &vs, &nominal(3.0));
     let per_level = 3 * 2 + 1 + 3 * 16 + (2 * 16 + 8);
     assert_eq!(total, 2 * 2 * per_level, "announced");
@@ -185,7 +182,7 @@ fn search_and_sensitivity_do_not_depend_on_lanes() {
         arm(ControllerKind::Rbl, 0.3),
         arm(ControllerKind::Ral, 0.15),
     );
-    let designs: [&dyn TestSystem; 2] = [&rbl, &ral];
+    let designs: [&dyn TestSystem; 2] = [&*rbl, &*ral];
     let idx: Vec<u64> = (0..vs.samples).collect();
     let rows = run_samples(&designs, &vs, &idx, &rled_verify::Silent);
     let report = |exec: &Exec| {
