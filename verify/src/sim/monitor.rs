@@ -61,15 +61,7 @@ impl Monitor {
         x: &XL<T, N>,
         a_hat: &LVec<T, P>,
     ) -> Monitor {
-        let v2 = Check {
-            lp,
-            law,
-            traj,
-            t: 0.0,
-            x,
-            a_hat,
-        }
-        .storage();
+        let v2 = Check::at(lp, law, traj, 0.0, x, a_hat).storage();
         let gains = law.gains();
         Monitor {
             books: (0..T::WIDTH)
@@ -112,15 +104,7 @@ impl Monitor {
         w: &LVec<T, N>,
         alive: T::Mask,
     ) {
-        let ex = Check {
-            lp,
-            law,
-            traj,
-            t: t1,
-            x,
-            a_hat,
-        }
-        .exact(w);
+        let ex = Check::at(lp, law, traj, t1, x, a_hat).exact(w);
         let (alpha, eps, beta) = (self.alpha, self.eps, self.beta);
         // ∫ 2ε e^{−βt} over the substep, exactly.
         let decay = 2.0 * eps / beta * (libm::exp(-beta * t0) - libm::exp(-beta * t1));
@@ -161,15 +145,7 @@ impl Monitor {
         a_hat: &LVec<T, P>,
         alive: T::Mask,
     ) {
-        let v2_ends = Check {
-            lp,
-            law,
-            traj,
-            t: t_end,
-            x,
-            a_hat,
-        }
-        .storage();
+        let v2_ends = Check::at(lp, law, traj, t_end, x, a_hat).storage();
         for (l, s) in self.books.iter_mut().enumerate() {
             if !alive.test(l) {
                 continue;
@@ -233,7 +209,26 @@ pub(super) struct Check<'a, A, T, const N: usize, const P: usize> {
     a_hat: &'a LVec<T, P>,
 }
 
-impl<A: Batched<N, P>, T: Lane, const N: usize, const P: usize> Check<'_, A, T, N, P> {
+impl<'a, A: Batched<N, P>, T: Lane, const N: usize, const P: usize> Check<'a, A, T, N, P> {
+    /// The evaluations at time `t`, state `x` and estimate `a_hat`.
+    fn at(
+        lp: &'a Loop<'a, A, T, N, P>,
+        law: &'a VoltageLaw<A, N, P>,
+        traj: &'a dyn Trajectory<N>,
+        t: f64,
+        x: &'a XL<T, N>,
+        a_hat: &'a LVec<T, P>,
+    ) -> Self {
+        Self {
+            lp,
+            law,
+            traj,
+            t,
+            x,
+            a_hat,
+        }
+    }
+
     /// The storage function `V2` of the proof, per lane, with the exact state.
     #[inline(never)]
     fn storage(self) -> T {
