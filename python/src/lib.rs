@@ -49,46 +49,19 @@ pyo3::create_exception!(
 fn py_err(e: Error) -> PyErr {
     let msg = format!("{e:#}");
     Python::attach(|py| {
-        let set = |err: PyErr, attrs: Vec<(&str, Py<PyAny>)>| -> PyErr {
-            let value = err.value(py);
-            for (name, v) in attrs {
-                if let Err(e) = value.setattr(name, v) {
-                    return e;
-                }
-            }
-            err
+        // The exception with its attributes set, or the error of setting one.
+        let with = |err: PyErr, set: &dyn Fn(&Bound<'_, PyBaseException>) -> PyResult<()>| match set(
+            err.value(py),
+        ) {
+            Ok(()) => err,
+            Err(e) => e,
         };
         match e.innermost() {
-            Error::Input(s) | Error::Argument(s) => {
-                let value = (!s.value.is_empty()).then(|| s.value.clone());
-                set(
-                    InputError::new_err(msg),
-                    vec![
-                        (
-                            "field",
-                            s.field
-                                .clone()
-                                .into_pyobject(py)
-                                .unwrap()
-                                .into_any()
-                                .unbind(),
-                        ),
-                        (
-                            "value",
-                            value.into_pyobject(py).unwrap().into_any().unbind(),
-                        ),
-                        (
-                            "reason",
-                            s.reason
-                                .clone()
-                                .into_pyobject(py)
-                                .unwrap()
-                                .into_any()
-                                .unbind(),
-                        ),
-                    ],
-                )
-            }
+            Error::Input(s) | Error::Argument(s) => with(InputError::new_err(msg), &|v| {
+                v.setattr("field", &s.field)?;
+                v.setattr("value", (!s.value.is_empty()).then_some(&s.value))?;
+                v.setattr("reason", &s.reason)
+            }),
             Error::File {
                 path,
                 reason,
@@ -97,24 +70,13 @@ fn py_err(e: Error) -> PyErr {
             } => {
                 let path = path.display().to_string();
                 let errno = source.as_ref().and_then(std::io::Error::raw_os_error);
-                let strerror = errno.map(|_| reason.clone());
-                let obj = |x: &str| x.into_pyobject(py).unwrap().into_any().unbind();
-                set(
-                    FileError::new_err(msg),
-                    vec![
-                        ("path", obj(&path)),
-                        ("filename", obj(&path)),
-                        ("reason", obj(reason)),
-                        (
-                            "errno",
-                            errno.into_pyobject(py).unwrap().into_any().unbind(),
-                        ),
-                        (
-                            "strerror",
-                            strerror.into_pyobject(py).unwrap().into_any().unbind(),
-                        ),
-                    ],
-                )
+                with(FileError::new_err(msg), &|v| {
+                    v.setattr("path", &path)?;
+                    v.setattr("filename", &path)?;
+                    v.setattr("reason", reason)?;
+                    v.setattr("errno", errno)?;
+                    v.setattr("strerror", errno.map(|_| reason))
+                })
             }
             _ => PyValueError::new_err(msg),
         }
