@@ -7,8 +7,7 @@ use crate::scenario::Scenario;
 use rled_synth::{ControllerKind, VoltageLaw};
 use rled_verify::report::{DesignReport, Report, Row, SCHEMA_VERSION};
 use rled_verify::{
-    ArmSystem, Compiled, Plant, Probe, Progress, RunOptions, RunSummary, TestSystem, Trace,
-    simulate,
+    ArmSystem, Compiled, Probe, Progress, RunOptions, RunSummary, TestSystem, Trace, simulate,
 };
 
 /// Largest `verify.distribution.energy_max`, N²m²s.
@@ -159,11 +158,7 @@ fn arm_systems<A: Compiled<N, P>, const N: usize, const P: usize>(
         )?;
         let sc = s.clone();
         out.push(A::system(ArmSystem {
-            plant: Plant {
-                arm: arm.clone(),
-                params: s.params_at::<P>(s.arm.payload),
-                motors,
-            },
+            plant: s.plant_at(arm.clone(), s.arm.payload)?,
             law,
             trajectory: traj,
             settings: s.simulation.clone(),
@@ -312,11 +307,7 @@ fn run_arm<A: Compiled<N, P>, const N: usize, const P: usize>(
     opts: RunOptions,
 ) -> crate::Result<(RunSummary, Option<Trace>)> {
     let motors = s.motors_for::<N>()?;
-    let plant = Plant {
-        arm: arm.clone(),
-        params: s.params_at::<P>(s.arm.payload),
-        motors,
-    };
+    let plant = s.plant_at(arm.clone(), s.arm.payload)?;
     let law = VoltageLaw::new(
         s.controller.kind,
         arm,

@@ -233,6 +233,57 @@ impl Default for MotorSpec {
     }
 }
 
+/// `[plant.motors]`: the motors as they really are, where they differ from `[motors]`
+/// (what the controller assumes). Absolute values; a key left out is `[motors]`'.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantMotorSpec {
+    /// Armature inductance per motor, H.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inductance: Option<Vec<f64>>,
+    /// Armature resistance per motor, Ω.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resistance: Option<Vec<f64>>,
+    /// Back-EMF constant per motor, V·s/rad.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub back_emf: Option<Vec<f64>>,
+    /// Torque constant per motor, N·m/A.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub torque_constant: Option<Vec<f64>>,
+}
+
+/// `[plant]`: how the real arm differs from the model the controller is given. Absent:
+/// not at all.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantSpec {
+    /// The real motors.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub motors: Option<PlantMotorSpec>,
+    /// Coulomb friction per joint the controller does not know, N·m:
+    /// `τ_c = coulomb · tanh(θ̇ / coulomb_velocity)`. `None`: none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coulomb: Option<Vec<f64>>,
+    /// The transition velocity of the smooth sign, rad/s.
+    pub coulomb_velocity: f64,
+}
+
+impl Default for PlantSpec {
+    fn default() -> Self {
+        Self {
+            motors: None,
+            coulomb: None,
+            coulomb_velocity: 0.01,
+        }
+    }
+}
+
+impl PlantSpec {
+    fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
 /// `[trajectory]`: the reference.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
@@ -290,8 +341,11 @@ impl Default for ControllerSpec {
 pub struct Scenario {
     /// The arm.
     pub arm: ArmSpec,
-    /// The motors.
+    /// The motors the controller assumes.
     pub motors: MotorSpec,
+    /// The real plant, where it differs from `[arm]` and `[motors]`.
+    #[serde(skip_serializing_if = "PlantSpec::is_default")]
+    pub plant: PlantSpec,
     /// The reference trajectory.
     pub trajectory: TrajectorySpec,
     /// The controller.
@@ -645,6 +699,8 @@ impl Scenario {
             }
         }
         self.motors_for::<N>()?;
+        self.plant_motors_for::<N>()?;
+        self.coulomb_for::<N>()?;
         self.trajectory_for::<N>()?;
         self.trajectory_bounded()?;
         self.gains.validate(P)?;
@@ -678,6 +734,51 @@ impl Scenario {
             &m.back_emf,
             &m.torque_constant,
         )
+    }
+
+    /// The motors of the real plant (`[plant.motors]` over `[motors]`), validated.
+    pub fn plant_motors_for<const N: usize>(&self) -> Result<rled_synth::Motors<N>, SynthError> {
+        let (m, p) = (&self.motors, self.plant.motors.clone().unwrap_or_default());
+        let pick =
+            |real: &Option<Vec<f64>>, nominal: &Vec<f64>| real.clone().unwrap_or(nominal.clone());
+        rled_synth::Motors::<N>::new(
+            if self.plant.motors.is_some() {
+                "plant.motors"
+            } else {
+                "motors"
+            },
+            &pick(&p.inductance, &m.inductance),
+            &pick(&p.resistance, &m.resistance),
+            &pick(&p.back_emf, &m.back_emf),
+            &pick(&p.torque_constant, &m.torque_constant),
+        )
+    }
+
+    /// The friction the controller does not model (`[plant] coulomb`), validated.
+    pub fn coulomb_for<const N: usize>(
+        &self,
+    ) -> Result<Option<rled_synth::Coulomb<N>>, SynthError> {
+        let p = &self.plant;
+        p.coulomb
+            .as_ref()
+            .map(|c| rled_synth::Coulomb::<N>::new("plant", c, p.coulomb_velocity))
+            .transpose()
+    }
+
+    /// The real plant of an `N`-joint arm at payload `m` (kg): its parameters, motors
+    /// and friction, noise seed `simulation.measurement.noise_seed`.
+    pub fn plant_at<A, const N: usize, const P: usize>(
+        &self,
+        arm: A,
+        m: f64,
+    ) -> Result<rled_verify::Plant<A, N, P>, SynthError> {
+        Ok(rled_verify::Plant {
+            arm,
+            params: self.params_at::<P>(m),
+            motors: self.plant_motors_for::<N>()?,
+            coulomb: self.coulomb_for::<N>()?,
+            noise_seed: self.simulation.measurement.noise_seed,
+        })
     }
 
     /// The reference trajectory for an `N`-joint arm.

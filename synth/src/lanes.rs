@@ -122,6 +122,9 @@ pub trait Lane:
     fn eq(self, o: Self) -> Self::Mask;
     /// `a` where `m` is set, `b` elsewhere.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// `f` of each lane (a scalar function the lanes have no SIMD form of: `f64::round`,
+    /// `libm::tanh`), so every lane is the scalar call's bits.
+    fn per_lane(self, f: impl Fn(f64) -> f64) -> Self;
     /// Whether `x` is finite, per lane (`|x| ≤ f64::MAX`: false for ±∞ and NaN).
     #[inline(always)]
     fn is_finite(self) -> Self::Mask {
@@ -175,6 +178,10 @@ impl Lane for f64 {
     #[inline(always)]
     fn select(m: bool, a: f64, b: f64) -> f64 {
         if m { a } else { b }
+    }
+    #[inline(always)]
+    fn per_lane(self, f: impl Fn(f64) -> f64) -> f64 {
+        f(self)
     }
 }
 
@@ -413,6 +420,10 @@ impl<const W: usize> Lane for Lanes<W> {
             r[i] = f64::from_bits((a.0[i].to_bits() & m.0[i]) | (b.0[i].to_bits() & !m.0[i]));
         }
         Lanes(r)
+    }
+    #[inline(always)]
+    fn per_lane(self, f: impl Fn(f64) -> f64) -> Lanes<W> {
+        self.map(f)
     }
 }
 

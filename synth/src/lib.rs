@@ -8,6 +8,7 @@
 //!   regressor `Φ` with `Mφ + Cψ + D + G = Φ a` (Property 3).
 //! * [`two_link`] — the paper's horizontal two-link arm (§5, (56), (57)).
 //! * [`motor`] — armature-controlled DC motors, one per joint.
+//! * [`friction`] — Coulomb friction the controller does not model (the plant's).
 //! * [`trajectory`] — reference trajectories with three derivatives.
 //! * [`law`] — the RB, RBL (Theorem 1) and RAL (Theorem 2) voltage laws.
 //! * [`lanes`] — several samples per SIMD register ([`lanes::Lane`]) and the one
@@ -21,6 +22,7 @@ pub mod chain;
 pub mod dh;
 pub mod dual;
 pub mod error;
+pub mod friction;
 pub mod lanes;
 pub mod law;
 pub mod motor;
@@ -34,6 +36,7 @@ pub mod vertical;
 
 pub use arm::{Arm, InertiaStructure, Matrix, Params, Regressor, Terms, Vector};
 pub use error::SynthError;
+pub use friction::Coulomb;
 pub use law::{ControllerKind, Gains, LawOutput, LawState, Measurement, VoltageLaw};
 pub use motor::Motors;
 pub use trajectory::{Reference, Sinusoid, Trajectory};

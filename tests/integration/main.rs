@@ -6,6 +6,7 @@ mod common;
 mod arms;
 mod bounds;
 mod cli;
+mod deployed;
 mod errors;
 mod fuzz_scenario;
 mod hardening;

@@ -15,11 +15,11 @@ use rled_verify::{
 
 fn system(kind: ControllerKind) -> Box<dyn TestSystem> {
     TwoLinkHorizontal::system(ArmSystem {
-        plant: Plant {
-            arm: TwoLinkHorizontal,
-            params: paper::params_at_payload(paper::PAYLOAD_MAX),
-            motors: paper::motors(),
-        },
+        plant: Plant::new(
+            TwoLinkHorizontal,
+            paper::params_at_payload(paper::PAYLOAD_MAX),
+            paper::motors(),
+        ),
         law: VoltageLaw::new(
             kind,
             TwoLinkHorizontal,

@@ -12,11 +12,11 @@ use rled_verify::{Plant, PlantState, RunOptions, SimSettings, simulate, simulate
 use std::hint::black_box;
 
 fn plant() -> Plant<TwoLinkHorizontal, 2, 5> {
-    Plant {
-        arm: TwoLinkHorizontal,
-        params: paper::params_at_payload(paper::PAYLOAD_MAX),
-        motors: paper::motors(),
-    }
+    Plant::new(
+        TwoLinkHorizontal,
+        paper::params_at_payload(paper::PAYLOAD_MAX),
+        paper::motors(),
+    )
 }
 
 fn bench_derivative(c: &mut Criterion) {
@@ -170,11 +170,7 @@ fn six_joint() -> (
         &k,
     )
     .expect("valid motors");
-    let plant = Plant {
-        arm: arm.chain.clone(),
-        params: arm.params,
-        motors,
-    };
+    let plant = Plant::new(arm.chain.clone(), arm.params, motors);
     let traj = rled_synth::Sinusoid::<6>::new(
         &[0.5, 0.3, -0.4, 0.5, 0.4, 0.6],
         &[0.0, -0.8, 1.2, -0.4, 0.6, 0.0],

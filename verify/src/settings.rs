@@ -28,6 +28,115 @@ pub struct MeasurementSettings {
     /// Symmetric limit `|v_i| ≤ limit_i` on each motor's voltage, V. `None`: no limit.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub voltage_limit: Option<Vec<f64>>,
+    /// Encoder counts per joint revolution (0: that joint exact): the controller reads
+    /// `q · round(θ / q)`, `q = 2π / counts`. `None`: every joint exact.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub encoder_counts: Option<Vec<i64>>,
+    /// Resolution of each current sensor, A (0: exact): the reading is rounded to a
+    /// multiple of it, after the noise. `None`: exact.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub current_resolution: Option<Vec<f64>>,
+    /// Standard deviation of white Gaussian noise on each current reading, A, a fresh
+    /// value per sampling instant from the run's own seed. `None`: none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub current_noise: Option<Vec<f64>>,
+    /// Seed of `rled simulate`'s current noise (a Monte-Carlo sample draws its own).
+    #[serde(skip_serializing_if = "is_zero_u64")]
+    pub noise_seed: u64,
+    /// Computation delay `S`, s, `0 ≤ S ≤ ts`, a whole number of RK4 steps: the voltage
+    /// computed from the samples at `t_k` takes effect at `t_k + S` (`ts`: the classic
+    /// one-period delay); before `t_0 + S` the first computed voltage holds.
+    #[serde(skip_serializing_if = "is_zero_f64")]
+    pub delay: f64,
+}
+
+fn is_zero_f64(x: &f64) -> bool {
+    *x == 0.0 && x.is_sign_positive()
+}
+
+fn is_zero_u64(x: &u64) -> bool {
+    *x == 0
+}
+
+impl MeasurementSettings {
+    /// The delay in RK4 steps of `ts / substeps` (the settings validated).
+    pub fn delay_steps(&self, ts: f64, substeps: usize) -> usize {
+        ((self.delay / ts * substeps as f64).round() as usize).min(substeps)
+    }
+
+    /// Whether any model of the deployed loop is on (the loop is then not the paper's
+    /// ideal one).
+    pub fn any(&self) -> bool {
+        *self != MeasurementSettings::default()
+    }
+
+    fn validate(&self, n: usize, ts: f64, substeps: usize) -> Result<(), SynthError> {
+        let f = "simulation.measurement";
+        if let VelocityMeasurement::BackwardDifference { cutoff_hz } = self.velocity {
+            positive(&format!("{f}.velocity.cutoff_hz"), cutoff_hz)?;
+        }
+        let per_joint = |key: &str, xs: &Option<Vec<f64>>, strict: bool| {
+            let Some(xs) = xs else { return Ok(()) };
+            length(&format!("{f}.{key}"), xs.len(), n)?;
+            for (i, &x) in xs.iter().enumerate() {
+                let field = format!("{f}.{key}[{i}]");
+                if strict {
+                    positive(&field, x)?;
+                } else {
+                    rled_synth::error::non_negative(&field, x)?;
+                }
+            }
+            Ok::<(), SynthError>(())
+        };
+        per_joint("voltage_limit", &self.voltage_limit, true)?;
+        per_joint("current_resolution", &self.current_resolution, false)?;
+        per_joint("current_noise", &self.current_noise, false)?;
+        if let Some(counts) = &self.encoder_counts {
+            length(&format!("{f}.encoder_counts"), counts.len(), n)?;
+            for (i, &c) in counts.iter().enumerate() {
+                if c < 0 {
+                    return Err(SynthError::new(
+                        format!("{f}.encoder_counts[{i}]"),
+                        c,
+                        "must be >= 0 (counts per revolution; 0: exact)",
+                    ));
+                }
+            }
+        }
+        finite(&format!("{f}.delay"), self.delay)?;
+        if !(0.0..=ts).contains(&self.delay) {
+            return Err(SynthError::new(
+                format!("{f}.delay"),
+                self.delay,
+                format!("must lie in [0, ts = {ts}] s"),
+            ));
+        }
+        let steps = self.delay / ts * substeps as f64;
+        if (steps - steps.round()).abs() > 1e-9 * steps.max(1.0) {
+            return Err(SynthError::new(
+                format!("{f}.delay"),
+                self.delay,
+                format!(
+                    "must be a whole number of RK4 steps of ts / substeps = {} s (raise simulation.substeps for a finer delay)",
+                    ts / substeps as f64
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Encoder quantum per joint, rad (0: exact).
+    pub fn position_quanta<const N: usize>(&self) -> [f64; N] {
+        let mut q = [0.0; N];
+        if let Some(c) = &self.encoder_counts {
+            for j in 0..N {
+                if c[j] > 0 {
+                    q[j] = std::f64::consts::TAU / c[j] as f64;
+                }
+            }
+        }
+        q
+    }
 }
 
 /// When a run counts as diverged (`[simulation.divergence]`).
@@ -123,15 +232,7 @@ impl SimSettings {
         if self.trace_every == 0 {
             return Err(SynthError::new("simulation.trace_every", 0, "must be >= 1"));
         }
-        if let VelocityMeasurement::BackwardDifference { cutoff_hz } = self.measurement.velocity {
-            positive("simulation.measurement.velocity.cutoff_hz", cutoff_hz)?;
-        }
-        if let Some(lim) = &self.measurement.voltage_limit {
-            length("simulation.measurement.voltage_limit", lim.len(), n)?;
-            for (i, &x) in lim.iter().enumerate() {
-                positive(&format!("simulation.measurement.voltage_limit[{i}]"), x)?;
-            }
-        }
+        self.measurement.validate(n, self.ts, self.substeps)?;
         positive("simulation.divergence.max_error", self.divergence.max_error)?;
         positive(
             "simulation.divergence.max_current",

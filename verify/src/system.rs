@@ -137,6 +137,15 @@ pub struct ArmSystem<A, const N: usize, const P: usize> {
     pub params_at: Box<dyn Fn(f64) -> Params<P> + Send + Sync>,
 }
 
+impl<A: Clone, const N: usize, const P: usize> ArmSystem<A, N, P> {
+    /// The plant of one run: the scenario's, at payload `payload` (kg).
+    fn plant_at(&self, payload: f64) -> Plant<A, N, P> {
+        let mut plant = self.plant.clone();
+        plant.params = (self.params_at)(payload);
+        plant
+    }
+}
+
 impl<A, const N: usize, const P: usize> std::fmt::Debug for ArmSystem<A, N, P> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ArmSystem").finish_non_exhaustive()
@@ -178,11 +187,7 @@ where
             // a diverged run rather than a panic.
             return diverged();
         };
-        let plant = Plant {
-            arm: self.plant.arm.clone(),
-            params: (self.params_at)(payload),
-            motors: self.plant.motors,
-        };
+        let plant = self.plant_at(payload);
         let mut s = self.settings.clone();
         s.ts = ts;
         s.substeps = substeps;
@@ -232,11 +237,7 @@ where
             let ok: Vec<usize> = (0..group.len()).filter(|&k| built[k].is_some()).collect();
             let plants: Vec<Plant<A, N, P>> = ok
                 .iter()
-                .map(|&k| Plant {
-                    arm: self.plant.arm.clone(),
-                    params: (self.params_at)(group[k].payload),
-                    motors: self.plant.motors,
-                })
+                .map(|&k| self.plant_at(group[k].payload))
                 .collect();
             let dists: Vec<&dyn Disturbance<N>> =
                 built.iter().flatten().map(|d| d.as_ref()).collect();

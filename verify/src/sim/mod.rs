@@ -30,9 +30,10 @@ use plant::{Exo, Loop, X, XL};
 use record::{Recorder, Setup};
 use rled_synth::lanes::{LVec, Lane, LaneMask};
 use rled_synth::{
-    Arm, ControllerKind, LawState, Measurement, Motors, Params, Trajectory, Vector, VoltageLaw,
+    Arm, ControllerKind, Coulomb, LawState, Measurement, Motors, Params, Trajectory, Vector,
+    VoltageLaw,
 };
-use sensing::Sensing;
+use sensing::{Amplifiers, Sensing};
 use serde::{Deserialize, Serialize};
 
 /// The plant: an arm with its *true* parameters and its motors.
@@ -42,8 +43,26 @@ pub struct Plant<A, const N: usize, const P: usize> {
     pub arm: A,
     /// The true dynamic parameters.
     pub params: Params<P>,
-    /// The motors.
+    /// The motors as they are (the law has the ones it assumes).
     pub motors: Motors<N>,
+    /// Coulomb friction the law does not model; `None`: none.
+    pub coulomb: Option<Coulomb<N>>,
+    /// Seed of the current sensors' noise (`simulation.measurement.current_noise`).
+    pub noise_seed: u64,
+}
+
+impl<A, const N: usize, const P: usize> Plant<A, N, P> {
+    /// The plant `arm` with parameters `params` and motors `motors`, no friction beyond
+    /// the arm's own and noise seed 0.
+    pub fn new(arm: A, params: Params<P>, motors: Motors<N>) -> Self {
+        Plant {
+            arm,
+            params,
+            motors,
+            coulomb: None,
+            noise_seed: 0,
+        }
+    }
 }
 
 /// The plant state `(θ, θ̇, I)`.
@@ -59,7 +78,7 @@ pub struct PlantState<const N: usize> {
 
 impl<A: Arm<N, P>, const N: usize, const P: usize> Plant<A, N, P> {
     /// The plant derivative `(θ̇, θ̈, İ)` under voltage `v` and disturbance `w`:
-    /// `θ̈ = M⁻¹ (K_N I − C θ̇ − D − G − w)`, `İ = L⁻¹ (v − R I − K_e θ̇)`.
+    /// `θ̈ = M⁻¹ (K_N I − C θ̇ − D − G − w − τ_c)`, `İ = L⁻¹ (v − R I − K_e θ̇)`.
     /// `None` if `M` is not positive-definite at this state.
     #[inline(always)]
     pub fn derivative(
@@ -68,7 +87,10 @@ impl<A: Arm<N, P>, const N: usize, const P: usize> Plant<A, N, P> {
         v: &Vector<N>,
         w: &Vector<N>,
     ) -> Option<PlantState<N>> {
-        let tau = self.motors.torque(&x.current) - w;
+        let mut tau = self.motors.torque(&x.current) - w;
+        if let Some(c) = &self.coulomb {
+            tau -= c.torque(&x.qd);
+        }
         let qdd = self.arm.forward_dynamics(&self.params, &x.q, &x.qd, &tau)?;
         Some(PlantState {
             q: x.qd,
@@ -277,14 +299,8 @@ pub fn open_loop<A: Arm<N, P>, const N: usize, const P: usize>(
     substeps: usize,
     periods: usize,
 ) -> Vec<PlantState<N>> {
-    let lp = Loop::<A, f64, N, P> {
-        arm: &plant.arm,
-        motors: &plant.motors,
-        params: LVec::splat(&plant.params),
-        inv_inductance: plant.motors.inductance.map(|l| 1.0 / l),
-        q1sq: 0.0,
-        q2sq: 0.0,
-    };
+    let mut lp = Loop::<A, f64, N, P>::new(&[plant], &rled_synth::Gains::default());
+    (lp.q1sq, lp.q2sq) = (0.0, 0.0);
     let h = ts / substeps as f64;
     let mut w_grid = vec![Vector::<N>::zeros(); 2 * substeps + 1];
     let mut plan = dist.grid_plan(0.5 * h, w_grid.len());
@@ -405,7 +421,8 @@ pub(crate) fn simulate_lanes<T: Lane, A: Batched<N, P>, const N: usize, const P:
     };
     let mut x = XL::<T, N>::splat(&x0);
     let mut a_hat = LVec::<T, P>::splat(&lstate0.a_hat);
-    let mut sensing = Sensing::<T, N>::new(settings, &x0);
+    let mut sensing = Sensing::<T, N>::new(settings, &x0, plants);
+    let mut amps = Amplifiers::<T, N>::new(settings);
     let mut monitor = (opts.dissipation && setup.gamma.is_some())
         .then(|| Monitor::new(&lp, law, traj, &x, &a_hat));
     let rows = settings.periods() / settings.trace_every + 2;
@@ -423,7 +440,7 @@ pub(crate) fn simulate_lanes<T: Lane, A: Batched<N, P>, const N: usize, const P:
         // and error statistics, RAL's estimate after this period (applied at its end).
         let m = sensing.measure(&x);
         let out = law.step_lanes(t_k, &m.q, &m.qd, &m.i, &r, &a_hat);
-        let (v, finite) = sensing.actuate(&out.v);
+        let (v, finite) = amps.command(&out.v);
         let bad = alive & !finite;
         if bad.any() {
             rec.diverge(bad, t_k, |_| "non-finite voltage".into());
@@ -432,8 +449,12 @@ pub(crate) fn simulate_lanes<T: Lane, A: Batched<N, P>, const N: usize, const P:
                 break;
             }
         }
-        // e = θ − θd: the law's own (its measured θ is the true one).
-        rec.period(alive, &v, &out.e, t_k >= setup.steady_from - 0.5 * h);
+        // The true e = θ − θd (the law's own when the encoders are exact).
+        let mut e = x.q;
+        for j in 0..N {
+            e[j] = x.q[j] - r.q[j];
+        }
+        rec.period(alive, &v, &e, t_k >= setup.steady_from - 0.5 * h);
         let a_hat_next = law.advance_lanes(&a_hat, &out, ts);
         let record = opts.trace && k % settings.trace_every == 0;
         let visit = record || monitor.is_some();
@@ -454,7 +475,8 @@ pub(crate) fn simulate_lanes<T: Lane, A: Batched<N, P>, const N: usize, const P:
             let idx = k * n_sub + j;
             let (t0, t1) = (idx as f64 * h, (idx + 1) as f64 * h);
             let e = &grids.exo;
-            let (xn, ok) = lp.rk4(&x, &e[2 * j], &e[2 * j + 1], &e[2 * j + 2], &v, h);
+            let v = amps.during(j);
+            let (xn, ok) = lp.rk4(&x, &e[2 * j], &e[2 * j + 1], &e[2 * j + 2], v, h);
             let failed = alive & !ok;
             if failed.any() {
                 rec.diverge(failed, t0, |l| stage_failure(plants[l], &x.lane(l)));
@@ -485,6 +507,7 @@ pub(crate) fn simulate_lanes<T: Lane, A: Batched<N, P>, const N: usize, const P:
         // The law's state and the sensors of the lanes still running.
         a_hat = LVec::select(alive, &a_hat_next, &a_hat);
         sensing.advance(alive, &x);
+        amps.advance();
         if let Some(mon) = monitor.as_mut().filter(|_| alive.any()) {
             mon.period_end(&lp, law, traj, (t_k, t_end), &x, &a_hat, alive);
         }

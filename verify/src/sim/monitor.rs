@@ -260,10 +260,7 @@ impl<'a, A: Batched<N, P>, T: Lane, const N: usize, const P: usize> Check<'a, A,
     fn exact_body(&self, w: &LVec<T, N>) -> Exact<T> {
         let (lp, law, x, a_hat) = (self.lp, self.law, self.x, self.a_hat);
         let r = self.traj.reference(self.t);
-        let mut tau = *w;
-        for j in 0..N {
-            tau[j] = x.i[j] * lp.motors.torque_constant[j] - w[j];
-        }
+        let tau = lp.joint_torque(x, w);
         let (qdd, ok) = lp.arm.forward_dynamics_lanes(&lp.params, &x.q, &x.qd, &tau);
         let qdd = LVec::select(ok, &qdd, &LVec::splat(&Vector::<N>::repeat(f64::NAN)));
         let rate = desired_current_rate_lanes(law, self.t, &x.q, &x.qd, &x.i, &r, a_hat, &qdd);

@@ -4,8 +4,9 @@
 
 use super::Plant;
 use crate::l2::rk4_combine;
+use rled_synth::friction::coulomb_torque;
 use rled_synth::lanes::{LVec, Lane};
-use rled_synth::{Arm, Gains, Motors, Vector};
+use rled_synth::{Arm, Coulomb, Gains, Vector};
 
 /// Integrator state of one sample: the plant plus the two L2 quadratures.
 #[derive(Debug, Clone, Copy)]
@@ -70,18 +71,39 @@ pub(super) struct Exo<T, const N: usize> {
     pub(super) w: LVec<T, N>,
 }
 
-/// The plant of every lane: one arm structure and one set of motors, parameters per lane.
+/// The plant of every lane: one arm structure; the parameters, the motors and the
+/// friction the controller does not know per lane.
 pub(super) struct Loop<'a, A, T, const N: usize, const P: usize> {
     pub(super) arm: &'a A,
-    pub(super) motors: &'a Motors<N>,
     pub(super) params: LVec<T, P>,
-    /// `1/L` per joint.
-    pub(super) inv_inductance: Vector<N>,
+    /// `K_N`, `R`, `K_e` and `1/L` per joint.
+    pub(super) torque_constant: LVec<T, N>,
+    pub(super) resistance: LVec<T, N>,
+    pub(super) back_emf: LVec<T, N>,
+    pub(super) inv_inductance: LVec<T, N>,
+    /// Coulomb friction's level and transition velocity per joint, when the plants have it.
+    pub(super) coulomb: Option<(LVec<T, N>, LVec<T, N>)>,
     pub(super) q1sq: f64,
     pub(super) q2sq: f64,
 }
 
 impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Loop<'_, A, T, N, P> {
+    /// The torque that drives the joints besides the arm's own terms:
+    /// `K_N I − w − τ_c(θ̇)` ([`coulomb_torque`] lane by lane).
+    #[inline(always)]
+    pub(super) fn joint_torque(&self, x: &XL<T, N>, w: &LVec<T, N>) -> LVec<T, N> {
+        let mut tau = LVec::<T, N>::zeros();
+        for j in 0..N {
+            tau[j] = x.i[j] * self.torque_constant[j] - w[j];
+        }
+        if let Some((level, speed)) = &self.coulomb {
+            for j in 0..N {
+                tau[j] = tau[j] - coulomb_torque(level[j], speed[j], x.qd[j]);
+            }
+        }
+        tau
+    }
+
     /// `(θ̇, θ̈, İ, ‖z‖², ‖w‖²)` and the lanes where `M` is positive-definite.
     #[inline(always)]
     pub(super) fn deriv(
@@ -90,15 +112,13 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Loop<'_, A, T, N, P>
         exo: &Exo<T, N>,
         v: &LVec<T, N>,
     ) -> (XL<T, N>, T::Mask) {
-        let m = self.motors;
-        let mut tau = LVec::<T, N>::zeros();
+        let tau = self.joint_torque(x, &exo.w);
         let mut di = LVec::<T, N>::zeros();
         for j in 0..N {
-            // K_N I − w and L⁻¹ (v − R I − K_e θ̇), as `Motors` computes them (L⁻¹ as a
+            // L⁻¹ (v − R I − K_e θ̇), as `Motors::current_rate` computes it (L⁻¹ as a
             // product: a division per joint and stage was over half of the divisions and
             // square roots, which share one divider that does not pipeline).
-            tau[j] = x.i[j] * m.torque_constant[j] - exo.w[j];
-            di[j] = (v[j] - x.i[j] * m.resistance[j] - x.qd[j] * m.back_emf[j])
+            di[j] = (v[j] - x.i[j] * self.resistance[j] - x.qd[j] * self.back_emf[j])
                 * self.inv_inductance[j];
         }
         let (qdd, ok) = self
@@ -152,18 +172,44 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Loop<'_, A, T, N, P>
 }
 
 impl<'a, A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Loop<'a, A, T, N, P> {
-    /// The plants of one batch (one arm structure and one set of motors, the parameters
-    /// per lane) with the penalty weights of `gains`.
+    /// The plants of one batch (one arm structure; parameters, motors and friction per
+    /// lane, the friction of all or of none) with the penalty weights of `gains`.
     pub(super) fn new(plants: &[&'a Plant<A, N, P>], gains: &Gains) -> Self {
+        let per_lane = |f: &dyn Fn(&Plant<A, N, P>) -> Vector<N>| {
+            let mut v = LVec::<T, N>::zeros();
+            for (l, p) in plants.iter().enumerate() {
+                v.set_lane(l, &f(p));
+            }
+            v
+        };
         let mut params = LVec::<T, P>::zeros();
         for (l, p) in plants.iter().enumerate() {
             params.set_lane(l, &p.params);
         }
+        debug_assert!(
+            plants
+                .iter()
+                .all(|p| p.coulomb.is_some() == plants[0].coulomb.is_some()),
+            "a batch's plants have friction all or none"
+        );
+        let coulomb = plants[0].coulomb.is_some().then(|| {
+            let none = Coulomb {
+                level: Vector::<N>::zeros(),
+                velocity: 1.0,
+            };
+            (
+                per_lane(&|p| p.coulomb.unwrap_or(none).level),
+                per_lane(&|p| Vector::<N>::repeat(p.coulomb.unwrap_or(none).velocity)),
+            )
+        });
         Loop {
             arm: &plants[0].arm,
-            motors: &plants[0].motors,
             params,
-            inv_inductance: plants[0].motors.inductance.map(|l| 1.0 / l),
+            torque_constant: per_lane(&|p| p.motors.torque_constant),
+            resistance: per_lane(&|p| p.motors.resistance),
+            back_emf: per_lane(&|p| p.motors.back_emf),
+            inv_inductance: per_lane(&|p| p.motors.inductance.map(|l| 1.0 / l)),
+            coulomb,
             q1sq: gains.q1 * gains.q1,
             q2sq: gains.q2 * gains.q2,
         }

@@ -9,11 +9,11 @@ use rled_verify::{
 };
 
 fn plant() -> Plant<TwoLinkHorizontal, 2, 5> {
-    Plant {
-        arm: TwoLinkHorizontal,
-        params: paper::params_at_payload(paper::PAYLOAD_MAX),
-        motors: paper::motors(),
-    }
+    Plant::new(
+        TwoLinkHorizontal,
+        paper::params_at_payload(paper::PAYLOAD_MAX),
+        paper::motors(),
+    )
 }
 
 fn paper_w() -> Sinusoid<2> {
@@ -295,6 +295,7 @@ fn measurement_models() {
         measurement: MeasurementSettings {
             velocity: VelocityMeasurement::BackwardDifference { cutoff_hz: 100.0 },
             voltage_limit: Some(vec![20.0, 10.0]),
+            ..MeasurementSettings::default()
         },
         horizon: 2.5,
         ..SimSettings::default()

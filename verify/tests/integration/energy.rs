@@ -29,16 +29,16 @@ fn energy(p: &Plant<TwoLinkVertical, 2, 7>, x: &PlantState<2>) -> f64 {
 
 fn drift(substeps: usize) -> f64 {
     let k = Vector::<2>::new(0.5, 0.1);
-    let plant = Plant {
-        arm: TwoLinkVertical,
-        params: PHYS.params(0.1),
-        motors: Motors {
+    let plant = Plant::new(
+        TwoLinkVertical,
+        PHYS.params(0.1),
+        Motors {
             inductance: Vector::<2>::new(0.016, 0.003),
             resistance: Vector::<2>::zeros(),
             back_emf: k,
             torque_constant: k,
         },
-    };
+    );
     let x0 = PlantState {
         q: Vector::<2>::new(0.3, -0.4),
         qd: Vector::<2>::new(0.5, -1.0),

@@ -40,11 +40,11 @@ fn samples(n: u64, seed: u64) -> (Vec<Plant<Arm, 2, 5>>, Vec<Box<dyn Disturbance
     let mut dists = Vec::new();
     for i in 0..n {
         let s = draw(&d, seed, i, 2);
-        plants.push(Plant {
-            arm: TwoLinkHorizontal,
-            params: paper::params_at_payload(s.payload),
-            motors: paper::motors(),
-        });
+        plants.push(Plant::new(
+            TwoLinkHorizontal,
+            paper::params_at_payload(s.payload),
+            paper::motors(),
+        ));
         dists.push(s.disturbance.build::<2>().unwrap());
     }
     (plants, dists)
@@ -159,6 +159,7 @@ fn diverging_lanes(plants: &[Plant<Arm, 2, 5>], dists: &[&dyn Disturbance<2>]) {
         measurement: MeasurementSettings {
             velocity: VelocityMeasurement::BackwardDifference { cutoff_hz: 50.0 },
             voltage_limit: Some(vec![60.0, 60.0]),
+            ..MeasurementSettings::default()
         },
         ..SimSettings::default()
     };
@@ -270,11 +271,7 @@ fn six_joint_chain_gives_the_one_sample_bits() {
         // A point payload of m kg at the last link's origin: mass only.
         let mut params = arm.params;
         params[50] += 0.2 * i as f64;
-        plants.push(Plant {
-            arm: arm.chain.clone(),
-            params,
-            motors,
-        });
+        plants.push(Plant::new(arm.chain.clone(), params, motors));
         dists.push(Box::new(
             rled_verify::disturbance::Sinusoid::<6>::new(
                 &[1.0, 2.0, 1.0, 0.2, 0.2, 0.1],

@@ -18,11 +18,11 @@ fn arm(kind: ControllerKind, gamma: f64) -> Box<dyn TestSystem> {
     let mut gains = paper::gains();
     gains.gamma = gamma;
     TwoLinkHorizontal::system(ArmSystem {
-        plant: Plant {
-            arm: TwoLinkHorizontal,
-            params: paper::params_at_payload(paper::PAYLOAD_MAX),
-            motors: paper::motors(),
-        },
+        plant: Plant::new(
+            TwoLinkHorizontal,
+            paper::params_at_payload(paper::PAYLOAD_MAX),
+            paper::motors(),
+        ),
         law: VoltageLaw::new(
             kind,
             TwoLinkHorizontal,

@@ -1,0 +1,1 @@
+//! The deployed loop against an independent implementation (written by a helper).
