@@ -381,6 +381,46 @@ const OPTIONAL: &[(&str, &str)] = &[
         "simulation.measurement",
         "# voltage_limit = [24.0, 24.0]   # V per motor, symmetric",
     ),
+    (
+        "simulation.measurement",
+        "# encoder_counts = [4096, 4096]  # counts per joint revolution (0: exact): the controller reads q round(theta / q), q = 2 pi / counts",
+    ),
+    (
+        "simulation.measurement",
+        "# current_resolution = [0.01, 0.01]  # A: each current reading rounded to a multiple (0: exact)",
+    ),
+    (
+        "simulation.measurement",
+        "# current_noise = [0.005, 0.005] # A rms: white Gaussian noise on each current reading, fresh per sample instant",
+    ),
+    (
+        "simulation.measurement",
+        "# noise_seed = 0                 # seed of `rled simulate`'s noise (a Monte-Carlo sample draws its own)",
+    ),
+    (
+        "simulation.measurement",
+        "# delay = 0.001                  # s, 0 <= delay <= ts, whole RK4 steps: the voltage computed at t_k acts from t_k + delay",
+    ),
+    (
+        "motors",
+        "# [plant]                        # the real arm, where it differs from what the controller is given (absent: not at all)",
+    ),
+    (
+        "motors",
+        "# coulomb = [0.05, 0.02]         # N m per joint: Coulomb friction the controller does not know, coulomb tanh(dtheta / coulomb_velocity)",
+    ),
+    (
+        "motors",
+        "# coulomb_velocity = 0.01        # rad/s: the transition velocity of that smooth sign",
+    ),
+    (
+        "motors",
+        "# [plant.motors]                 # the motors as they are, absolute values, keys of [motors] (a key left out: [motors]')",
+    ),
+    (
+        "motors",
+        "# resistance = [1.6, 1.6]        # Ohm: e.g. windings 20 % below nominal",
+    ),
 ];
 
 fn doc(path: &str) -> Option<&'static str> {

@@ -1,1 +1,288 @@
 //! The deployed loop against an independent implementation (written by a helper).
+//!
+//! `rled simulate --json` on the paper's arm (RBL, γ = 0.15, the `[gains]` defaults, the
+//! default payload 0.25 kg, the paper's reference (64) and disturbance (65)) with 4096-count
+//! encoders, a 200 Hz filtered backward difference for the velocity, a computation delay
+//! and optionally a voltage limit, against the small sampled-data loop below.
+//!
+//! **Independent here** (written from docs/reference.md's `[simulation.measurement]`
+//! semantics, not from `rled_verify::sim`): the plant's equations (the closed-form M, C, D
+//! of docs/equations.md, a 2×2 solve by Cramer's rule, the motors' `L İ + R I + K_e θ̇ = v`),
+//! the reference and the disturbance (evaluated directly with `f64::sin_cos`, not by
+//! recurrences), the RK4 with `∫‖z‖²`, `∫‖w‖²` as two extra states, the zero-order hold,
+//! the encoder quantiser, the velocity filter, the delay, the voltage limit, the
+//! divergence bounds and the L2 figures.
+//!
+//! **Shared**: the voltage law itself (`rled_synth::VoltageLaw::step`, scalar), the
+//! paper's constants (`rled_synth::paper`: parameters, motors, reference and disturbance
+//! amplitudes and frequencies) and the `[gains]` defaults.
+
+use super::common::{rled, s, stderr, stdout, tmpdir};
+use rled_synth::{
+    ControllerKind, Gains, LawState, Measurement, Reference, TwoLinkHorizontal, Vector, VoltageLaw,
+    paper,
+};
+use std::f64::consts::TAU;
+
+/// Relative tolerance. The two loops evaluate the same arithmetic in a different order
+/// (fdlibm's against the platform's sin/cos, a Cholesky against Cramer's 2×2 solve,
+/// angle-addition recurrences against direct evaluation of θd and w, times as `idx·h`):
+/// each step differs by a few ulps, and the contracting loop keeps that near 1e-14 over
+/// 3·10⁴ steps. An encoder reading that flips level between the two (θ/q within ~1e-13
+/// of a half-integer at one of 6000 readings) is far less likely than one in a million,
+/// and would show as a jump of ~1e-3, not as a drift. 1e-9 leaves room for round-off
+/// growing along the diverging case, nothing more: a semantic difference (a step of
+/// delay, the filter updated one period early, the limit after the hold) is ≥ 1e-4.
+const REL: f64 = 1e-9;
+
+const TS: f64 = 1e-3;
+const SUBSTEPS: usize = 10;
+const HORIZON: f64 = 3.0;
+const GAMMA: f64 = 0.15;
+const COUNTS: f64 = 4096.0;
+const CUTOFF_HZ: f64 = 200.0;
+/// `[simulation.divergence]` defaults.
+const MAX_ERROR: f64 = 100.0;
+const MAX_CURRENT: f64 = 1000.0;
+
+/// θ1, θ2, θ̇1, θ̇2, I1, I2, ∫‖z‖², ∫‖w‖².
+type State = [f64; 8];
+
+/// What the comparison reads from a run.
+#[derive(Debug, Clone, Copy)]
+struct Figures {
+    ratio: f64,
+    eps0_required: f64,
+    diverged_at: Option<f64>,
+}
+
+/// θd, θ̇d, θ̈d, θd⁽³⁾ of (64): `amplitude · sin(ω t)`.
+fn reference(t: f64) -> Reference<2> {
+    let w = TAU * paper::TRAJECTORY_FREQUENCY_HZ;
+    let a = Vector::<2>::from(paper::TRAJECTORY_AMPLITUDE);
+    let (sn, cs) = (w * t).sin_cos();
+    Reference {
+        q: a * sn,
+        qd: a * (w * cs),
+        qdd: a * (-w * w * sn),
+        qddd: a * (-w * w * w * cs),
+    }
+}
+
+/// w of (65): `amplitude · sin(2π f t)`, phase 0.
+fn disturbance(t: f64) -> [f64; 2] {
+    let s = (TAU * paper::DISTURBANCE_FREQUENCY_HZ * t).sin();
+    paper::DISTURBANCE_AMPLITUDE.map(|a| a * s)
+}
+
+/// The plant's right-hand side under the held voltage `v`, with the L2 integrands.
+fn rhs(t: f64, x: &State, v: &[f64; 2], a: &[f64; 5]) -> State {
+    let [j1, j2, j3, d1, d2] = *a;
+    let (th2, qd1, qd2, i) = (x[1], x[2], x[3], [x[4], x[5]]);
+    let (s2, c2) = th2.sin_cos();
+    let (m11, m12, m22) = (j1 + j2 + 2.0 * j3 * c2, j2 + j3 * c2, j2);
+    // C θ̇ with C = j3 sin θ2 [−θ̇2, −θ̇1 − θ̇2; θ̇1, 0], D = [d1 θ̇1, d2 θ̇2].
+    let cqd = [
+        j3 * s2 * (-qd2 * qd1 - (qd1 + qd2) * qd2),
+        j3 * s2 * qd1 * qd1,
+    ];
+    let w = disturbance(t);
+    let kn = paper::TORQUE_CONSTANT;
+    let tau = [
+        kn[0] * i[0] - cqd[0] - d1 * qd1 - w[0],
+        kn[1] * i[1] - cqd[1] - d2 * qd2 - w[1],
+    ];
+    let det = m11 * m22 - m12 * m12;
+    let qdd = [
+        (m22 * tau[0] - m12 * tau[1]) / det,
+        (m11 * tau[1] - m12 * tau[0]) / det,
+    ];
+    let (l, r, ke) = (paper::INDUCTANCE, paper::RESISTANCE, paper::BACK_EMF);
+    let di = [0, 1].map(|j| (v[j] - r[j] * i[j] - ke[j] * x[2 + j]) / l[j]);
+    let g = Gains::default();
+    let rf = reference(t);
+    let e = [x[0] - rf.q[0], x[1] - rf.q[1]];
+    let ed = [qd1 - rf.qd[0], qd2 - rf.qd[1]];
+    let zz =
+        g.q1 * g.q1 * (e[0] * e[0] + e[1] * e[1]) + g.q2 * g.q2 * (ed[0] * ed[0] + ed[1] * ed[1]);
+    let ww = w[0] * w[0] + w[1] * w[1];
+    [qd1, qd2, qdd[0], qdd[1], di[0], di[1], zz, ww]
+}
+
+/// One classical RK4 step of `h` from `t`.
+fn rk4(t: f64, x: &State, v: &[f64; 2], a: &[f64; 5], h: f64) -> State {
+    let at = |x: &State, k: &State, c: f64| -> State { std::array::from_fn(|i| x[i] + c * k[i]) };
+    let k1 = rhs(t, x, v, a);
+    let k2 = rhs(t + 0.5 * h, &at(x, &k1, 0.5 * h), v, a);
+    let k3 = rhs(t + 0.5 * h, &at(x, &k2, 0.5 * h), v, a);
+    let k4 = rhs(t + h, &at(x, &k3, h), v, a);
+    std::array::from_fn(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+}
+
+/// The encoder reading `q · round(θ / q)`, `q = 2π / counts`.
+fn encoder(th: f64) -> f64 {
+    let q = TAU / COUNTS;
+    (th / q).round() * q
+}
+
+/// The sampled-data loop with a delay of `delay_steps` RK4 steps and an optional
+/// symmetric voltage limit.
+fn independent(delay_steps: usize, v_limit: Option<f64>) -> Figures {
+    let gains = Gains {
+        gamma: GAMMA,
+        ..Gains::default()
+    };
+    let nominal = paper::params_at_payload(0.0);
+    let law = VoltageLaw::new(
+        ControllerKind::Rbl,
+        TwoLinkHorizontal,
+        paper::motors(),
+        nominal,
+        gains,
+    )
+    .unwrap();
+    let state: LawState<5> = law.initial_state();
+    let a_true: [f64; 5] = paper::params_at_payload(paper::PAYLOAD_MAX).into();
+    let h = TS / SUBSTEPS as f64;
+    let periods = (HORIZON / TS).round() as usize;
+    let r0 = reference(0.0);
+    let exact0 = Measurement {
+        q: r0.q,
+        qd: r0.qd,
+        current: Vector::<2>::zeros(),
+    };
+    let i0 = law.step(0.0, &exact0, &r0, &state).i_d;
+    let mut x: State = [r0.q[0], r0.q[1], r0.qd[0], r0.qd[1], i0[0], i0[1], 0.0, 0.0];
+    let filter = 1.0 - (-TAU * CUTOFF_HZ * TS).exp();
+    let mut est = [x[2], x[3]];
+    let mut prev = [encoder(x[0]), encoder(x[1])];
+    let mut before: Option<[f64; 2]> = None;
+    let mut eps0_required = 0.0_f64;
+    for k in 0..periods {
+        let t_k = (k * SUBSTEPS) as f64 * h;
+        let meas = Measurement {
+            q: Vector::<2>::new(encoder(x[0]), encoder(x[1])),
+            qd: Vector::<2>::from(est),
+            current: Vector::<2>::new(x[4], x[5]),
+        };
+        let out = law.step(t_k, &meas, &reference(t_k), &state).v;
+        let v = [0, 1].map(|j| v_limit.map_or(out[j], |l| out[j].clamp(-l, l)));
+        let held = before.unwrap_or(v);
+        for j in 0..SUBSTEPS {
+            let t = (k * SUBSTEPS + j) as f64 * h;
+            x = rk4(t, &x, if j < delay_steps { &held } else { &v }, &a_true, h);
+            eps0_required = eps0_required.max(x[6].sqrt() - GAMMA * x[7].sqrt());
+        }
+        before = Some(v);
+        let t_end = ((k + 1) * SUBSTEPS) as f64 * h;
+        let r = reference(t_end);
+        let inside = (0..2).all(|j| {
+            (x[j] - r.q[j]).abs() <= MAX_ERROR
+                && (x[2 + j] - r.qd[j]).abs() <= MAX_ERROR
+                && x[4 + j].abs() <= MAX_CURRENT
+        });
+        let figures = |diverged_at| Figures {
+            ratio: x[6].sqrt() / x[7].sqrt(),
+            eps0_required,
+            diverged_at,
+        };
+        if !inside {
+            return figures(Some(t_end));
+        }
+        for j in 0..2 {
+            let m = encoder(x[j]);
+            est[j] += ((m - prev[j]) / TS - est[j]) * filter;
+            prev[j] = m;
+        }
+        if k + 1 == periods {
+            return figures(None);
+        }
+    }
+    unreachable!("the horizon holds at least one period")
+}
+
+/// `rled simulate --json` of the scenario with `delay` (s) and the limit, if any.
+fn binary(delay: f64, v_limit: Option<f64>) -> Figures {
+    let dir = tmpdir("deployed");
+    let limit = v_limit.map_or(String::new(), |l| {
+        format!("voltage_limit = [{l:?}, {l:?}]\n")
+    });
+    let scenario = format!(
+        "[controller]\nkind = \"rbl\"\n[gains]\ngamma = {GAMMA:?}\n\
+         [simulation]\nts = {TS:?}\nsubsteps = {SUBSTEPS}\nhorizon = {HORIZON:?}\n\
+         [simulation.measurement]\nencoder_counts = [4096, 4096]\n\
+         velocity = {{ kind = \"backward-difference\", cutoff_hz = {CUTOFF_HZ:?} }}\n\
+         delay = {delay:?}\n{limit}"
+    );
+    let path = dir.join("deployed.toml");
+    std::fs::write(&path, scenario).unwrap();
+    let o = rled(&["simulate", "--config", s(&path), "--json"]);
+    assert!(o.status.success(), "rled simulate: {}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let diverged = j["outcome"] == "diverged";
+    assert!(diverged || j["outcome"] == "completed", "{j}");
+    Figures {
+        ratio: j["l2"]["ratio"].as_f64().unwrap(),
+        eps0_required: j["l2"]["eps0_required"].as_f64().unwrap(),
+        diverged_at: diverged.then(|| j["diverged_at"].as_f64().unwrap()),
+    }
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs().max(f64::MIN_POSITIVE)
+}
+
+/// Both loops on one case; the independent one's figures.
+fn agree(delay: f64, v_limit: Option<f64>) -> Figures {
+    let steps = (delay / TS * SUBSTEPS as f64).round() as usize;
+    let (mine, theirs) = (independent(steps, v_limit), binary(delay, v_limit));
+    let (dr, de) = (
+        rel(mine.ratio, theirs.ratio),
+        rel(mine.eps0_required, theirs.eps0_required),
+    );
+    eprintln!(
+        "delay {delay} s, limit {v_limit:?}: ratio {} vs {} (rel {dr:.1e}), \
+         eps0_required {} vs {} (rel {de:.1e}), diverged {:?} vs {:?}",
+        mine.ratio,
+        theirs.ratio,
+        mine.eps0_required,
+        theirs.eps0_required,
+        mine.diverged_at,
+        theirs.diverged_at
+    );
+    match (mine.diverged_at, theirs.diverged_at) {
+        (None, None) => {}
+        (Some(a), Some(b)) => assert!((a - b).abs() < 0.5 * TS, "diverged at {a} vs {b}"),
+        (a, b) => panic!("delay {delay}: diverged at {a:?} (independent) vs {b:?} (rled)"),
+    }
+    assert!(
+        dr <= REL && de <= REL,
+        "delay {delay} s, limit {v_limit:?}: {mine:?} vs {theirs:?}"
+    );
+    mine
+}
+
+#[test]
+fn one_period_delay_agrees_with_an_independent_loop() {
+    let delayed = agree(TS, None);
+    let undelayed = agree(0.0, None);
+    // The delay must change the run, well beyond the tolerance.
+    assert!(
+        rel(delayed.ratio, undelayed.ratio) > 1e3 * REL,
+        "{delayed:?} {undelayed:?}"
+    );
+}
+
+#[test]
+fn half_period_delay_with_a_voltage_limit_agrees_with_an_independent_loop() {
+    let delayed = agree(0.5 * TS, Some(48.0));
+    let undelayed = agree(0.0, Some(48.0));
+    assert!(
+        delayed.diverged_at.is_none(),
+        "48 V keeps the run bounded: {delayed:?}"
+    );
+    assert!(
+        rel(delayed.ratio, undelayed.ratio) > 1e3 * REL,
+        "{delayed:?} {undelayed:?}"
+    );
+}

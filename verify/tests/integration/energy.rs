@@ -72,3 +72,46 @@ fn energy_is_conserved_to_integrator_accuracy() {
     assert!(d2 < d1 / 8.0, "drift {d1:e} → {d2:e}: not fourth order");
     assert!(d10 < d2, "the finest step must drift least");
 }
+
+/// Coulomb friction the controller does not know only takes energy out, exactly as much
+/// as its work: `E(T) − E(0) = −∫ τ_c·θ̇ dt` (the conservative arm above with
+/// `τ_c = c tanh(θ̇ / v_c)` added), the integral by the trapezoid rule on the 1 ms grid.
+#[test]
+fn coulomb_friction_dissipates_its_work() {
+    let k = Vector::<2>::new(0.5, 0.1);
+    let friction = rled_synth::Coulomb::<2>::new("plant", &[0.05, 0.02], 0.5).unwrap();
+    let plant = Plant {
+        coulomb: Some(friction),
+        ..Plant::new(
+            TwoLinkVertical,
+            PHYS.params(0.1),
+            Motors {
+                inductance: Vector::<2>::new(0.016, 0.003),
+                resistance: Vector::<2>::zeros(),
+                back_emf: k,
+                torque_constant: k,
+            },
+        )
+    };
+    let x0 = PlantState {
+        q: Vector::<2>::new(0.3, -0.4),
+        qd: Vector::<2>::new(0.5, -1.0),
+        current: Vector::<2>::new(0.2, -0.1),
+    };
+    let ts = 1e-3;
+    let states = open_loop(&plant, x0, Vector::<2>::zeros(), &Zero, ts, 10, 3000);
+    assert_eq!(states.len(), 3001, "the run must not stop early");
+    let power = |x: &PlantState<2>| friction.torque(&x.qd).dot(&x.qd);
+    let mut work = 0.0;
+    for w in states.windows(2) {
+        let (e0, e1) = (energy(&plant, &w[0]), energy(&plant, &w[1]));
+        assert!(e1 <= e0 + 1e-12, "energy rose from {e0} to {e1} J");
+        work += 0.5 * ts * (power(&w[0]) + power(&w[1]));
+    }
+    let lost = energy(&plant, &states[0]) - energy(&plant, &states[3000]);
+    assert!(work > 0.05, "the friction must do real work here: {work} J");
+    assert!(
+        (lost - work).abs() < 1e-4 * work,
+        "energy lost {lost} J, friction work {work} J"
+    );
+}

@@ -9,5 +9,6 @@ mod closed_loop;
 mod energy;
 mod lanes;
 mod linear;
+mod measurement;
 mod search;
 mod tune;
