@@ -4,7 +4,7 @@
 //! than from each other.
 
 use crate::scenario::Scenario;
-use rled_synth::{ControllerKind, VoltageLaw};
+use rled_synth::{ControllerKind, Vector, VoltageLaw};
 use rled_verify::report::{DesignReport, Report, Row, SCHEMA_VERSION};
 use rled_verify::{
     ArmSystem, Compiled, Probe, Progress, RunOptions, RunSummary, TestSystem, Trace, simulate,
@@ -163,6 +163,13 @@ fn arm_systems<A: Compiled<N, P>, const N: usize, const P: usize>(
             trajectory: traj,
             settings: s.simulation.clone(),
             params_at: Box::new(move |m| sc.params_at::<P>(m)),
+            coulomb_max: s
+                .verify
+                .distribution
+                .coulomb_max
+                .as_ref()
+                .map_or(Vector::<N>::zeros(), |c| Vector::<N>::from_column_slice(c)),
+            coulomb_velocity: s.plant.coulomb_velocity,
         }));
     }
     Ok(out)
@@ -181,6 +188,7 @@ pub fn nominal(s: &Scenario) -> Probe {
             s.disturbance.clone()
         },
         payload: s.arm.payload,
+        deviation: rled_verify::Deviation::default(),
         horizon: s.simulation.horizon,
     }
 }
@@ -241,6 +249,7 @@ pub fn replay_scenario(
     controller: &str,
     gamma: Option<f64>,
     payload: f64,
+    deviation: &rled_verify::Deviation,
     disturbance: &rled_verify::DisturbanceSpec,
     ts: f64,
     substeps: usize,
@@ -269,12 +278,44 @@ pub fn replay_scenario(
         r.gains.gamma = g;
     }
     r.arm.payload = payload;
+    if !deviation.is_zero() {
+        deviate(&mut r, deviation);
+    }
     r.disturbance = disturbance.clone();
     r.simulation.ts = ts;
     r.simulation.substeps = substeps;
     r.simulation.horizon = horizon;
     r.simulation.steady_from = None;
     Ok(r)
+}
+
+/// `s` with one run's plant deviation written into `[plant]` (the motors' absolute values,
+/// the Coulomb level drawn), and the distribution's tolerances cleared: the file describes
+/// that one plant.
+fn deviate(s: &mut Scenario, d: &rled_verify::Deviation) {
+    let m = &s.motors;
+    let real = s.plant.motors.clone().unwrap_or_default();
+    let scaled = |real: &Option<Vec<f64>>, nominal: &Vec<f64>, k: usize| {
+        let base = real.as_ref().unwrap_or(nominal);
+        Some(base.iter().map(|x| x * (1.0 + d.motors[k])).collect())
+    };
+    s.plant.motors = Some(crate::scenario::PlantMotorSpec {
+        resistance: scaled(&real.resistance, &m.resistance, 0),
+        inductance: scaled(&real.inductance, &m.inductance, 1),
+        back_emf: scaled(&real.back_emf, &m.back_emf, 2),
+        torque_constant: scaled(&real.torque_constant, &m.torque_constant, 3),
+    });
+    let dist = &mut s.verify.distribution;
+    if let Some(max) = dist.coulomb_max.take() {
+        let base = s.plant.coulomb.clone().unwrap_or(vec![0.0; max.len()]);
+        s.plant.coulomb = Some(
+            base.iter()
+                .zip(&max)
+                .map(|(c, m)| c + d.coulomb * m)
+                .collect(),
+        );
+    }
+    dist.motors = rled_verify::MotorTolerance::default();
 }
 
 /// A `[system]` scenario's one run, as `rled simulate` replays it (validating it
@@ -307,7 +348,12 @@ fn run_arm<A: Compiled<N, P>, const N: usize, const P: usize>(
     opts: RunOptions,
 ) -> crate::Result<(RunSummary, Option<Trace>)> {
     let motors = s.motors_for::<N>()?;
-    let plant = s.plant_at(arm.clone(), s.arm.payload)?;
+    let mut plant = s.plant_at(arm.clone(), s.arm.payload)?;
+    if s.simulation.measurement.current_noise.is_some() {
+        // As `verify` seeds a run's noise, so that a witness replays it.
+        let seed = s.simulation.measurement.noise_seed;
+        plant.noise_seed = rled_verify::noise_seed(seed, &s.disturbance, s.arm.payload);
+    }
     let law = VoltageLaw::new(
         s.controller.kind,
         arm,

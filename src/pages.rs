@@ -135,6 +135,7 @@ pub fn replay_witnesses(s: &Scenario, r: &Report) -> crate::Result<Vec<WitnessRu
                 &d.controller,
                 d.gamma,
                 c.payload,
+                &c.deviation,
                 &c.disturbance,
                 c.ts,
                 c.substeps,

@@ -701,6 +701,9 @@ impl Scenario {
         self.motors_for::<N>()?;
         self.plant_motors_for::<N>()?;
         self.coulomb_for::<N>()?;
+        if let Some(c) = &self.verify.distribution.coulomb_max {
+            length("verify.distribution.coulomb_max", c.len(), N)?;
+        }
         self.trajectory_for::<N>()?;
         self.trajectory_bounded()?;
         self.gains.validate(P)?;

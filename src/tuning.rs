@@ -30,7 +30,8 @@ pub struct Spec {
     pub disturbance: serde_json::Value,
     /// The Monte-Carlo distribution, as JSON.
     pub distribution: serde_json::Value,
-    /// The plant: arm (payload range included), motors, trajectory, as JSON.
+    /// The plant: arm (payload range included), motors, the real plant's differences
+    /// (`[plant]`), trajectory, as JSON.
     pub plant: serde_json::Value,
     /// Sampling period, substeps, horizon, measurement and divergence settings, as JSON
     /// (the voltage limit is part of the measurement).
@@ -54,6 +55,7 @@ impl Spec {
             plant: serde_json::json!({
                 "arm": js(&s.arm),
                 "motors": js(&s.motors),
+                "real": js(&s.plant),
                 "trajectory": js(&s.trajectory),
             }),
             simulation: js(&sim),

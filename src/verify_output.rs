@@ -87,6 +87,7 @@ pub fn witness_toml(s: &Scenario, w: &Candidate) -> crate::Result<String> {
         &w.controller,
         w.gamma,
         w.payload,
+        &w.deviation,
         &w.disturbance,
         w.ts,
         w.substeps,

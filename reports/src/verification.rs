@@ -38,6 +38,8 @@ pub struct WitnessChoice {
     pub disturbance: DisturbanceSpec,
     /// Payload, kg.
     pub payload: f64,
+    /// The plant's deviation.
+    pub deviation: rled_verify::Deviation,
     /// Sampling period, s.
     pub ts: f64,
     /// Substeps.
@@ -61,6 +63,7 @@ pub fn witness_choices(r: &Report) -> Vec<WitnessChoice> {
                 source: format!("validated counter-example ({})", w.source),
                 disturbance: w.disturbance.clone(),
                 payload: w.payload,
+                deviation: w.deviation,
                 ts: w.ts,
                 substeps: w.substeps,
                 horizon: Some(w.horizon),
@@ -83,6 +86,7 @@ pub fn witness_choices(r: &Report) -> Vec<WitnessChoice> {
                 ),
                 disturbance: l.best_disturbance.clone(),
                 payload: l.best_payload,
+                deviation: l.best_deviation,
                 ts: d.ts,
                 substeps: d.substeps,
                 horizon: None,

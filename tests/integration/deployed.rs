@@ -19,20 +19,19 @@
 
 use super::common::{rled, s, stderr, stdout, tmpdir};
 use rled_synth::{
-    ControllerKind, Gains, LawState, Measurement, Reference, TwoLinkHorizontal, Vector, VoltageLaw,
-    paper,
+    ControllerKind, Gains, Measurement, Reference, TwoLinkHorizontal, Vector, VoltageLaw, paper,
 };
 use std::f64::consts::TAU;
 
-/// Relative tolerance. The two loops evaluate the same arithmetic in a different order
+/// Relative tolerance. The two loops do the same arithmetic in a different order
 /// (fdlibm's against the platform's sin/cos, a Cholesky against Cramer's 2×2 solve,
-/// angle-addition recurrences against direct evaluation of θd and w, times as `idx·h`):
-/// each step differs by a few ulps, and the contracting loop keeps that near 1e-14 over
-/// 3·10⁴ steps. An encoder reading that flips level between the two (θ/q within ~1e-13
-/// of a half-integer at one of 6000 readings) is far less likely than one in a million,
-/// and would show as a jump of ~1e-3, not as a drift. 1e-9 leaves room for round-off
-/// growing along the diverging case, nothing more: a semantic difference (a step of
-/// delay, the filter updated one period early, the limit after the hold) is ≥ 1e-4.
+/// angle-addition recurrences against direct evaluation of θd and w): a few ulps per
+/// step, measured at 0 to 3e-14 relative over the 3·10⁴ steps (the diverging cases, where
+/// the state grows by 10³, included). An encoder reading that flips level between the two
+/// (θ/q within ~1e-13 of a half-integer at one of 6000 readings) is far less likely than
+/// one in a million, and would show far above round-off, not as a drift. 1e-9 is round-off
+/// with room, nothing more: a semantic difference (one RK4 step of delay more or less, the
+/// filter read one period late, the estimate started at 0) changes them by 2 % or more.
 const REL: f64 = 1e-9;
 
 const TS: f64 = 1e-3;
@@ -41,6 +40,9 @@ const HORIZON: f64 = 3.0;
 const GAMMA: f64 = 0.15;
 const COUNTS: f64 = 4096.0;
 const CUTOFF_HZ: f64 = 200.0;
+/// The penalty's weights `q1`, `q2` (`[gains]` defaults, checked below).
+const Q1: f64 = 1.0;
+const Q2: f64 = 1.0;
 /// `[simulation.divergence]` defaults.
 const MAX_ERROR: f64 = 100.0;
 const MAX_CURRENT: f64 = 1000.0;
@@ -77,36 +79,30 @@ fn disturbance(t: f64) -> [f64; 2] {
 
 /// The plant's right-hand side under the held voltage `v`, with the L2 integrands.
 fn rhs(t: f64, x: &State, v: &[f64; 2], a: &[f64; 5]) -> State {
-    let [j1, j2, j3, d1, d2] = *a;
-    let (th2, qd1, qd2, i) = (x[1], x[2], x[3], [x[4], x[5]]);
-    let (s2, c2) = th2.sin_cos();
+    let [j1, j2, j3, _, _] = *a;
+    let (qd1, qd2) = (x[2], x[3]);
+    let (s2, c2) = x[1].sin_cos();
     let (m11, m12, m22) = (j1 + j2 + 2.0 * j3 * c2, j2 + j3 * c2, j2);
-    // C θ̇ with C = j3 sin θ2 [−θ̇2, −θ̇1 − θ̇2; θ̇1, 0], D = [d1 θ̇1, d2 θ̇2].
-    let cqd = [
-        j3 * s2 * (-qd2 * qd1 - (qd1 + qd2) * qd2),
-        j3 * s2 * qd1 * qd1,
-    ];
+    // C θ̇ with C = j3 sin θ2 [−θ̇2, −θ̇1 − θ̇2; θ̇1, 0]; D = [d1 θ̇1, d2 θ̇2].
+    let cqd = [-qd2 * qd1 - (qd1 + qd2) * qd2, qd1 * qd1].map(|c| j3 * s2 * c);
     let w = disturbance(t);
-    let kn = paper::TORQUE_CONSTANT;
-    let tau = [
-        kn[0] * i[0] - cqd[0] - d1 * qd1 - w[0],
-        kn[1] * i[1] - cqd[1] - d2 * qd2 - w[1],
-    ];
+    let (l, r, ke, kn) = (
+        paper::INDUCTANCE,
+        paper::RESISTANCE,
+        paper::BACK_EMF,
+        paper::TORQUE_CONSTANT,
+    );
+    let tau = [0, 1].map(|j| kn[j] * x[4 + j] - cqd[j] - a[3 + j] * x[2 + j] - w[j]);
     let det = m11 * m22 - m12 * m12;
-    let qdd = [
-        (m22 * tau[0] - m12 * tau[1]) / det,
-        (m11 * tau[1] - m12 * tau[0]) / det,
-    ];
-    let (l, r, ke) = (paper::INDUCTANCE, paper::RESISTANCE, paper::BACK_EMF);
-    let di = [0, 1].map(|j| (v[j] - r[j] * i[j] - ke[j] * x[2 + j]) / l[j]);
-    let g = Gains::default();
+    let qdd1 = (m22 * tau[0] - m12 * tau[1]) / det;
+    let qdd2 = (m11 * tau[1] - m12 * tau[0]) / det;
+    let di = [0, 1].map(|j| (v[j] - r[j] * x[4 + j] - ke[j] * x[2 + j]) / l[j]);
     let rf = reference(t);
-    let e = [x[0] - rf.q[0], x[1] - rf.q[1]];
-    let ed = [qd1 - rf.qd[0], qd2 - rf.qd[1]];
-    let zz =
-        g.q1 * g.q1 * (e[0] * e[0] + e[1] * e[1]) + g.q2 * g.q2 * (ed[0] * ed[0] + ed[1] * ed[1]);
-    let ww = w[0] * w[0] + w[1] * w[1];
-    [qd1, qd2, qdd[0], qdd[1], di[0], di[1], zz, ww]
+    let sq = |u: f64| u * u;
+    let zz = (0..2)
+        .map(|j| sq(Q1 * (x[j] - rf.q[j])) + sq(Q2 * (x[2 + j] - rf.qd[j])))
+        .sum();
+    [qd1, qd2, qdd1, qdd2, di[0], di[1], zz, sq(w[0]) + sq(w[1])]
 }
 
 /// One classical RK4 step of `h` from `t`.
@@ -132,16 +128,17 @@ fn independent(delay_steps: usize, v_limit: Option<f64>) -> Figures {
         gamma: GAMMA,
         ..Gains::default()
     };
-    let nominal = paper::params_at_payload(0.0);
+    assert_eq!((gains.q1, gains.q2), (Q1, Q2));
+    let a0 = paper::params_at_payload(0.0);
     let law = VoltageLaw::new(
         ControllerKind::Rbl,
         TwoLinkHorizontal,
         paper::motors(),
-        nominal,
+        a0,
         gains,
-    )
-    .unwrap();
-    let state: LawState<5> = law.initial_state();
+    );
+    let law = law.unwrap();
+    let state = law.initial_state();
     let a_true: [f64; 5] = paper::params_at_payload(paper::PAYLOAD_MAX).into();
     let h = TS / SUBSTEPS as f64;
     let periods = (HORIZON / TS).round() as usize;
@@ -157,7 +154,7 @@ fn independent(delay_steps: usize, v_limit: Option<f64>) -> Figures {
     let mut est = [x[2], x[3]];
     let mut prev = [encoder(x[0]), encoder(x[1])];
     let mut before: Option<[f64; 2]> = None;
-    let mut eps0_required = 0.0_f64;
+    let (mut eps0_required, mut diverged_at) = (0.0_f64, None);
     for k in 0..periods {
         let t_k = (k * SUBSTEPS) as f64 * h;
         let meas = Measurement {
@@ -181,24 +178,21 @@ fn independent(delay_steps: usize, v_limit: Option<f64>) -> Figures {
                 && (x[2 + j] - r.qd[j]).abs() <= MAX_ERROR
                 && x[4 + j].abs() <= MAX_CURRENT
         });
-        let figures = |diverged_at| Figures {
-            ratio: x[6].sqrt() / x[7].sqrt(),
-            eps0_required,
-            diverged_at,
-        };
         if !inside {
-            return figures(Some(t_end));
+            diverged_at = Some(t_end);
+            break;
         }
         for j in 0..2 {
             let m = encoder(x[j]);
             est[j] += ((m - prev[j]) / TS - est[j]) * filter;
             prev[j] = m;
         }
-        if k + 1 == periods {
-            return figures(None);
-        }
     }
-    unreachable!("the horizon holds at least one period")
+    Figures {
+        ratio: x[6].sqrt() / x[7].sqrt(),
+        eps0_required,
+        diverged_at,
+    }
 }
 
 /// `rled simulate --json` of the scenario with `delay` (s) and the limit, if any.
@@ -240,49 +234,38 @@ fn agree(delay: f64, v_limit: Option<f64>) -> Figures {
         rel(mine.ratio, theirs.ratio),
         rel(mine.eps0_required, theirs.eps0_required),
     );
-    eprintln!(
-        "delay {delay} s, limit {v_limit:?}: ratio {} vs {} (rel {dr:.1e}), \
-         eps0_required {} vs {} (rel {de:.1e}), diverged {:?} vs {:?}",
-        mine.ratio,
-        theirs.ratio,
-        mine.eps0_required,
-        theirs.eps0_required,
-        mine.diverged_at,
-        theirs.diverged_at
-    );
+    let case = format!("delay {delay} s, limit {v_limit:?}");
+    eprintln!("{case}: independent {mine:?}, rled {theirs:?}: rel. {dr:.1e}, {de:.1e}");
     match (mine.diverged_at, theirs.diverged_at) {
         (None, None) => {}
         (Some(a), Some(b)) => assert!((a - b).abs() < 0.5 * TS, "diverged at {a} vs {b}"),
-        (a, b) => panic!("delay {delay}: diverged at {a:?} (independent) vs {b:?} (rled)"),
+        (a, b) => panic!("{case}: diverged at {a:?} (independent) vs {b:?} (rled)"),
     }
-    assert!(
-        dr <= REL && de <= REL,
-        "delay {delay} s, limit {v_limit:?}: {mine:?} vs {theirs:?}"
-    );
+    assert!(dr <= REL && de <= REL, "{case}: {mine:?} vs {theirs:?}");
     mine
+}
+
+/// [`agree`] with the delay and without it; the delay must change the run well beyond
+/// the tolerance (so the comparison does exercise it). The delayed run's figures.
+fn agree_with_and_without_delay(delay: f64, v_limit: Option<f64>) -> Figures {
+    let (delayed, undelayed) = (agree(delay, v_limit), agree(0.0, v_limit));
+    let d = rel(delayed.ratio, undelayed.ratio);
+    assert!(d > 1e3 * REL, "{delayed:?} {undelayed:?}");
+    delayed
 }
 
 #[test]
 fn one_period_delay_agrees_with_an_independent_loop() {
-    let delayed = agree(TS, None);
-    let undelayed = agree(0.0, None);
-    // The delay must change the run, well beyond the tolerance.
-    assert!(
-        rel(delayed.ratio, undelayed.ratio) > 1e3 * REL,
-        "{delayed:?} {undelayed:?}"
-    );
+    // Without a voltage limit the paper's design does not survive the filtered backward
+    // difference (with or without the delay): both loops diverge, at the same period.
+    agree_with_and_without_delay(TS, None);
 }
 
 #[test]
 fn half_period_delay_with_a_voltage_limit_agrees_with_an_independent_loop() {
-    let delayed = agree(0.5 * TS, Some(48.0));
-    let undelayed = agree(0.0, Some(48.0));
+    let delayed = agree_with_and_without_delay(0.5 * TS, Some(48.0));
     assert!(
         delayed.diverged_at.is_none(),
         "48 V keeps the run bounded: {delayed:?}"
-    );
-    assert!(
-        rel(delayed.ratio, undelayed.ratio) > 1e3 * REL,
-        "{delayed:?} {undelayed:?}"
     );
 }

@@ -577,3 +577,73 @@ fn tiny_gamma_is_refused() {
         &["verify.gammas[1] = 1e-300"],
     );
 }
+
+/// The deployed loop's keys (issue 29): negative counts, a delay beyond one period, not a
+/// whole number of RK4 steps or NaN, a tolerance of 100 % or more, negative friction.
+#[test]
+fn deployed_loop_inputs_are_refused() {
+    let cases: &[(&str, &str, &[&str])] = &[
+        (
+            "counts",
+            "[simulation.measurement]\nencoder_counts = [4096, -1]\n",
+            &["simulation.measurement.encoder_counts[1] = -1", ">= 0"],
+        ),
+        (
+            "delay-long",
+            "[simulation.measurement]\ndelay = 0.002\n",
+            &["simulation.measurement.delay = 0.002", "ts = 0.001"],
+        ),
+        (
+            "delay-nan",
+            "[simulation.measurement]\ndelay = nan\n",
+            &["simulation.measurement.delay = NaN"],
+        ),
+        (
+            "delay-grid",
+            "[simulation.measurement]\ndelay = 0.00025\n",
+            &["simulation.measurement.delay = 0.00025", "RK4 steps"],
+        ),
+        (
+            "noise",
+            "[simulation.measurement]\ncurrent_noise = [0.01, -0.01]\n",
+            &["simulation.measurement.current_noise[1] = -0.01"],
+        ),
+        (
+            "tolerance",
+            "[verify.distribution.motors]\nresistance = 1.0\n",
+            &["verify.distribution.motors.resistance = 1", "< 1"],
+        ),
+        (
+            "coulomb",
+            "[plant]\ncoulomb = [0.1, -0.2]\n",
+            &["plant.coulomb[1] = -0.2"],
+        ),
+        (
+            "coulomb-max",
+            "[verify.distribution]\ncoulomb_max = [0.1]\n",
+            &["verify.distribution.coulomb_max", "2"],
+        ),
+        (
+            "plant-motors",
+            "[plant.motors]\nresistance = [0.0, 8.9]\n",
+            &["plant.motors.resistance[0] = 0"],
+        ),
+    ];
+    for (name, toml, needles) in cases {
+        // `simulate` reads no `[verify]` settings.
+        if !toml.contains("[verify") {
+            refused(
+                &format!("deployed-{name}"),
+                &[("s.toml", toml)],
+                &["simulate", "--config", "s.toml", "--out", "o"],
+                needles,
+            );
+        }
+        refused(
+            &format!("deployed-verify-{name}"),
+            &[("s.toml", toml)],
+            &["verify", "--config", "s.toml", "--out", "v.json"],
+            needles,
+        );
+    }
+}

@@ -7,6 +7,7 @@ mod arms;
 mod bounds;
 mod cli;
 mod deployed;
+mod deviation;
 mod errors;
 mod fuzz_scenario;
 mod hardening;

@@ -54,6 +54,7 @@ fn search_variants_on_the_arm() {
                 source: format!("monte-carlo sample {}", rows[i].index),
                 disturbance: d.disturbance,
                 payload: d.payload,
+                deviation: d.deviation,
                 horizon: vs.distribution.run_horizon(),
             });
         }

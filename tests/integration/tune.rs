@@ -12,6 +12,13 @@ use std::path::{Path, PathBuf};
 /// [`super::common::SMALL`] with 8 samples, no sensitivity re-runs, and few tuning rounds.
 const VERIFY: &str = "[verify]\nsamples = 8\n[verify.sensitivity]\nsamples = 0\n";
 const TUNE: &str = "[tune]\nrounds = 4\npool_samples = 2\nattack_every = 2\nattack_samples = 6\n";
+/// The deployed loop (issue 29): sensors, amplifiers and a plant that differs, all spec.
+const DEPLOYED: &str = "[simulation.measurement]\nencoder_counts = [4096, 4096]\n\
+    velocity = { kind = \"backward-difference\", cutoff_hz = 200.0 }\n\
+    current_resolution = [0.01, 0.01]\ncurrent_noise = [0.002, 0.001]\ndelay = 0.0005\n\
+    voltage_limit = [48.0, 48.0]\n[plant]\ncoulomb = [0.01, 0.005]\n[plant.motors]\n\
+    resistance = [7.0, 9.0]\n[verify.distribution]\ncoulomb_max = [0.01, 0.005]\n\
+    [verify.distribution.motors]\nresistance = 0.2\n";
 
 fn small(dir: &Path) -> PathBuf {
     let p = dir.join("small.toml");
@@ -26,13 +33,15 @@ fn without_timings(path: &Path) -> serde_json::Value {
     v
 }
 
-/// One tuning, run on 1 and on 2 threads: same bytes; every spec field of the tuned
+/// One tuning of the deployed loop (sensors, amplifiers, a plant that differs, drawn
+/// tolerances), run on 1 and on 2 threads: same bytes; every spec field of the tuned
 /// scenario equals the input's; `rled verify --config tuned.toml` reproduces the final
 /// report byte for byte.
 #[test]
 fn tuned_scenario_keeps_the_spec_and_replays_its_verdict() {
     let d = tmpdir("replay");
-    let cfg = small(&d);
+    let cfg = d.join("deployed.toml");
+    std::fs::write(&cfg, small_with(&[VERIFY, TUNE, DEPLOYED])).unwrap();
     let (o1, o2) = (d.join("t1"), d.join("t2"));
     for (out, threads) in [(&o1, "1"), (&o2, "2")] {
         let o = rled(&[

@@ -31,6 +31,8 @@ fn system(kind: ControllerKind) -> Box<dyn TestSystem> {
         trajectory: paper::trajectory(),
         settings: SimSettings::default(),
         params_at: Box::new(paper::params_at_payload),
+        coulomb_max: rled_synth::Vector::<2>::zeros(),
+        coulomb_velocity: 0.01,
     })
 }
 
@@ -70,6 +72,7 @@ fn bench_level(c: &mut Criterion) {
         source: "paper (65)".into(),
         disturbance: DisturbanceSpec::paper(),
         payload: paper::PAYLOAD_MAX,
+        deviation: Default::default(),
         horizon: 10.0,
     };
     let mut g = c.benchmark_group("worst case");

@@ -65,6 +65,95 @@ pub struct Distribution {
     pub frequency_min_hz: f64,
     /// Highest frequency, Hz.
     pub frequency_max_hz: f64,
+    /// Relative tolerances of the real motors' constants about `[plant.motors]` (or
+    /// `[motors]`): each sample draws one deviation per constant, uniform in `±tolerance`,
+    /// for every motor. All 0: the motors are as specified.
+    #[serde(skip_serializing_if = "MotorTolerance::is_zero")]
+    pub motors: MotorTolerance,
+    /// Largest Coulomb friction per joint, N·m, that the controller does not know: each
+    /// sample draws `u` uniform in `[0, 1]` and adds `u · coulomb_max` to `[plant] coulomb`
+    /// (with its `coulomb_velocity`). `None`: none drawn.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coulomb_max: Option<Vec<f64>>,
+}
+
+/// `[verify.distribution.motors]`: relative tolerances, each in `[0, 1)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct MotorTolerance {
+    /// Of the armature resistance `R` (winding temperature: ±0.2 over ±50 K for copper).
+    pub resistance: f64,
+    /// Of the inductance `L`.
+    pub inductance: f64,
+    /// Of the back-EMF constant `K_e`.
+    pub back_emf: f64,
+    /// Of the torque constant `K_N`.
+    pub torque_constant: f64,
+}
+
+impl MotorTolerance {
+    /// `[R, L, K_e, K_N]`.
+    pub fn as_array(&self) -> [f64; 4] {
+        [
+            self.resistance,
+            self.inductance,
+            self.back_emf,
+            self.torque_constant,
+        ]
+    }
+
+    fn is_zero(&self) -> bool {
+        self.as_array() == [0.0; 4]
+    }
+}
+
+/// How one run's plant departs from the scenario's, within the distribution's tolerances:
+/// relative deviations of `[R, L, K_e, K_N]` (the real constant is `(1 + δ)` times the
+/// scenario's, for every motor) and the drawn share `u ∈ [0, 1]` of `coulomb_max`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Deviation {
+    /// `[δR, δL, δK_e, δK_N]`.
+    pub motors: [f64; 4],
+    /// `u`: the Coulomb level is `u · coulomb_max` on top of `[plant] coulomb`.
+    pub coulomb: f64,
+}
+
+impl Deviation {
+    /// No deviation.
+    pub fn is_zero(&self) -> bool {
+        *self == Deviation::default()
+    }
+
+    /// The nonzero deviations as text, e.g. `R -20 %, K_N +5 %, Coulomb 100 %`.
+    pub fn describe(&self) -> String {
+        let mut parts: Vec<String> = ["R", "L", "K_e", "K_N"]
+            .iter()
+            .zip(self.motors)
+            .filter(|(_, d)| *d != 0.0)
+            .map(|(n, d)| format!("{n} {:+} %", d * 100.0))
+            .collect();
+        if self.coulomb != 0.0 {
+            parts.push(format!("Coulomb {} % of coulomb_max", self.coulomb * 100.0));
+        }
+        if parts.is_empty() {
+            "none".into()
+        } else {
+            parts.join(", ")
+        }
+    }
+
+    /// The motors `m` with the deviations applied.
+    pub fn motors<const N: usize>(&self, m: &rled_synth::Motors<N>) -> rled_synth::Motors<N> {
+        let [r, l, ke, kn] = self.motors;
+        let scale = |v: &rled_synth::Vector<N>, d: f64| v * (1.0 + d);
+        rled_synth::Motors {
+            inductance: scale(&m.inductance, l),
+            resistance: scale(&m.resistance, r),
+            back_emf: scale(&m.back_emf, ke),
+            torque_constant: scale(&m.torque_constant, kn),
+        }
+    }
 }
 
 impl Default for Distribution {
@@ -79,6 +168,8 @@ impl Default for Distribution {
             tail: 2.0,
             frequency_min_hz: 0.05,
             frequency_max_hz: 20.0,
+            motors: MotorTolerance::default(),
+            coulomb_max: None,
         }
     }
 }
@@ -130,7 +221,64 @@ impl Distribution {
                 format!("must be >= frequency_min_hz = {}", self.frequency_min_hz),
             ));
         }
+        let t = &self.motors;
+        for (key, x) in [
+            ("resistance", t.resistance),
+            ("inductance", t.inductance),
+            ("back_emf", t.back_emf),
+            ("torque_constant", t.torque_constant),
+        ] {
+            let field = format!("{f}.motors.{key}");
+            non_negative(&field, x)?;
+            if x >= 1.0 {
+                return Err(SynthError::new(
+                    field,
+                    x,
+                    "must be < 1 (a relative tolerance: the constant must stay positive)",
+                ));
+            }
+        }
+        if let Some(c) = &self.coulomb_max {
+            for (i, &x) in c.iter().enumerate() {
+                non_negative(&format!("{f}.coulomb_max[{i}]"), x)?;
+            }
+        }
         Ok(())
+    }
+
+    /// Whether a sample's plant can depart from the scenario's (motor tolerances or
+    /// Coulomb friction drawn).
+    pub fn varies_plant(&self) -> bool {
+        !self.motors.is_zero() || self.coulomb_max.is_some()
+    }
+
+    /// The corners of the deviation box: every combination of `±tolerance` for the
+    /// constants with a tolerance and `u ∈ {0, 1}` with `coulomb_max`; only the zero
+    /// deviation when the plant does not vary.
+    pub fn deviation_vertices(&self) -> Vec<Deviation> {
+        let tol = self.motors.as_array();
+        let mut out = vec![Deviation::default()];
+        for k in 0..4 {
+            if tol[k] > 0.0 {
+                out = out
+                    .iter()
+                    .flat_map(|d| {
+                        [-tol[k], tol[k]].map(|x| {
+                            let mut d = *d;
+                            d.motors[k] = x;
+                            d
+                        })
+                    })
+                    .collect();
+            }
+        }
+        if self.coulomb_max.is_some() {
+            out = out
+                .iter()
+                .flat_map(|d| [0.0, 1.0].map(|u| Deviation { coulomb: u, ..*d }))
+                .collect();
+        }
+        out
     }
 
     /// Simulated time of one sample: horizon plus tail.
@@ -152,6 +300,8 @@ pub struct Sample {
     pub families: Vec<Family>,
     /// The disturbance, zero after the horizon.
     pub disturbance: DisturbanceSpec,
+    /// The plant's deviation (zero unless the distribution has tolerances).
+    pub deviation: Deviation,
 }
 
 /// The generator of sample `index` (and of other streams of a run): ChaCha8 with key
@@ -300,6 +450,16 @@ pub fn draw(d: &Distribution, seed: u64, index: u64, channels: usize) -> Sample 
         }
         joints.push(s);
     }
+    // Drawn last, so that a distribution without tolerances draws what it always did.
+    let mut deviation = Deviation::default();
+    for (k, &tol) in d.motors.as_array().iter().enumerate() {
+        if tol > 0.0 {
+            deviation.motors[k] = tol * (2.0 * uniform(&mut rng) - 1.0);
+        }
+    }
+    if d.coulomb_max.is_some() {
+        deviation.coulomb = uniform(&mut rng);
+    }
     Sample {
         index,
         payload,
@@ -309,6 +469,7 @@ pub fn draw(d: &Distribution, seed: u64, index: u64, channels: usize) -> Sample 
             until: Some(d.horizon),
             joints,
         },
+        deviation,
     }
 }
 

@@ -22,7 +22,7 @@ pub mod verdict;
 pub mod worst;
 
 pub use disturbance::{Disturbance, DisturbanceSpec, Signal};
-pub use families::{Distribution, Family};
+pub use families::{Deviation, Distribution, Family, MotorTolerance};
 pub use instances::{Compiled, simulate, simulate_batch};
 pub use lanes::Exec;
 pub use lti::{Lti, LtiRun, hinf_norm, window_optimum};
@@ -34,5 +34,5 @@ pub use sim::{
     Dissipation, L2Figures, Outcome, Plant, PlantState, RunOptions, RunSummary, SteadyState, Trace,
     open_loop,
 };
-pub use system::{ArmSystem, Eval, EvalInput, FirstOrder, TestSystem};
+pub use system::{ArmSystem, Eval, EvalInput, FirstOrder, TestSystem, noise_seed};
 pub use verdict::{finish, finish_with};

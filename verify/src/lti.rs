@@ -8,7 +8,7 @@
 use crate::disturbance::{Disturbance, DisturbanceSpec};
 use crate::l2::{L2Maxima, norm_of, rk4_combine};
 use crate::sim::Outcome;
-use crate::system::{Eval, TestSystem, diverged};
+use crate::system::{Eval, EvalInput, TestSystem, diverged};
 use faer::Par;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use nalgebra::DMatrix;
@@ -407,15 +407,14 @@ impl TestSystem for Lti {
     fn sampling(&self) -> (f64, usize) {
         (self.ts, self.substeps)
     }
-    fn evaluate(
-        &self,
-        w: &DisturbanceSpec,
-        _payload: f64,
-        ts: f64,
-        substeps: usize,
-        horizon: f64,
-        _dissipation: bool,
-    ) -> Eval {
+    fn evaluate(&self, input: &EvalInput<'_>) -> Eval {
+        let EvalInput {
+            w,
+            ts,
+            substeps,
+            horizon,
+            ..
+        } = *input;
         with_channels!(self.b.ncols(), run_m, self, w, ts, substeps, horizon, None).0
     }
 

@@ -347,6 +347,7 @@ pub(crate) fn row_of(s: &crate::families::Sample, e: &Eval, eps0: f64, gamma: Op
     Row {
         index: s.index,
         payload: s.payload,
+        deviation: s.deviation,
         energy: s.energy,
         families: s.families.clone(),
         outcome: e.outcome,
@@ -403,6 +404,7 @@ pub fn run_samples_with(
                         .map(|s| EvalInput {
                             w: &s.disturbance,
                             payload: s.payload,
+                            deviation: s.deviation,
                             ts,
                             substeps,
                             horizon,
@@ -429,17 +431,9 @@ pub fn run_samples_with(
 /// Evaluate a candidate at `ts` and, if it violates, re-simulate with twice the
 /// substeps: a counter-example only if it still violates by more than the difference.
 pub fn validate_candidate(sys: &dyn TestSystem, p: &Probe, ts: f64, substeps: usize) -> Candidate {
-    let e1 = sys.evaluate(&p.disturbance, p.payload, ts, substeps, p.horizon, false);
-    let fine = (e1.margin(sys.eps0()).is_some_and(|m| m > 0.0)).then(|| {
-        sys.evaluate(
-            &p.disturbance,
-            p.payload,
-            ts,
-            2 * substeps,
-            p.horizon,
-            false,
-        )
-    });
+    let e1 = sys.evaluate(&p.input(ts, substeps));
+    let fine = (e1.margin(sys.eps0()).is_some_and(|m| m > 0.0))
+        .then(|| sys.evaluate(&p.input(ts, 2 * substeps)));
     candidate_of(sys, p, ts, substeps, e1, fine)
 }
 
@@ -453,17 +447,7 @@ pub fn validate_candidates(
     exec: &Exec,
 ) -> Vec<Candidate> {
     let batch = |sub: usize, ps: &[&Probe]| -> Vec<Eval> {
-        let inputs: Vec<EvalInput<'_>> = ps
-            .iter()
-            .map(|p| EvalInput {
-                w: &p.disturbance,
-                payload: p.payload,
-                ts,
-                substeps: sub,
-                horizon: p.horizon,
-                dissipation: false,
-            })
-            .collect();
+        let inputs: Vec<EvalInput<'_>> = ps.iter().map(|p| p.input(ts, sub)).collect();
         inputs
             .par_chunks(exec.lanes.max(1))
             .map(|c| sys.evaluate_batch(c, exec))
@@ -521,6 +505,7 @@ fn candidate_of(
         controller: sys.controller(),
         gamma: sys.gamma(),
         payload: p.payload,
+        deviation: p.deviation,
         ts,
         substeps,
         horizon: p.horizon,
@@ -543,6 +528,7 @@ pub(crate) fn sample_probe(vs: &VerifySettings, channels: usize, index: u64) -> 
         source: format!("monte-carlo sample {index}"),
         disturbance: s.disturbance,
         payload: s.payload,
+        deviation: s.deviation,
         horizon: vs.distribution.run_horizon(),
     }
 }

@@ -2,8 +2,9 @@
 //! can be non-finite are `Option`s (`null`), so a report always parses back exactly.
 
 use crate::disturbance::DisturbanceSpec;
-use crate::families::Family;
+use crate::families::{Deviation, Family};
 use crate::sim::{Dissipation, Outcome};
+use crate::system::EvalInput;
 use serde::{Deserialize, Serialize};
 
 /// Bumped whenever a field changes meaning or is removed.
@@ -107,6 +108,9 @@ pub struct Row {
     pub index: u64,
     /// Payload, kg.
     pub payload: f64,
+    /// The plant's deviation (absent: none).
+    #[serde(default, skip_serializing_if = "Deviation::is_zero")]
+    pub deviation: Deviation,
     /// Target energy of w, N²·m²·s.
     pub energy: f64,
     /// Family per joint.
@@ -212,6 +216,9 @@ pub struct Candidate {
     pub gamma: Option<f64>,
     /// Payload, kg.
     pub payload: f64,
+    /// The plant's deviation (absent: none).
+    #[serde(default, skip_serializing_if = "Deviation::is_zero")]
+    pub deviation: Deviation,
     /// Sampling period, s.
     pub ts: f64,
     /// Substeps of the first simulation.
@@ -268,6 +275,9 @@ pub struct LevelReport {
     pub best_gamma_eff: f64,
     /// The best candidate's payload, kg.
     pub best_payload: f64,
+    /// Its plant deviation.
+    #[serde(default, skip_serializing_if = "Deviation::is_zero")]
+    pub best_deviation: Deviation,
     /// The best candidate (piecewise constant per joint).
     pub best_disturbance: DisturbanceSpec,
     /// Where it started.
@@ -281,6 +291,7 @@ impl LevelReport {
             source: format!("search, energy {:.4e}", self.energy),
             disturbance: self.best_disturbance.clone(),
             payload: self.best_payload,
+            deviation: self.best_deviation,
             horizon,
         }
     }
@@ -381,6 +392,38 @@ pub struct Probe {
     pub disturbance: DisturbanceSpec,
     /// The payload, kg.
     pub payload: f64,
+    /// The plant's deviation.
+    pub deviation: Deviation,
     /// Simulated time, s.
     pub horizon: f64,
+}
+
+impl Candidate {
+    /// Its first run.
+    pub fn input(&self) -> EvalInput<'_> {
+        EvalInput {
+            w: &self.disturbance,
+            payload: self.payload,
+            deviation: self.deviation,
+            ts: self.ts,
+            substeps: self.substeps,
+            horizon: self.horizon,
+            dissipation: false,
+        }
+    }
+}
+
+impl Probe {
+    /// Its run at `ts` with `substeps` RK4 steps per period.
+    pub fn input(&self, ts: f64, substeps: usize) -> EvalInput<'_> {
+        EvalInput {
+            w: &self.disturbance,
+            payload: self.payload,
+            deviation: self.deviation,
+            ts,
+            substeps,
+            horizon: self.horizon,
+            dissipation: false,
+        }
+    }
 }

@@ -5,11 +5,12 @@
 
 use crate::batching::Batched;
 use crate::disturbance::{Disturbance, DisturbanceSpec};
+use crate::families::Deviation;
 use crate::l2::{L2Maxima, norm_of, rk4_combine};
 use crate::lanes::Exec;
 use crate::settings::SimSettings;
 use crate::sim::{Dissipation, Outcome, Plant, RunOptions, RunSummary, simulate};
-use rled_synth::{Arm, ControllerKind, Params, Sinusoid, Vector, VoltageLaw};
+use rled_synth::{Arm, ControllerKind, Coulomb, Params, Sinusoid, Vector, VoltageLaw};
 use serde::{Deserialize, Serialize};
 
 /// The figures of one run that the verdict needs.
@@ -59,6 +60,8 @@ pub struct EvalInput<'a> {
     pub w: &'a DisturbanceSpec,
     /// The payload, kg.
     pub payload: f64,
+    /// The plant's deviation from the scenario's (motor constants, Coulomb friction).
+    pub deviation: Deviation,
     /// Sampling period, s.
     pub ts: f64,
     /// RK4 substeps per period.
@@ -81,17 +84,9 @@ pub trait TestSystem: Sync + std::fmt::Debug {
     fn channels(&self) -> usize;
     /// The sampling period and substeps of the design as specified.
     fn sampling(&self) -> (f64, usize);
-    /// One run with disturbance `w` and payload `payload` (kg), over `horizon` s, at
-    /// sampling period `ts` with `substeps` RK4 steps per period.
-    fn evaluate(
-        &self,
-        w: &DisturbanceSpec,
-        payload: f64,
-        ts: f64,
-        substeps: usize,
-        horizon: f64,
-        dissipation: bool,
-    ) -> Eval;
+    /// One run: disturbance `w` and payload (kg) and deviation of the plant, over
+    /// `horizon` s, at sampling period `ts` with `substeps` RK4 steps per period.
+    fn evaluate(&self, input: &EvalInput<'_>) -> Eval;
     /// For a linear system, `Mᵀ M v`, where `M` maps `w` piecewise constant on `segments`
     /// equal segments of `[0, window)` (values `v`, channel-major) to `z` on `[0, horizon]`
     /// and `Mᵀ` is its adjoint, averaged per segment, so that `⟨v, Mᵀ M v⟩ / ⟨v, v⟩` is the
@@ -114,10 +109,7 @@ pub trait TestSystem: Sync + std::fmt::Debug {
     /// is always bit for bit `evaluate` of input `i`.
     fn evaluate_batch(&self, inputs: &[EvalInput<'_>], exec: &Exec) -> Vec<Eval> {
         let _ = exec;
-        inputs
-            .iter()
-            .map(|i| self.evaluate(i.w, i.payload, i.ts, i.substeps, i.horizon, i.dissipation))
-            .collect()
+        inputs.iter().map(|i| self.evaluate(i)).collect()
     }
 }
 
@@ -135,15 +127,56 @@ pub struct ArmSystem<A, const N: usize, const P: usize> {
     pub settings: SimSettings,
     /// `a(m)`: the plant's parameters at payload `m` (kg).
     pub params_at: Box<dyn Fn(f64) -> Params<P> + Send + Sync>,
+    /// `[verify.distribution] coulomb_max`, N·m (zero without), and the transition
+    /// velocity of friction drawn where the plant has none (`[plant] coulomb_velocity`).
+    pub coulomb_max: Vector<N>,
+    /// rad/s.
+    pub coulomb_velocity: f64,
 }
 
 impl<A: Clone, const N: usize, const P: usize> ArmSystem<A, N, P> {
-    /// The plant of one run: the scenario's, at payload `payload` (kg).
-    fn plant_at(&self, payload: f64) -> Plant<A, N, P> {
+    /// The plant of one run: the scenario's at the run's payload (kg), with its
+    /// deviation, and the run's noise seed ([`noise_seed`]).
+    fn plant_of(&self, input: &EvalInput<'_>) -> Plant<A, N, P> {
         let mut plant = self.plant.clone();
-        plant.params = (self.params_at)(payload);
+        plant.params = (self.params_at)(input.payload);
+        plant.motors = input.deviation.motors(&plant.motors);
+        if input.deviation.coulomb != 0.0 {
+            let extra = self.coulomb_max * input.deviation.coulomb;
+            plant.coulomb = Some(match plant.coulomb {
+                Some(c) => Coulomb {
+                    level: c.level + extra,
+                    ..c
+                },
+                None => Coulomb {
+                    level: extra,
+                    velocity: self.coulomb_velocity,
+                },
+            });
+        }
+        if self.settings.measurement.current_noise.is_some() {
+            plant.noise_seed = noise_seed(self.plant.noise_seed, input.w, input.payload);
+        }
         plant
     }
+}
+
+/// The seed of a run's sensor noise: the scenario's `noise_seed` mixed with the run's
+/// `w` (as written) and payload (FNV-1a over their bytes), so that every Monte-Carlo
+/// sample and search point has noise of its own and `rled simulate` of a witness scenario
+/// replays the noise `verify` ran (a witness writes the deviation into `[plant]`, so it
+/// is not mixed in).
+pub fn noise_seed(seed: u64, w: &DisturbanceSpec, payload: f64) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325 ^ seed;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    eat(&serde_json::to_vec(w).unwrap_or_default());
+    eat(&payload.to_bits().to_le_bytes());
+    h
 }
 
 impl<A, const N: usize, const P: usize> std::fmt::Debug for ArmSystem<A, N, P> {
@@ -173,21 +206,20 @@ where
     fn sampling(&self) -> (f64, usize) {
         (self.settings.ts, self.settings.substeps)
     }
-    fn evaluate(
-        &self,
-        w: &DisturbanceSpec,
-        payload: f64,
-        ts: f64,
-        substeps: usize,
-        horizon: f64,
-        dissipation: bool,
-    ) -> Eval {
-        let Ok(dist) = w.build::<N>() else {
+    fn evaluate(&self, input: &EvalInput<'_>) -> Eval {
+        let EvalInput {
+            ts,
+            substeps,
+            horizon,
+            dissipation,
+            ..
+        } = *input;
+        let Ok(dist) = input.w.build::<N>() else {
             // The machinery only builds valid specs; an invalid one is a bug, reported as
             // a diverged run rather than a panic.
             return diverged();
         };
-        let plant = self.plant_at(payload);
+        let plant = self.plant_of(input);
         let mut s = self.settings.clone();
         s.ts = ts;
         s.substeps = substeps;
@@ -235,10 +267,8 @@ where
                 .collect();
             let built: Vec<_> = first.iter().map(|&m| own[m].as_ref()).collect();
             let ok: Vec<usize> = (0..group.len()).filter(|&k| built[k].is_some()).collect();
-            let plants: Vec<Plant<A, N, P>> = ok
-                .iter()
-                .map(|&k| self.plant_at(group[k].payload))
-                .collect();
+            let plants: Vec<Plant<A, N, P>> =
+                ok.iter().map(|&k| self.plant_of(&group[k])).collect();
             let dists: Vec<&dyn Disturbance<N>> =
                 built.iter().flatten().map(|d| d.as_ref()).collect();
             let mut s = self.settings.clone();
@@ -349,16 +379,14 @@ impl TestSystem for FirstOrder {
     fn sampling(&self) -> (f64, usize) {
         (self.ts, self.substeps)
     }
-    fn evaluate(
-        &self,
-        w: &DisturbanceSpec,
-        _payload: f64,
-        ts: f64,
-        substeps: usize,
-        horizon: f64,
-        _dissipation: bool,
-    ) -> Eval {
-        let Ok(dist) = w.build::<1>() else {
+    fn evaluate(&self, input: &EvalInput<'_>) -> Eval {
+        let EvalInput {
+            ts,
+            substeps,
+            horizon,
+            ..
+        } = *input;
+        let Ok(dist) = input.w.build::<1>() else {
             return diverged();
         };
         let h = ts / substeps as f64;

@@ -323,12 +323,24 @@ impl Pool {
                 });
             }
         }
+        // The corners of the plant's deviation box (motor tolerances, Coulomb friction),
+        // with the scenario's w at its payload.
+        for d in vs.distribution.deviation_vertices() {
+            if !d.is_zero() {
+                probes.push(Probe {
+                    source: format!("scenario's w, plant deviation {}", d.describe()),
+                    deviation: d,
+                    ..nominal.clone()
+                });
+            }
+        }
         probes.extend((0..pool_samples).map(|i| {
             let s = draw(&vs.distribution, vs.seed, i, channels);
             Probe {
                 source: format!("Monte-Carlo sample {i}"),
                 disturbance: s.disturbance,
                 payload: s.payload,
+                deviation: s.deviation,
                 horizon,
             }
         }));
@@ -337,11 +349,9 @@ impl Pool {
     }
 
     fn add(&mut self, p: Probe, max: usize) -> bool {
-        if self
-            .probes
-            .iter()
-            .any(|q| q.disturbance == p.disturbance && q.payload == p.payload)
-        {
+        if self.probes.iter().any(|q| {
+            q.disturbance == p.disturbance && q.payload == p.payload && q.deviation == p.deviation
+        }) {
             return false;
         }
         if self.probes.len() >= max && self.probes.len() > self.fixed {
@@ -383,14 +393,7 @@ impl Problem<'_> {
                 let (ts, substeps) = sys.sampling();
                 let inputs: Vec<EvalInput<'_>> = pool.probes[k..(k + lanes).min(np)]
                     .iter()
-                    .map(|p| EvalInput {
-                        w: &p.disturbance,
-                        payload: p.payload,
-                        ts,
-                        substeps,
-                        horizon: p.horizon,
-                        dissipation: false,
-                    })
+                    .map(|p| p.input(ts, substeps))
                     .collect();
                 sys.evaluate_batch(&inputs, &exec)
             })
@@ -482,6 +485,7 @@ fn from_report(
                 source: format!("attack: Monte-Carlo sample {}", r.index),
                 disturbance: s.disturbance,
                 payload: s.payload,
+                deviation: s.deviation,
                 horizon,
             });
         }
@@ -493,6 +497,7 @@ fn from_report(
                 source: format!("attack: {}", c.source),
                 disturbance: c.disturbance.clone(),
                 payload: c.payload,
+                deviation: c.deviation,
                 horizon: c.horizon,
             });
         }

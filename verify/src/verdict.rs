@@ -175,12 +175,14 @@ pub fn finish_with(
     progress: &dyn Progress,
     exec: &Exec,
 ) -> Vec<DesignReport> {
-    // The search's exact run count: it starts from the scenario's w and the worst rows.
+    // The search's exact run count: it starts from the scenario's w (at each corner of the
+    // plant's deviation box) and the worst rows.
+    let corners = nominal_starts(nominal, vs).len();
     let total: u64 = designs
         .iter()
         .zip(&rows)
         .filter(|(d, _)| vs.search.enabled && d.gamma().is_some())
-        .map(|(d, r)| crate::worst::planned_runs(*d, vs, 1 + vs.search.starts.min(r.len())))
+        .map(|(d, r)| crate::worst::planned_runs(*d, vs, corners + vs.search.starts.min(r.len())))
         .sum();
     progress.phase("worst-case search", total);
     designs
@@ -188,6 +190,22 @@ pub fn finish_with(
         .zip(rows.into_par_iter())
         .map(|(sys, rows)| finish_design(*sys, vs, nominal, rows, progress, exec))
         .collect()
+}
+
+/// The scenario's `w` as the search starts from it: as the scenario has it, then at each
+/// other corner of the plant's deviation box (none without tolerances).
+fn nominal_starts(nominal: &Probe, vs: &VerifySettings) -> Vec<Probe> {
+    let mut out = vec![nominal.clone()];
+    for d in vs.distribution.deviation_vertices() {
+        if d != nominal.deviation {
+            out.push(Probe {
+                source: format!("{}, plant deviation {}", nominal.source, d.describe()),
+                deviation: d,
+                ..nominal.clone()
+            });
+        }
+    }
+    out
 }
 
 fn finish_design(
@@ -215,7 +233,8 @@ fn finish_design(
 
     // The worst-case search (γ designs only).
     let search = gamma.filter(|_| vs.search.enabled).map(|_| {
-        let starts: Vec<Probe> = std::iter::once(nominal.clone())
+        let starts: Vec<Probe> = nominal_starts(nominal, vs)
+            .into_iter()
             .chain(worst_probes.iter().take(vs.search.starts).cloned())
             .collect();
         crate::worst::search_in(sys, vs, &starts, progress, exec)
@@ -270,14 +289,7 @@ fn finish_design(
             }
         }
     }
-    let fine = sys.evaluate(
-        &best.1.disturbance,
-        best.1.payload,
-        ts,
-        2 * substeps,
-        best.1.horizon,
-        false,
-    );
+    let fine = sys.evaluate(&best.1.input(ts, 2 * substeps));
     let lower_bound = GainBound {
         gamma_eff: best.0.min(fine.gamma_eff),
         source: best.1.source.clone(),

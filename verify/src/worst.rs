@@ -3,7 +3,7 @@
 
 use crate::cmaes::Cmaes;
 use crate::disturbance::{DisturbanceSpec, Signal};
-use crate::families::{project, rng_for};
+use crate::families::{Deviation, project, rng_for};
 use crate::lanes::Exec;
 use crate::mc::{Progress, VerifySettings, validate_candidates};
 use crate::report::Probe;
@@ -11,13 +11,13 @@ use crate::report::{LevelReport, SearchReport, SensitivityReport, SensitivityRow
 use crate::system::{Eval, EvalInput, TestSystem};
 use rayon::prelude::*;
 
-/// Runs of `sys` at one sampling, each `(w, payload)`: tasks of `exec.lanes` consecutive
+/// Runs of `sys` at one sampling, each `(w, payload, deviation)`: tasks of `exec.lanes` consecutive
 /// runs in parallel, each one [`TestSystem::evaluate_batch`]; results in input order, bit
 /// for bit those of `evaluate` one at a time.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn evaluate_all(
     sys: &dyn TestSystem,
-    runs: &[(DisturbanceSpec, f64)],
+    runs: &[(DisturbanceSpec, f64, Deviation)],
     ts: f64,
     substeps: usize,
     horizon: f64,
@@ -29,9 +29,10 @@ pub(crate) fn evaluate_all(
             progress.checkpoint();
             let inputs: Vec<EvalInput<'_>> = chunk
                 .iter()
-                .map(|(w, m)| EvalInput {
+                .map(|(w, m, d)| EvalInput {
                     w,
                     payload: *m,
+                    deviation: *d,
                     ts,
                     substeps,
                     horizon,
@@ -46,17 +47,79 @@ pub(crate) fn evaluate_all(
         .collect()
 }
 
+/// The coordinates of a search point after the disturbance's, each in `[0, 1]`: the
+/// payload's (with `verify.search.payload`), one per motor constant with a tolerance
+/// (`δ = tol (2x − 1)`) and, with `coulomb_max`, the Coulomb share `u = x`.
+struct Tail {
+    payload: Option<(f64, f64)>,
+    fixed_payload: f64,
+    tolerance: [f64; 4],
+    coulomb: bool,
+}
+
+impl Tail {
+    fn new(vs: &VerifySettings, fixed_payload: f64) -> Self {
+        let d = &vs.distribution;
+        Tail {
+            payload: vs.search.payload.then_some((d.payload_min, d.payload_max)),
+            fixed_payload,
+            tolerance: d.motors.as_array(),
+            coulomb: d.coulomb_max.is_some(),
+        }
+    }
+
+    /// The number of coordinates.
+    fn len(&self) -> usize {
+        usize::from(self.payload.is_some())
+            + self.tolerance.iter().filter(|&&t| t > 0.0).count()
+            + usize::from(self.coulomb)
+    }
+
+    fn decode(&self, t: &[f64]) -> (f64, Deviation) {
+        let mut it = t.iter().map(|x| x.clamp(0.0, 1.0));
+        let m = match self.payload {
+            Some((lo, hi)) => lo + it.next().unwrap_or(1.0) * (hi - lo),
+            None => self.fixed_payload,
+        };
+        let mut d = Deviation::default();
+        for k in 0..4 {
+            if self.tolerance[k] > 0.0 {
+                d.motors[k] = self.tolerance[k] * (2.0 * it.next().unwrap_or(0.5) - 1.0);
+            }
+        }
+        if self.coulomb {
+            d.coulomb = it.next().unwrap_or(0.0);
+        }
+        (m, d)
+    }
+
+    fn encode(&self, payload: f64, d: &Deviation) -> Vec<f64> {
+        let mut out = Vec::with_capacity(self.len());
+        if let Some((lo, hi)) = self.payload {
+            out.push((payload - lo) / (hi - lo).max(f64::MIN_POSITIVE));
+        }
+        for k in 0..4 {
+            if self.tolerance[k] > 0.0 {
+                out.push(0.5 * (d.motors[k] / self.tolerance[k] + 1.0));
+            }
+        }
+        if self.coulomb {
+            out.push(d.coulomb);
+        }
+        out
+    }
+}
+
 /// Decode a search point: `channels × segments` values (scaled to energy `energy` over
-/// `[0, horizon)`), then the payload coordinate in `[0, 1]`.
+/// `[0, horizon)`), then the [`Tail`]'s coordinates.
 fn decode(
     x: &[f64],
     channels: usize,
     segments: usize,
     energy: f64,
     horizon: f64,
-    payload: Option<(f64, f64)>,
-    fixed_payload: f64,
-) -> (DisturbanceSpec, f64) {
+    tail: &Tail,
+) -> (DisturbanceSpec, f64, Deviation) {
     let seg = horizon / segments as f64;
     let vals = &x[..channels * segments];
     let ss: f64 = vals.iter().map(|v| v * v).sum::<f64>() * seg;
@@ -70,16 +133,14 @@ fn decode(
                 .collect(),
         })
         .collect();
-    let m = match payload {
-        Some((lo, hi)) => lo + x[channels * segments].clamp(0.0, 1.0) * (hi - lo),
-        None => fixed_payload,
-    };
+    let (m, d) = tail.decode(&x[channels * segments..]);
     (
         DisturbanceSpec::PerJoint {
             until: Some(horizon),
             joints,
         },
         m,
+        d,
     )
 }
 
@@ -257,12 +318,13 @@ fn stage_plan(
     s: &crate::mc::SearchSettings,
     channels: usize,
     segs: usize,
+    tail: usize,
     opts: &SearchOptions,
 ) -> (usize, usize) {
     let lambda = match opts.lambda {
         Lambda::Settings => s.population,
         Lambda::Dimension => {
-            let n = channels * segs + usize::from(s.payload);
+            let n = channels * segs + tail;
             4 + (3.0 * (n.max(1) as f64).ln()).floor() as usize
         }
     }
@@ -376,7 +438,8 @@ pub fn planned_runs(sys: &dyn TestSystem, vs: &VerifySettings, starts: usize) ->
             if power && si + 1 == s.segments.len() {
                 power_steps(s) * 3
             } else {
-                let (l, g) = stage_plan(s, sys.channels(), segs, &opts);
+                let tail = Tail::new(vs, 0.0).len();
+                let (l, g) = stage_plan(s, sys.channels(), segs, tail, &opts);
                 l * g
             }
         })
@@ -451,20 +514,26 @@ fn level(
     let (ts, sub) = sys.sampling();
     let h = d.horizon;
     let run_h = d.run_horizon();
-    let pr = s.payload.then_some((d.payload_min, d.payload_max));
-    let span = (d.payload_max - d.payload_min).max(f64::MIN_POSITIVE);
-    let fixed = starts.first().map_or(d.payload_min, |p| p.payload);
+    let tail = Tail::new(vs, starts.first().map_or(d.payload_min, |p| p.payload));
     let mut rng = rng_for(vs.seed, 1, sys_stream(sys, li));
     let eval = |x: &[f64], segs: usize| {
-        let (w, m) = decode(x, ch, segs, energy, h, pr, fixed);
-        let e = sys.evaluate(&w, m, ts, sub, run_h, false);
+        let (w, payload, deviation) = decode(x, ch, segs, energy, h, &tail);
+        let e = sys.evaluate(&EvalInput {
+            w: &w,
+            payload,
+            deviation,
+            ts,
+            substeps: sub,
+            horizon: run_h,
+            dissipation: false,
+        });
         (obj(&e), e)
     };
     // Several points at once, in lanes: `(objective, evaluation)` in order.
     let eval_all = |xs: &[(&[f64], usize)]| -> Vec<(f64, Eval)> {
-        let runs: Vec<(DisturbanceSpec, f64)> = xs
+        let runs: Vec<_> = xs
             .iter()
-            .map(|(x, segs)| decode(x, ch, *segs, energy, h, pr, fixed))
+            .map(|(x, segs)| decode(x, ch, *segs, energy, h, &tail))
             .collect();
         evaluate_all(sys, &runs, ts, sub, run_h, exec, progress)
             .into_iter()
@@ -492,16 +561,12 @@ fn level(
             } else {
                 x.iter_mut().for_each(|a| *a = 1.0);
             }
-            if pr.is_some() {
-                x.push((p.payload - d.payload_min) / span);
-            }
+            x.extend(tail.encode(p.payload, &p.deviation));
             x0s.push((p.source.clone(), x, segs));
         }
     }
     let mut c = vec![1.0; ch * segs0];
-    if pr.is_some() {
-        c.push(1.0);
-    }
+    c.extend(tail.encode(d.payload_max, &Deviation::default()));
     x0s.push(("constant".into(), c, segs0));
     let scored = eval_all(
         &x0s.iter()
@@ -558,7 +623,7 @@ fn level(
             continue;
         }
         // The strategy: carried onto this basis (or started), its mean at the best point.
-        let (lambda, gens) = stage_plan(s, ch, segs, &opts);
+        let (lambda, gens) = stage_plan(s, ch, segs, tail.len(), &opts);
         let mut cur = match es.take() {
             Some(prev) if segs > es_segs => prev.refine(ch, es_segs, segs / es_segs, Some(lambda)),
             Some(prev) => prev,
@@ -607,7 +672,7 @@ fn level(
         // done, so that the bar ends at the announced total.
         progress.inc((planned - a.runs) as u64);
     }
-    let (w, m) = decode(&best.x, ch, best.segs, energy, h, pr, fixed);
+    let (w, m, dev) = decode(&best.x, ch, best.segs, energy, h, &tail);
     LevelReport {
         energy,
         evaluations,
@@ -615,6 +680,7 @@ fn level(
         best_eps0_required: best.e.eps0_required.unwrap_or(0.0),
         best_gamma_eff: best.e.gamma_eff,
         best_payload: m,
+        best_deviation: dev,
         best_disturbance: w,
         started_from,
     }
@@ -676,9 +742,9 @@ fn monte_carlo_at(sys: &dyn TestSystem, vs: &VerifySettings, ts: f64, exec: &Exe
         .into_par_iter()
         .map(|i| crate::families::draw(d, vs.seed, i, sys.channels()))
         .collect();
-    let runs: Vec<(DisturbanceSpec, f64)> = samples
+    let runs: Vec<_> = samples
         .iter()
-        .map(|s| (s.disturbance.clone(), s.payload))
+        .map(|s| (s.disturbance.clone(), s.payload, s.deviation))
         .collect();
     let evals = evaluate_all(sys, &runs, ts, sub, horizon, exec, &crate::mc::Silent);
     let k = samples

@@ -98,7 +98,7 @@ impl<A: Arm<N, P>, T: Lane, const N: usize, const P: usize> Loop<'_, A, T, N, P>
         }
         if let Some((level, speed)) = &self.coulomb {
             for j in 0..N {
-                tau[j] = tau[j] - coulomb_torque(level[j], speed[j], x.qd[j]);
+                tau[j] -= coulomb_torque(level[j], speed[j], x.qd[j]);
             }
         }
         tau

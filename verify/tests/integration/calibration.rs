@@ -76,6 +76,7 @@ fn nominal() -> Probe {
         source: "zero".into(),
         disturbance: DisturbanceSpec::Zero,
         payload: 0.0,
+        deviation: Default::default(),
         horizon: 12.0,
     }
 }
@@ -174,14 +175,7 @@ fn second_order_gamma_2_is_falsified() {
     assert_eq!(v.status, Status::Falsified, "best {}", search_best(&r));
     let w = v.witness.as_ref().unwrap();
     assert!(w.counter_example && w.fine_margin.unwrap() > w.difference.unwrap());
-    let e = s.evaluate(
-        &w.disturbance,
-        w.payload,
-        w.ts,
-        w.substeps,
-        w.horizon,
-        false,
-    );
+    let e = s.evaluate(&w.input());
     assert_eq!(e.eps0_required, w.eps0_required);
     assert!(e.eps0_required.unwrap() > 0.0);
 }
@@ -227,17 +221,8 @@ impl TestSystem for NoAdjoint {
     fn sampling(&self) -> (f64, usize) {
         self.0.sampling()
     }
-    fn evaluate(
-        &self,
-        w: &DisturbanceSpec,
-        payload: f64,
-        ts: f64,
-        substeps: usize,
-        horizon: f64,
-        dissipation: bool,
-    ) -> rled_verify::Eval {
-        self.0
-            .evaluate(w, payload, ts, substeps, horizon, dissipation)
+    fn evaluate(&self, input: &rled_verify::EvalInput<'_>) -> rled_verify::Eval {
+        self.0.evaluate(input)
     }
 }
 
@@ -332,6 +317,7 @@ fn verify_starts(s: &dyn TestSystem, vs: &VerifySettings) -> Vec<Probe> {
             source: format!("monte-carlo sample {}", rows[i].index),
             disturbance: x.disturbance,
             payload: x.payload,
+            deviation: x.deviation,
             horizon: d.run_horizon(),
         });
     }

@@ -42,6 +42,7 @@ fn nominal() -> Probe {
         source: "zero".into(),
         disturbance: DisturbanceSpec::Zero,
         payload: 0.0,
+        deviation: Default::default(),
         horizon: 12.0,
     }
 }
@@ -107,13 +108,6 @@ fn first_order_overclaim_is_falsified() {
     assert_eq!(v.status, Status::Falsified);
     let w = v.witness.as_ref().unwrap();
     assert!(w.counter_example && w.fine_margin.unwrap() > w.difference.unwrap());
-    let e = p.evaluate(
-        &w.disturbance,
-        w.payload,
-        w.ts,
-        w.substeps,
-        w.horizon,
-        false,
-    );
+    let e = p.evaluate(&w.input());
     assert_eq!(e.eps0_required, w.eps0_required);
 }

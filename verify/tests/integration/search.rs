@@ -37,6 +37,8 @@ fn arm(kind: ControllerKind, gamma: f64) -> Box<dyn TestSystem> {
             ..SimSettings::default()
         },
         params_at: Box::new(paper::params_at_payload),
+        coulomb_max: rled_synth::Vector::<2>::zeros(),
+        coulomb_velocity: 0.01,
     })
 }
 
@@ -88,6 +90,7 @@ fn nominal(horizon: f64) -> Probe {
         source: "paper (65)".into(),
         disturbance: DisturbanceSpec::paper(),
         payload: paper::PAYLOAD_MAX,
+        deviation: Default::default(),
         horizon,
     }
 }
@@ -163,6 +166,7 @@ fn lti_search_progress_ends_at_its_total() {
         source: "zero".into(),
         disturbance: DisturbanceSpec::Zero,
         payload: 0.0,
+        deviation: Default::default(),
         horizon: 3.0,
     };
     let (total, done, reported) = count(&designs, &vs, &nominal);

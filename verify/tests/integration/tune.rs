@@ -86,6 +86,7 @@ impl FullVerify for Verify {
 fn step() -> Probe {
     Probe {
         source: "constant w".into(),
+        deviation: Default::default(),
         disturbance: DisturbanceSpec::PerJoint {
             until: None,
             joints: vec![Signal::Steps {
