@@ -382,6 +382,18 @@ const OPTIONAL: &[(&str, &str)] = &[
         "# voltage_limit = [24.0, 24.0]   # V per motor, symmetric",
     ),
     (
+        "verify.distribution",
+        "# coulomb_max = [0.05, 0.02]     # N m per joint: each sample adds u coulomb_max (u uniform in [0, 1]) of friction the controller does not know",
+    ),
+    (
+        "verify.distribution",
+        "# [verify.distribution.motors]   # relative tolerances in [0, 1): per sample one deviation per constant, uniform in +-tolerance, for every motor",
+    ),
+    (
+        "verify.distribution",
+        "# resistance = 0.2               # R +- 20 % (winding temperature); likewise inductance, back_emf, torque_constant",
+    ),
+    (
         "simulation.measurement",
         "# encoder_counts = [4096, 4096]  # counts per joint revolution (0: exact): the controller reads q round(theta / q), q = 2 pi / counts",
     ),
@@ -395,7 +407,7 @@ const OPTIONAL: &[(&str, &str)] = &[
     ),
     (
         "simulation.measurement",
-        "# noise_seed = 0                 # seed of `rled simulate`'s noise (a Monte-Carlo sample draws its own)",
+        "# noise_seed = 0                 # seeds the current noise, mixed with each run's own w and payload",
     ),
     (
         "simulation.measurement",
@@ -419,7 +431,7 @@ const OPTIONAL: &[(&str, &str)] = &[
     ),
     (
         "motors",
-        "# resistance = [1.6, 1.6]        # Ohm: e.g. windings 20 % below nominal",
+        "# resistance = [6.0, 7.12]       # Ohm: e.g. windings 20 % below Table 1's",
     ),
 ];
 

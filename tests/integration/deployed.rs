@@ -1,4 +1,5 @@
-//! The deployed loop against an independent implementation (written by a helper).
+//! The deployed loop against an independent implementation, and against the divergence
+//! times an independent simulation reported in issue 29.
 //!
 //! `rled simulate --json` on the paper's arm (RBL, γ = 0.15, the `[gains]` defaults, the
 //! default payload 0.25 kg, the paper's reference (64) and disturbance (65)) with 4096-count
@@ -268,4 +269,51 @@ fn half_period_delay_with_a_voltage_limit_agrees_with_an_independent_loop() {
         delayed.diverged_at.is_none(),
         "48 V keeps the run bounded: {delayed:?}"
     );
+}
+
+/// Issue 29 reports, from an independent simulation of the paper's arm at 1 ms on the
+/// paper's w (10 s), when the paper's RAL γ = 0.15 design diverges under each imperfection
+/// alone: a one-period delay at t = 3.6 s, a backward difference through a 100 Hz or a
+/// 200 Hz low-pass at 1.1 s and 1.8 s, the winding resistance 20 % below nominal at 0.06 s.
+/// `rled simulate` must diverge at those times (to the issue's 0.1 s of rounding, 0.01 s for
+/// the last).
+#[test]
+fn the_paper_design_diverges_where_the_issue_reports() {
+    let d = tmpdir("deployed-divergence");
+    let cases = [
+        ("[simulation.measurement]\ndelay = 0.001\n", 3.6, 0.05),
+        (
+            "[simulation.measurement]\nvelocity = { kind = \"backward-difference\", cutoff_hz = 100.0 }\n",
+            1.1,
+            0.05,
+        ),
+        (
+            "[simulation.measurement]\nvelocity = { kind = \"backward-difference\", cutoff_hz = 200.0 }\n",
+            1.8,
+            0.05,
+        ),
+        ("[plant.motors]\nresistance = [6.0, 7.12]\n", 0.06, 0.005),
+    ];
+    for (i, (toml, at, tol)) in cases.iter().enumerate() {
+        let cfg = d.join(format!("c{i}.toml"));
+        std::fs::write(&cfg, toml).unwrap();
+        let o = rled(&[
+            "simulate",
+            "--config",
+            s(&cfg),
+            "--controller",
+            "ral",
+            "--gamma",
+            "0.15",
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let r: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        assert_eq!(r["outcome"], "diverged", "{toml}");
+        let t = r["diverged_at"].as_f64().unwrap();
+        assert!(
+            (t - at).abs() <= *tol,
+            "{toml}: diverged at {t} s, the issue's {at} s"
+        );
+    }
 }

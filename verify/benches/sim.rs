@@ -145,6 +145,115 @@ fn bench_batches<A: rled_verify::Compiled<N, P>, const N: usize, const P: usize>
     }
 }
 
+/// The 32 trajectories above, ideal and with every model of the deployed loop on
+/// (`examples/bench.toml`'s sensors and amplifiers, current noise, motors off nominal and
+/// Coulomb friction per trajectory), each at 1 lane and at the CPU's default width (issue
+/// 29 target: the deployed loop costs at most 15 % more).
+fn bench_deployed_loop(c: &mut Criterion) {
+    let traj = paper::trajectory();
+    let dist = Sinusoid::<2>::new(
+        &paper::DISTURBANCE_AMPLITUDE,
+        &[paper::DISTURBANCE_FREQUENCY_HZ; 2],
+        &[0.0; 2],
+    )
+    .expect("paper disturbance is valid");
+    let ideal: Vec<_> = (0..32)
+        .map(|i| Plant {
+            params: paper::params_at_payload(paper::PAYLOAD_MAX * (i % 8) as f64 / 7.0),
+            ..plant()
+        })
+        .collect();
+    let deployed: Vec<_> = ideal
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let d = rled_verify::Deviation {
+                motors: [0.2 * ((i % 5) as f64 / 2.0 - 1.0), 0.05, -0.05, 0.05],
+                coulomb: 0.0,
+            };
+            Plant {
+                motors: d.motors(&p.motors),
+                coulomb: Some(rled_synth::Coulomb::<2>::new("plant", &[0.05, 0.02], 0.01).unwrap()),
+                noise_seed: i as u64,
+                ..p.clone()
+            }
+        })
+        .collect();
+    let dists: Vec<&dyn rled_verify::Disturbance<2>> = (0..32).map(|_| &dist as _).collect();
+    let law = VoltageLaw::new(
+        ControllerKind::Rbl,
+        TwoLinkHorizontal,
+        paper::motors(),
+        paper::params_at_payload(0.0),
+        rled_synth::Gains {
+            gamma: 1.0,
+            ..paper::gains()
+        },
+    )
+    .expect("paper gains are valid");
+    let on = SimSettings {
+        measurement: rled_verify::MeasurementSettings {
+            velocity: rled_verify::VelocityMeasurement::BackwardDifference { cutoff_hz: 200.0 },
+            voltage_limit: Some(vec![48.0, 48.0]),
+            encoder_counts: Some(vec![4096, 4096]),
+            current_resolution: Some(vec![0.01, 0.01]),
+            current_noise: Some(vec![0.002, 0.002]),
+            noise_seed: 0,
+            delay: 1e-3,
+        },
+        ..SimSettings::default()
+    };
+    let off = SimSettings::default();
+    // Like with like: every run of both sets reaches the horizon.
+    for (plants, settings) in [(&ideal, &off), (&deployed, &on)] {
+        let runs = simulate_batch(
+            &Exec::detect(),
+            plants,
+            &law,
+            &traj,
+            &dists,
+            settings,
+            RunOptions::default(),
+        );
+        assert!(
+            runs.iter()
+                .all(|(r, _)| r.outcome == rled_verify::Outcome::Completed),
+            "a benchmark run diverged"
+        );
+    }
+    let mut g = c.benchmark_group("deployed loop 10 s, 32 trajectories");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(32));
+    let best = Exec::detect();
+    for (name, plants, settings) in [("ideal", &ideal, &off), ("deployed", &deployed, &on)] {
+        for exec in [
+            Exec {
+                lanes: 1,
+                isa: Level::Baseline,
+            },
+            best,
+        ] {
+            g.bench_function(
+                format!("{name}, {} lanes, {:?}", exec.lanes, exec.isa),
+                |b| {
+                    b.iter(|| {
+                        simulate_batch(
+                            &exec,
+                            plants,
+                            &law,
+                            &traj,
+                            &dists,
+                            black_box(settings),
+                            RunOptions::default(),
+                        )
+                    })
+                },
+            );
+        }
+    }
+    g.finish();
+}
+
 type Chain6 = rled_synth::chain::SerialChain<6, 66>;
 
 /// The 6-joint URDF arm of `examples/arm6.toml` with its motors, reference, disturbance
@@ -252,6 +361,7 @@ criterion_group!(
     bench_derivative,
     bench_closed_loop,
     bench_closed_loop_lanes,
+    bench_deployed_loop,
     bench_closed_loop_6,
     bench_closed_loop_6_lanes
 );

@@ -40,7 +40,8 @@ pub struct MeasurementSettings {
     /// value per sampling instant from the run's own seed. `None`: none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub current_noise: Option<Vec<f64>>,
-    /// Seed of `rled simulate`'s current noise (a Monte-Carlo sample draws its own).
+    /// Seed of the current noise, mixed with each run's own `w` and payload
+    /// (`rled_verify::noise_seed`).
     #[serde(skip_serializing_if = "is_zero_u64")]
     pub noise_seed: u64,
     /// Computation delay `S`, s, `0 ≤ S ≤ ts`, a whole number of RK4 steps: the voltage
