@@ -419,7 +419,7 @@ const OPTIONAL: &[(&str, &str)] = &[
     ),
     (
         "motors",
-        "# coulomb = [0.05, 0.02]         # N m per joint: Coulomb friction the controller does not know, coulomb tanh(dtheta / coulomb_velocity)",
+        "# coulomb = [0.05, 0.02]         # N m per joint: Coulomb friction the controller does not know, coulomb dtheta / sqrt(dtheta^2 + coulomb_velocity^2)",
     ),
     (
         "motors",

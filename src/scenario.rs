@@ -261,7 +261,7 @@ pub struct PlantSpec {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub motors: Option<PlantMotorSpec>,
     /// Coulomb friction per joint the controller does not know, N·m:
-    /// `τ_c = coulomb · tanh(θ̇ / coulomb_velocity)`. `None`: none.
+    /// `τ_c = coulomb · θ̇ / √(θ̇² + coulomb_velocity²)`. `None`: none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub coulomb: Option<Vec<f64>>,
     /// The transition velocity of the smooth sign, rad/s.

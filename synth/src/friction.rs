@@ -1,5 +1,6 @@
-//! Coulomb friction the controller does not model: per joint `τ_c = c · tanh(θ̇ / v_c)`, a
-//! smooth sign with the transition velocity `v_c`, opposing the motion
+//! Coulomb friction the controller does not model: per joint `τ_c = c · θ̇ / √(θ̇² + v_c²)`,
+//! a smooth sign with the transition velocity `v_c` (0.45 c at `v_c`, 0.89 c at `2 v_c`,
+//! 0.995 c at `10 v_c`), opposing the motion
 //! (`M θ̈ + C θ̇ + D + G + w + τ_c = K_N I`). The plant side of a scenario (`[plant]
 //! coulomb`); the controller's `D` is the arm model's own friction.
 
@@ -43,10 +44,12 @@ impl<const N: usize> Coulomb<N> {
     }
 }
 
-/// One joint's `c · tanh(θ̇ / v_c)`, in any lane type (each lane the `f64` call's bits).
+/// One joint's `c · θ̇ / √(θ̇² + v_c²)`, in any lane type. Only correctly rounded IEEE
+/// operations (no transcendental function), so it vectorises and every lane is the
+/// `f64` call's bits; a smooth sign as `tanh(θ̇ / v_c)` is, at a fraction of its cost.
 #[inline(always)]
 pub fn coulomb_torque<T: Lane>(level: T, velocity: T, qd: T) -> T {
-    level * (qd / velocity).per_lane(libm::tanh)
+    level * (qd / (qd * qd + velocity * velocity).sqrt())
 }
 
 #[cfg(test)]
@@ -57,10 +60,14 @@ mod tests {
     #[test]
     fn opposes_motion_saturates_at_the_level_and_lanes_match() {
         let c = Coulomb::<2>::new("plant", &[0.3, 0.1], 0.01).unwrap();
-        let qd = Vector::<2>::new(1.0, -1.0);
-        let t = c.torque(&qd);
-        // tanh(100) is 1 to the last bit.
-        assert_eq!(t, Vector::<2>::new(0.3, -0.1));
+        // At 10⁴ v_c the level to 5e-9; at v_c half of it over √2.
+        let t = c.torque(&Vector::<2>::new(100.0, -100.0));
+        assert!(
+            (t[0] - 0.3).abs() < 2e-9 && (t[1] + 0.1).abs() < 1e-9,
+            "{t}"
+        );
+        let t = c.torque(&Vector::<2>::new(0.01, 0.01));
+        assert!((t[0] - 0.3 / 2f64.sqrt()).abs() < 1e-15, "{t}");
         assert_eq!(c.torque(&Vector::<2>::zeros()), Vector::<2>::zeros());
         // Odd in θ̇, and below the level at a small velocity.
         let small = Vector::<2>::new(0.004, -0.004);

@@ -122,8 +122,8 @@ pub trait Lane:
     fn eq(self, o: Self) -> Self::Mask;
     /// `a` where `m` is set, `b` elsewhere.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
-    /// `f` of each lane (a scalar function the lanes have no SIMD form of: `f64::round`,
-    /// `libm::tanh`), so every lane is the scalar call's bits.
+    /// `f` of each lane (a scalar function such as `f64::round`), so every lane is the
+    /// scalar call's bits.
     fn per_lane(self, f: impl Fn(f64) -> f64) -> Self;
     /// Whether `x` is finite, per lane (`|x| ≤ f64::MAX`: false for ±∞ and NaN).
     #[inline(always)]

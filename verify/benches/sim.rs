@@ -70,23 +70,32 @@ fn bench_closed_loop(c: &mut Criterion) {
     g.finish();
 }
 
-/// 32 trajectories of the 10 s RBL loop (payloads 0–250 g, four of each of eight; the
-/// paper's w) per iteration, so that every width up to 32 runs full groups:
-/// criterion's throughput is trajectories per second on one core.
-fn bench_closed_loop_lanes(c: &mut Criterion) {
-    let traj = paper::trajectory();
+/// The paper's reference and w, and 32 plants: payloads 0–250 g, four of each of eight.
+fn paper_batch() -> (
+    rled_synth::Sinusoid<2>,
+    Sinusoid<2>,
+    Vec<Plant<TwoLinkHorizontal, 2, 5>>,
+) {
     let dist = Sinusoid::<2>::new(
         &paper::DISTURBANCE_AMPLITUDE,
         &[paper::DISTURBANCE_FREQUENCY_HZ; 2],
         &[0.0; 2],
     )
     .expect("paper disturbance is valid");
-    let plants: Vec<_> = (0..32)
+    let plants = (0..32)
         .map(|i| Plant {
             params: paper::params_at_payload(paper::PAYLOAD_MAX * (i % 8) as f64 / 7.0),
             ..plant()
         })
         .collect();
+    (paper::trajectory(), dist, plants)
+}
+
+/// 32 trajectories of the 10 s RBL loop (payloads 0–250 g, four of each of eight; the
+/// paper's w) per iteration, so that every width up to 32 runs full groups:
+/// criterion's throughput is trajectories per second on one core.
+fn bench_closed_loop_lanes(c: &mut Criterion) {
+    let (traj, dist, plants) = paper_batch();
     let dists: Vec<&dyn rled_verify::Disturbance<2>> = (0..32).map(|_| &dist as _).collect();
     let law = VoltageLaw::new(
         ControllerKind::Rbl,
@@ -150,19 +159,7 @@ fn bench_batches<A: rled_verify::Compiled<N, P>, const N: usize, const P: usize>
 /// Coulomb friction per trajectory), each at 1 lane and at the CPU's default width (issue
 /// 29 target: the deployed loop costs at most 15 % more).
 fn bench_deployed_loop(c: &mut Criterion) {
-    let traj = paper::trajectory();
-    let dist = Sinusoid::<2>::new(
-        &paper::DISTURBANCE_AMPLITUDE,
-        &[paper::DISTURBANCE_FREQUENCY_HZ; 2],
-        &[0.0; 2],
-    )
-    .expect("paper disturbance is valid");
-    let ideal: Vec<_> = (0..32)
-        .map(|i| Plant {
-            params: paper::params_at_payload(paper::PAYLOAD_MAX * (i % 8) as f64 / 7.0),
-            ..plant()
-        })
-        .collect();
+    let (traj, dist, ideal) = paper_batch();
     let deployed: Vec<_> = ideal
         .iter()
         .enumerate()

@@ -20,6 +20,15 @@ pub fn normal(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * libm::log(u1)).sqrt() * libm::cos(std::f64::consts::TAU * u2)
 }
 
+/// Two independent standard normal numbers (both outputs of one Box–Muller draw).
+pub fn normal_pair(rng: &mut ChaCha8Rng) -> (f64, f64) {
+    let u1 = 1.0 - uniform(rng); // (0, 1]
+    let u2 = uniform(rng);
+    let r = (-2.0 * libm::log(u1)).sqrt();
+    let a = std::f64::consts::TAU * u2;
+    (r * libm::cos(a), r * libm::sin(a))
+}
+
 /// CMA-ES state.
 #[derive(Debug, Clone)]
 pub struct Cmaes {

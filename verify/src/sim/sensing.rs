@@ -7,7 +7,7 @@
 
 use super::Plant;
 use super::plant::{X, XL};
-use crate::cmaes::normal;
+use crate::cmaes::normal_pair;
 use crate::families::rng_for;
 use crate::settings::{SimSettings, VelocityMeasurement};
 use rand_chacha::ChaCha8Rng;
@@ -121,8 +121,12 @@ impl<T: Lane, const N: usize> Sensing<T, N> {
         if let Some(noise) = self.noise.as_mut() {
             for (l, rng) in noise.rngs.iter_mut().enumerate() {
                 let mut il = i.lane(l);
-                for j in 0..N {
-                    il[j] += noise.sigma[j] * normal(rng);
+                for j in (0..N).step_by(2) {
+                    let (a, b) = normal_pair(rng);
+                    il[j] += noise.sigma[j] * a;
+                    if j + 1 < N {
+                        il[j + 1] += noise.sigma[j + 1] * b;
+                    }
                 }
                 i.set_lane(l, &il);
             }

@@ -27,7 +27,8 @@ fn energy(p: &Plant<TwoLinkVertical, 2, 7>, x: &PlantState<2>) -> f64 {
                 .dot(&p.motors.inductance.component_mul(&x.current))
 }
 
-fn drift(substeps: usize) -> f64 {
+/// The conservative arm of the module comment, and its initial state.
+fn conservative() -> (Plant<TwoLinkVertical, 2, 7>, PlantState<2>) {
     let k = Vector::<2>::new(0.5, 0.1);
     let plant = Plant::new(
         TwoLinkVertical,
@@ -44,6 +45,11 @@ fn drift(substeps: usize) -> f64 {
         qd: Vector::<2>::new(0.5, -1.0),
         current: Vector::<2>::new(0.2, -0.1),
     };
+    (plant, x0)
+}
+
+fn drift(substeps: usize) -> f64 {
+    let (plant, x0) = conservative();
     let e0 = energy(&plant, &x0);
     let states = open_loop(
         &plant,
@@ -75,29 +81,12 @@ fn energy_is_conserved_to_integrator_accuracy() {
 
 /// Coulomb friction the controller does not know only takes energy out, exactly as much
 /// as its work: `E(T) − E(0) = −∫ τ_c·θ̇ dt` (the conservative arm above with
-/// `τ_c = c tanh(θ̇ / v_c)` added), the integral by the trapezoid rule on the 1 ms grid.
+/// `τ_c = c θ̇ / √(θ̇² + v_c²)` added), the integral by the trapezoid rule on the 1 ms grid.
 #[test]
 fn coulomb_friction_dissipates_its_work() {
-    let k = Vector::<2>::new(0.5, 0.1);
     let friction = rled_synth::Coulomb::<2>::new("plant", &[0.05, 0.02], 0.5).unwrap();
-    let plant = Plant {
-        coulomb: Some(friction),
-        ..Plant::new(
-            TwoLinkVertical,
-            PHYS.params(0.1),
-            Motors {
-                inductance: Vector::<2>::new(0.016, 0.003),
-                resistance: Vector::<2>::zeros(),
-                back_emf: k,
-                torque_constant: k,
-            },
-        )
-    };
-    let x0 = PlantState {
-        q: Vector::<2>::new(0.3, -0.4),
-        qd: Vector::<2>::new(0.5, -1.0),
-        current: Vector::<2>::new(0.2, -0.1),
-    };
+    let (mut plant, x0) = conservative();
+    plant.coulomb = Some(friction);
     let ts = 1e-3;
     let states = open_loop(&plant, x0, Vector::<2>::zeros(), &Zero, ts, 10, 3000);
     assert_eq!(states.len(), 3001, "the run must not stop early");
