@@ -35,6 +35,7 @@ fn compute_arm<A: Arm<N, P>, const N: usize, const P: usize>(
             params_empty: s.params_at::<P>(0.0),
             params_loaded: s.params_at::<P>(s.arm.payload_max),
             payload_max: s.arm.payload_max,
+            real: real_plant::<N>(s)?,
         },
         nominal: s.params_at::<P>(s.controller.nominal_payload),
         gains: s.gains.clone(),
@@ -42,6 +43,24 @@ fn compute_arm<A: Arm<N, P>, const N: usize, const P: usize>(
         w_max_default: s.disturbance.peak_norm(),
     };
     Ok(rled_bounds::compute(&pb, &s.bounds)?)
+}
+
+/// The real plant `rled bounds` samples: `[plant]` and `[verify.distribution]`'s tolerances
+/// (the fixed `[plant] coulomb` and the drawn `coulomb_max` together as the largest level).
+fn real_plant<const N: usize>(s: &Scenario) -> crate::Result<rled_bounds::sample::RealPlant<N>> {
+    let d = &s.verify.distribution;
+    let mut coulomb_max = s
+        .coulomb_for::<N>()?
+        .map_or(rled_synth::Vector::<N>::zeros(), |c| c.level);
+    if let Some(c) = &d.coulomb_max {
+        coulomb_max += rled_synth::Vector::<N>::from_column_slice(c);
+    }
+    Ok(rled_bounds::sample::RealPlant {
+        motors: s.plant_motors_for::<N>()?,
+        tolerance: d.motors.as_array(),
+        coulomb_max,
+        coulomb_velocity: s.plant.coulomb_velocity,
+    })
 }
 
 /// Load `bounds.json` and overwrite `gains.zeta`, `gains.xi` and `gains.lambda_max` with its

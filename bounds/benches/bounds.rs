@@ -45,6 +45,7 @@ fn bench(c: &mut Criterion) {
             params_empty: paper::params_at_payload(0.0),
             params_loaded: paper::params_at_payload(paper::PAYLOAD_MAX),
             payload_max: paper::PAYLOAD_MAX,
+            real: rled_bounds::sample::RealPlant::nominal(paper::motors()),
         },
         time_start: 0.0,
         error_radius: 1.0,

@@ -74,6 +74,9 @@ pub struct DomainRecord {
     pub joint_ranges: Vec<[f64; 2]>,
     /// How the acceleration is obtained.
     pub acceleration: String,
+    /// The real plant sampled, when it departs from the laws' motors (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub real_plant: Option<String>,
     /// Whether İ_d uses the arm's exact rates (closed form or forward-mode differentiation; else central differences).
     pub exact_rates: bool,
     /// The gains the laws ran with while sampling.
@@ -198,6 +201,35 @@ impl BoundsReport {
                 && xi_fit.validation.status == "pass",
         })
     }
+}
+
+/// How the sampled plant departs from the laws' model, in words; `None` when it does not.
+fn real_plant_text<const N: usize>(
+    real: &sample::RealPlant<N>,
+    nominal: &rled_synth::Motors<N>,
+) -> Option<String> {
+    if !real.varies() && real.motors == *nominal {
+        return None;
+    }
+    let list = |v: &rled_synth::Vector<N>| {
+        let s: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
+        format!("[{}]", s.join(", "))
+    };
+    let m = &real.motors;
+    let t = real.tolerance;
+    Some(format!(
+        "sampled per point: motors R = {} Ω, L = {} H, K_e = {} V s/rad, K_N = {} N m/A, each times (1 + d), d uniform in ±[{}, {}, {}, {}]; Coulomb friction u · {} N m (u uniform in [0, 1]), smooth sign at {} rad/s. Δf includes the friction and the torque-constant error; R, L, K_e off nominal act through the current only (outside Assumption 4)",
+        list(&m.resistance),
+        list(&m.inductance),
+        list(&m.back_emf),
+        list(&m.torque_constant),
+        t[0],
+        t[1],
+        t[2],
+        t[3],
+        list(&real.coulomb_max),
+        real.coulomb_velocity
+    ))
 }
 
 fn check_params<const P: usize>(field: &str, a: &Params<P>) -> Result<(), SynthError> {
@@ -381,6 +413,7 @@ pub fn compute<A: Arm<N, P>, T: Trajectory<N> + Clone, const N: usize, const P: 
                  thetadd = M(a(m))^-1 (K_N (I_d + eta) - C(a(m)) thetad - D(a(m)) - G(a(m)) - w), \
                  I_d from the law at the sampled state (section 5's 'inverse dynamics of (1)')"
                 .to_string(),
+            real_plant: real_plant_text(&pb.model.real, &pb.model.motors),
             exact_rates: pb.model.arm.has_exact_rates(),
             gains: pb.gains.clone(),
         },
