@@ -514,12 +514,19 @@ pub fn verification(
         )?;
         let pop = search.population.max(1) as f64;
         let gens = (search.evaluations_per_stage as f64 / pop).ceil();
-        // Per level: the starts, the CMA-ES stages, and at most the adjoint-free gradient
-        // refiner's budget (whole steps within `stages × evaluations_per_stage` runs).
+        // Per level: the starts (the scenario's w at each corner of the plant's deviation
+        // box, the worst samples, a constant), the CMA-ES stages, and at most the
+        // adjoint-free gradient refiner's budget (whole steps within `stages ×
+        // evaluations_per_stage` runs).
         let refine_stages = rled_verify::worst::REFINE.map_or(0, |r| r.stages);
         let refine = refine_stages as f64 * search.evaluations_per_stage as f64;
+        let corners = d.deviation_vertices().len() as f64;
         let evals = levels
-            * (search.starts as f64 + 2.0 + search.segments.len() as f64 * gens * pop + refine);
+            * (search.starts as f64
+                + corners
+                + 1.0
+                + search.segments.len() as f64 * gens * pop
+                + refine);
         b.count(
             "verify.search.evaluations_per_stage",
             "search runs per design",
@@ -637,7 +644,10 @@ pub fn tuning(
         4 + (3.0 * n.ln()).floor() as usize
     };
     let attacks = t.rounds.div_ceil(t.attack_every.max(1)) as f64;
-    let pool = (t.max_pool as f64).max(4.0 + t.pool_samples as f64);
+    // The pool's fixed part (the scenario's w at its payload, at the range's two ends and
+    // at the other corners of the plant's deviation box; the pool samples) and one slot.
+    let corners = first.verify.distribution.deviation_vertices().len() as f64 - 1.0;
+    let pool = (t.max_pool as f64).max(4.0 + corners + t.pool_samples as f64);
     b.count(
         "tune.rounds × (tune.population + 1) × tune.max_pool",
         "pool runs per design",
