@@ -282,7 +282,7 @@ pub fn replay_scenario(
         deviate(&mut r, deviation);
     }
     r.disturbance = disturbance.clone();
-    r.simulation.ts = ts;
+    r.simulation.set_ts(ts);
     r.simulation.substeps = substeps;
     r.simulation.horizon = horizon;
     r.simulation.steady_from = None;

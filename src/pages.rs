@@ -435,7 +435,7 @@ pub fn tune_page(label: &str, v: &serde_json::Value, text: &str) -> crate::Resul
             Ok(serde_json::from_value(field(d, p, &what)?.clone())?)
         };
         let mut base = crate::tuning::design_scenario(&s, controller, gamma);
-        base.simulation.ts = ts;
+        base.simulation.set_ts(ts);
         base.simulation.trace_every = 1;
         let run = |g: rled_synth::Gains| -> crate::Result<rled_verify::Trace> {
             let mut sc = base.clone();

@@ -116,7 +116,7 @@ fn scenario_for(base: &Scenario, j: &Job) -> Scenario {
     if !j.disturbance {
         s.disturbance = DisturbanceSpec::Zero;
     }
-    s.simulation.ts = j.ts;
+    s.simulation.set_ts(j.ts);
     // A trace row at every sample instant: the figures draw its per-pixel envelope, so
     // chattering at the sampling rate shows; the CSV files keep one row per 10 ms.
     s.simulation.trace_every = 1;

@@ -369,7 +369,7 @@ impl TunePlan {
         let mut all = Vec::new();
         for &ts in &self.ts_list {
             let mut at_ts = self.scenario.clone();
-            at_ts.simulation.ts = ts;
+            at_ts.simulation.set_ts(ts);
             for &c in &self.controllers {
                 for &g in &self.gammas {
                     all.push(design_scenario(&at_ts, c, g));
@@ -520,7 +520,7 @@ pub fn run(
     let mut frontier = Vec::new();
     for &ts in &plan.ts_list {
         let mut at_ts = s.clone();
-        at_ts.simulation.ts = ts;
+        at_ts.simulation.set_ts(ts);
         for &c in &plan.controllers {
             let mut row = FrontierRow {
                 ts,

@@ -63,7 +63,7 @@ pub fn apply_overrides(s: &mut Scenario, a: &SimulateArgs) {
         s.gains.gamma = g;
     }
     if let Some(ts) = a.ts {
-        s.simulation.ts = ts;
+        s.simulation.set_ts(ts);
     }
     if let Some(n) = a.substeps {
         s.simulation.substeps = n;

@@ -93,7 +93,7 @@ pub fn run(args: &TuneArgs) -> crate::Result<ExitCode> {
 fn prepare(args: &TuneArgs) -> crate::Result<TunePlan> {
     let mut s = super::load_scenario(args.config.as_deref())?;
     if let Some(ts) = args.ts {
-        s.simulation.ts = ts;
+        s.simulation.set_ts(ts);
     }
     if let Some(v) = &args.voltage_limit {
         s.simulation.measurement.voltage_limit = Some(v.clone());

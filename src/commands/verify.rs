@@ -128,7 +128,7 @@ fn apply_overrides(s: &mut Scenario, a: &VerifyArgs) {
         v.rows = RowsKept::All;
     }
     if let Some(ts) = a.ts {
-        s.simulation.ts = ts;
+        s.simulation.set_ts(ts);
     }
 }
 

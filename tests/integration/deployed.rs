@@ -317,3 +317,31 @@ fn the_paper_design_diverges_where_the_issue_reports() {
         );
     }
 }
+
+/// A delay keeps its fraction of the period where ts changes: `--ts 0.5e-3` on a
+/// one-period delay at 1 ms is the scenario written at 0.5 ms with a 0.5 ms delay.
+#[test]
+fn a_delay_keeps_its_fraction_of_the_period_at_another_ts() {
+    let d = tmpdir("deployed-ts");
+    let (a, b) = (d.join("a.toml"), d.join("b.toml"));
+    std::fs::write(
+        &a,
+        "[simulation]\nhorizon = 1.0\n[simulation.measurement]\ndelay = 0.001\n",
+    )
+    .unwrap();
+    std::fs::write(
+        &b,
+        "[simulation]\nhorizon = 1.0\nts = 0.0005\n[simulation.measurement]\ndelay = 0.0005\n",
+    )
+    .unwrap();
+    let run = |args: &[&str]| {
+        let o = rled(args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        stdout(&o)
+    };
+    let scaled = run(&["simulate", "--config", s(&a), "--ts", "0.0005", "--json"]);
+    let written = run(&["simulate", "--config", s(&b), "--json"]);
+    assert_eq!(scaled, written);
+    let undelayed = run(&["simulate", "--ts", "0.0005", "--horizon", "1.0", "--json"]);
+    assert_ne!(scaled, undelayed, "the delay must matter");
+}

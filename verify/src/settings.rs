@@ -242,6 +242,16 @@ impl SimSettings {
         Ok(())
     }
 
+    /// Sample at `ts` instead: the delay keeps its fraction of the period (a one-period
+    /// delay stays one period), as every re-run at another ts (`--ts`, `tune --ts-list`, the
+    /// sensitivity sweep) reads it.
+    pub fn set_ts(&mut self, ts: f64) {
+        if self.measurement.delay != 0.0 {
+            self.measurement.delay *= ts / self.ts;
+        }
+        self.ts = ts;
+    }
+
     /// The number of sampling periods simulated.
     pub fn periods(&self) -> usize {
         ((self.horizon / self.ts).round() as usize).max(1)

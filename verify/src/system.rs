@@ -141,7 +141,9 @@ impl<A: Clone, const N: usize, const P: usize> ArmSystem<A, N, P> {
         let mut plant = self.plant.clone();
         plant.params = (self.params_at)(input.payload);
         plant.motors = input.deviation.motors(&plant.motors);
-        if input.deviation.coulomb != 0.0 {
+        // With `coulomb_max`, every run has friction (a level of zero included), so that
+        // the runs of one system batch together with friction in all lanes.
+        if self.coulomb_max != Vector::<N>::zeros() {
             let extra = self.coulomb_max * input.deviation.coulomb;
             plant.coulomb = Some(match plant.coulomb {
                 Some(c) => Coulomb {
@@ -221,7 +223,7 @@ where
         };
         let plant = self.plant_of(input);
         let mut s = self.settings.clone();
-        s.ts = ts;
+        s.set_ts(ts);
         s.substeps = substeps;
         s.horizon = horizon;
         s.steady_from = None;
@@ -273,7 +275,7 @@ where
                 built.iter().flatten().map(|d| d.as_ref()).collect();
             let mut s = self.settings.clone();
             let g0 = &group[0];
-            s.ts = g0.ts;
+            s.set_ts(g0.ts);
             s.substeps = g0.substeps;
             s.horizon = g0.horizon;
             s.steady_from = None;
