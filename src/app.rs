@@ -278,7 +278,7 @@ pub fn replay_scenario(
         r.gains.gamma = g;
     }
     r.arm.payload = payload;
-    if !deviation.is_zero() {
+    if s.verify.distribution.varies_plant() {
         deviate(&mut r, deviation);
     }
     r.disturbance = disturbance.clone();
