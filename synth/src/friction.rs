@@ -37,11 +37,6 @@ impl<const N: usize> Coulomb<N> {
     pub fn torque(&self, qd: &Vector<N>) -> Vector<N> {
         Vector::<N>::from_fn(|j, _| coulomb_torque(self.level[j], self.velocity, qd[j]))
     }
-
-    /// The largest `‖τ_c‖` over all velocities: `‖c‖`.
-    pub fn bound(&self) -> f64 {
-        self.level.norm()
-    }
 }
 
 /// One joint's `c · θ̇ / √(θ̇² + v_c²)`, in any lane type. Only correctly rounded IEEE

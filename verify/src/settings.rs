@@ -65,12 +65,6 @@ impl MeasurementSettings {
         ((self.delay / ts * substeps as f64).round() as usize).min(substeps)
     }
 
-    /// Whether any model of the deployed loop is on (the loop is then not the paper's
-    /// ideal one).
-    pub fn any(&self) -> bool {
-        *self != MeasurementSettings::default()
-    }
-
     fn validate(&self, n: usize, ts: f64, substeps: usize) -> Result<(), SynthError> {
         let f = "simulation.measurement";
         if let VelocityMeasurement::BackwardDifference { cutoff_hz } = self.velocity {
