@@ -414,6 +414,19 @@ const OPTIONAL: &[(&str, &str)] = &[
         "# delay = 0.001                  # s, 0 <= delay <= ts, whole RK4 steps: the voltage computed at t_k acts from t_k + delay",
     ),
     (
+        "verify.sensitivity",
+        "# [verify.margins]               # the deployed loop's margins per design (rled verify --margins): the largest delay, the coarsest encoder and the largest motor deviation not falsified on the probe set",
+    ),
+    ("verify.sensitivity", "# enabled = true"),
+    (
+        "verify.sensitivity",
+        "# deviation_max = 0.5            # largest relative deviation of R, L, K_e, K_N tested (every corner); bisection_steps = 5: a resolution of deviation_max / 32",
+    ),
+    (
+        "verify.sensitivity",
+        "# encoder_counts_min = 64        # coarsest encoder tested, counts/rev (a power of two); encoder_counts_max = 1048576",
+    ),
+    (
         "motors",
         "# [plant]                        # the real arm, where it differs from what the controller is given (absent: not at all)",
     ),

@@ -10,8 +10,8 @@ use rled_reports::NamedFigure;
 use rled_reports::html::{Block, document};
 use rled_reports::page::{Rendered, render};
 use rled_reports::verification::{
-    WitnessRun, design_name, dissipation_notes, report_figures, verdict_table, witness_choices,
-    witness_figures,
+    WitnessRun, design_name, dissipation_notes, margin_figures, margin_notes, report_figures,
+    verdict_table, witness_choices, witness_figures,
 };
 use rled_verify::RunOptions;
 use rled_verify::report::Report;
@@ -195,6 +195,7 @@ pub struct VerifySection {
 pub fn verify_section(s: &Scenario, r: &Report) -> crate::Result<VerifySection> {
     let witnesses = replay_witnesses(s, r)?;
     let mut figs = report_figures(r);
+    figs.extend(margin_figures(r));
     for w in &witnesses {
         figs.extend(witness_figures(w));
     }
@@ -222,6 +223,12 @@ pub fn verify_section(s: &Scenario, r: &Report) -> crate::Result<VerifySection> 
     blocks.extend(find(&figures, "witness-").map(Rendered::block));
     blocks.push(Block::Heading("Gain against the sampling period".into()));
     blocks.extend(find(&figures, "sensitivity-").map(Rendered::block));
+    let margins = margin_notes(r);
+    if !margins.is_empty() {
+        blocks.push(Block::Heading("Margins of the deployed loop".into()));
+        blocks.extend(margins);
+        blocks.extend(find(&figures, "margin-").map(Rendered::block));
+    }
     let traces = witnesses
         .iter()
         .map(|w| {

@@ -392,7 +392,7 @@ fn option_name(flag: &str, name: &str) -> String {
 
 /// Small budgets for the search and the verifications (`rled tune --quick`: tests, CI):
 /// fewer rounds, a smaller pool, 100 Monte-Carlo samples, a shorter search, no
-/// sensitivity samples.
+/// sensitivity samples, a coarser deviation margin.
 pub fn quick(s: &mut Scenario) {
     s.tune.quick();
     let v = &mut s.verify;
@@ -404,6 +404,7 @@ pub fn quick(s: &mut Scenario) {
     v.sensitivity.samples = 0;
     v.sensitivity.ts.clear();
     v.sensitivity.bisection_steps = v.sensitivity.bisection_steps.min(2);
+    v.margins.bisection_steps = v.margins.bisection_steps.min(2);
     v.dissipation = false;
 }
 

@@ -114,6 +114,7 @@ fn shard_design(d: &dyn TestSystem, rows: Vec<Row>) -> DesignReport {
         candidates: Vec::new(),
         gain_lower_bound: None,
         sensitivity: None,
+        margins: None,
         verdict: None,
     }
 }

@@ -243,6 +243,15 @@ pub fn human(r: &Report) -> String {
                 ds.diagnosis.first().map_or("", |s| s.as_str())
             ));
         }
+        if let Some(m) = &d.margins {
+            let axes: Vec<String> = m.axes.iter().map(|a| a.describe()).collect();
+            o.push_str(&format!(
+                "{:<32} margins on {} probes: {}\n",
+                "",
+                m.probes.len(),
+                axes.join("; ")
+            ));
+        }
     }
     o
 }

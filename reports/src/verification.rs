@@ -6,7 +6,7 @@ use crate::figure::{Figure, Histogram, LinePlot, Series};
 use crate::html::Block;
 use crate::paper::stop_notes;
 use crate::paper::{NamedFigure, fmt_g};
-use rled_verify::report::{DesignReport, Report, Status};
+use rled_verify::report::{DesignReport, MarginRow, Report, Status};
 use rled_verify::{DisturbanceSpec, Trace};
 
 /// `rbl-0.15`, `rb`.
@@ -304,6 +304,101 @@ pub fn report_figures(r: &Report) -> Vec<NamedFigure> {
         }
     }
     out
+}
+
+/// One figure per margin of every design with margins: the largest γ_eff over the probes
+/// at each value tested, the falsified values crossed, against the design γ.
+pub fn margin_figures(r: &Report) -> Vec<NamedFigure> {
+    let mut out = Vec::new();
+    for d in &r.designs {
+        let (Some(m), Some(g)) = (&d.margins, d.gamma) else {
+            continue;
+        };
+        let (id, name) = (design_id(d), design_name(d));
+        for a in &m.axes {
+            let mut rows: Vec<_> = a.tested.iter().collect();
+            rows.sort_by(|p, q| p.value.total_cmp(&q.value));
+            // The delay in ms, the deviation in %.
+            let (scale, x_label, log_x) = match a.quantity.as_str() {
+                "delay" => (1e3, "computation delay S [ms]", false),
+                "encoder_counts" => (1.0, "encoder resolution [counts/rev]", true),
+                _ => (
+                    100.0,
+                    "deviation of R, L, K_e, K_N (every corner of ±s) [%]",
+                    false,
+                ),
+            };
+            let pick = |f: &dyn Fn(&&MarginRow) -> bool| -> (Vec<f64>, Vec<f64>) {
+                rows.iter()
+                    .filter(|r| f(r))
+                    .map(|r| (r.value * scale, r.gamma_eff_max))
+                    .unzip()
+            };
+            // A run that diverged has no γ_eff worth drawing: such values get their own
+            // marks at the top of the plot.
+            let (x, y) = pick(&|r| r.margin_max.is_some());
+            let (fx, fy) = pick(&|r| r.falsified && r.margin_max.is_some());
+            let (dx, _) = pick(&|r| r.margin_max.is_none());
+            let top = 1.5 * y.iter().copied().fold(g, f64::max);
+            let mut series = vec![Series::line_points(
+                "max γ_eff over the probes, per value tested",
+                x,
+                y,
+            )];
+            if !fx.is_empty() {
+                series.push(Series::crosses("falsified", fx, fy));
+            }
+            if !dx.is_empty() {
+                let dy = vec![top; dx.len()];
+                series.push(Series::crosses(
+                    "a probe diverged (drawn at the top)",
+                    dx,
+                    dy,
+                ));
+            }
+            let mut p = LinePlot::new(
+                format!("Margin, {}: {name}", a.quantity.replace('_', " ")),
+                x_label,
+                "max γ_eff [-]",
+                series,
+            );
+            p.hlines = vec![(g, format!("γ = {}", fmt_g(g)))];
+            p.vlines = a
+                .tolerated
+                .map(|t| (t * scale, "tolerated".to_string()))
+                .into_iter()
+                .collect();
+            p.log_x = log_x;
+            out.push(NamedFigure {
+                stem: format!("margin-{}-{id}", a.quantity.replace('_', "-")),
+                caption: format!(
+                    "Largest γ_eff over the {} probes for {name} as {}: {}. The rest of the loop is as the scenario has it; a bisection, assuming a more demanding value never passes where a milder one fails.",
+                    m.probes.len(),
+                    a.meaning,
+                    a.describe()
+                ),
+                figure: Figure::Line(p),
+            });
+        }
+    }
+    out
+}
+
+/// A paragraph per design with margins.
+pub fn margin_notes(r: &Report) -> Vec<Block> {
+    r.designs
+        .iter()
+        .filter_map(|d| {
+            let m = d.margins.as_ref()?;
+            let axes: Vec<String> = m.axes.iter().map(|a| a.describe()).collect();
+            Some(Block::Paragraph(format!(
+                "{}: margins of the deployed loop on {} probes (the scenario's w, the search's best per level, the worst Monte-Carlo samples): {}.",
+                design_name(d),
+                m.probes.len(),
+                axes.join("; ")
+            )))
+        })
+        .collect()
 }
 
 fn opt(x: Option<f64>, prec: usize) -> String {

@@ -53,6 +53,11 @@ pub struct VerifyArgs {
     /// verify.sensitivity.samples).
     #[arg(long, value_name = "N")]
     pub sensitivity_samples: Option<u64>,
+    /// Compute the deployed loop's margins: the largest delay, the coarsest encoder and
+    /// the largest deviation of the motors' constants not falsified (sets
+    /// verify.margins.enabled).
+    #[arg(long)]
+    pub margins: bool,
     /// Largest disturbance energy, N²m²s (overrides verify.distribution.energy_max).
     #[arg(long, value_name = "E", allow_hyphen_values = true)]
     pub energy_max: Option<f64>,
@@ -120,6 +125,9 @@ fn apply_overrides(s: &mut Scenario, a: &VerifyArgs) {
     }
     if let Some(n) = a.sensitivity_samples {
         v.sensitivity.samples = n;
+    }
+    if a.margins {
+        v.margins.enabled = true;
     }
     if let Some(e) = a.energy_max {
         v.distribution.energy_max = e;

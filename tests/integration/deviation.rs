@@ -1,11 +1,12 @@
 //! A plant that departs from the nominal within `[verify.distribution]`'s tolerances: a
 //! corner of the tolerance box is exactly the scenario with `[plant]` set to that corner,
-//! and a run's replay scenario (a witness file) runs what `verify` ran, current noise
-//! included.
+//! a run's replay scenario (a witness file) runs what `verify` ran, current noise
+//! included, and a margin's run (another delay, another encoder) is the scenario with
+//! that value written.
 
 use rled::Scenario;
 use rled::app::{nominal, replay_scenario, run_scenario, with_systems};
-use rled_verify::{Deviation, EvalInput, RunOptions};
+use rled_verify::{Deviation, EvalInput, LoopOverride, RunOptions};
 
 /// The small scenario with motor tolerances, drawn Coulomb friction and noisy sensors.
 fn tolerant() -> Scenario {
@@ -88,4 +89,34 @@ fn a_replayed_run_is_the_run_verify_ran() {
     assert_eq!(summary.l2.ratio, e.ratio);
     assert_eq!(summary.l2.eps0_required, e.eps0_required);
     assert_eq!(summary.peak_voltage, e.peak_voltage);
+}
+
+#[test]
+fn a_margin_run_is_the_scenario_with_its_value_written() {
+    let s = tolerant();
+    let d = Deviation {
+        motors: [0.1, -0.05, 0.0, 0.02],
+        coulomb: 0.5,
+    };
+    let p = nominal(&s);
+    let over = LoopOverride {
+        delay_fraction: Some(0.4),
+        encoder_counts: Some(1024),
+    };
+    let overridden = with_systems(&s, |sys| {
+        Ok(sys[0].evaluate(&EvalInput {
+            deviation: d,
+            overrides: over,
+            ..p.input(s.simulation.ts, s.simulation.substeps)
+        }))
+    })
+    .unwrap();
+    let mut written = s.clone();
+    written.simulation.measurement.delay = 0.4 * s.simulation.ts;
+    written.simulation.measurement.encoder_counts = Some(vec![1024, 1024]);
+    written.validate().unwrap();
+    let direct = eval(&written, d);
+    assert_eq!(overridden, direct);
+    // And the override changes the run (else the equality says nothing).
+    assert_ne!(overridden, eval(&s, d));
 }

@@ -628,6 +628,21 @@ fn deployed_loop_inputs_are_refused() {
             "[plant.motors]\nresistance = [0.0, 8.9]\n",
             &["plant.motors.resistance[0] = 0"],
         ),
+        (
+            "margin-deviation",
+            "[verify.margins]\nenabled = true\ndeviation_max = 1.0\n",
+            &["verify.margins.deviation_max = 1", "(0, 1)"],
+        ),
+        (
+            "margin-counts",
+            "[verify.margins]\nencoder_counts_min = 1000\n",
+            &["verify.margins.encoder_counts_min = 1000", "power of two"],
+        ),
+        (
+            "margin-order",
+            "[verify.margins]\nencoder_counts_min = 4096\nencoder_counts_max = 1024\n",
+            &["verify.margins.encoder_counts_max = 1024", "> encoder_counts_min"],
+        ),
     ];
     for (name, toml, needles) in cases {
         // `simulate` reads no `[verify]` settings.

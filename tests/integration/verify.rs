@@ -249,3 +249,110 @@ fn a_witness_shorter_than_a_reference_period_replays() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(d.join("page").join("index.html").exists());
 }
+
+/// `--margins` on a deployed loop: three margins per design, each a bracket of neighbouring
+/// grid values that the runs it lists support, the same bytes at 1 and 2 threads, a line in
+/// the summary, and a figure per margin in `rled report`.
+#[test]
+fn margins_bracket_their_grid_and_are_drawn() {
+    let d = tmpdir("margins");
+    // Gains `rled tune --controllers rbl --gammas 1.0` returned for the built-in scenario
+    // (rounded): a design that passes the small scenario's ideal loop, so that its margins
+    // end inside their ranges rather than at an end.
+    let cfg = small(
+        &d,
+        "[gains]\nalpha1 = 5.09\nalpha2 = 1000.0\nalpha3 = 1000.0\neps1 = 0.0072\neps2 = 0.00077\n\
+         beta1 = 0.048\nbeta2 = 2.28\nzeta = [0.0, 5.49, 0.549]\nxi = [0.0, 18.4, 184.0, 276.0, 460.0]\n\
+         [simulation.measurement]\nencoder_counts = [4096, 4096]\n\
+         [verify.margins]\nbisection_steps = 3\nencoder_counts_min = 256\nencoder_counts_max = 65536\n",
+    );
+    let run = |out: &Path, threads: &str| {
+        rled_env(
+            &[
+                "verify",
+                "--config",
+                s(&cfg),
+                "--gammas",
+                "1.0",
+                "--margins",
+                "--out",
+                s(out),
+            ],
+            Some(threads),
+        )
+    };
+    let (a, b) = (d.join("m1.json"), d.join("m2.json"));
+    let o = run(&a, "1");
+    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("margins on"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    run(&b, "2");
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&a).unwrap()).unwrap();
+    let m = &r["designs"][0]["margins"];
+    let axes = m["axes"].as_array().unwrap();
+    let names: Vec<&str> = axes
+        .iter()
+        .map(|a| a["quantity"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["delay", "encoder_counts", "motor_deviation"]);
+    assert_eq!(r["scenario"]["verify"]["margins"]["enabled"], true);
+    for a in axes {
+        let tested = a["tested"].as_array().unwrap();
+        let verdict_at = |v: &serde_json::Value| {
+            tested
+                .iter()
+                .find(|t| &t["value"] == v)
+                .map(|t| t["falsified"].as_bool().unwrap())
+        };
+        let (tol, fal) = (&a["tolerated"], &a["falsified_at"]);
+        if !tol.is_null() {
+            assert_eq!(verdict_at(tol), Some(false), "{a}");
+        }
+        if !fal.is_null() {
+            assert_eq!(verdict_at(fal), Some(true), "{a}");
+        }
+        if let (Some(t), Some(f)) = (tol.as_f64(), fal.as_f64()) {
+            // Neighbours on the grid: one step apart (the encoder's grid halves).
+            let step = a["resolution"].as_f64().unwrap();
+            let gap = if a["quantity"] == "encoder_counts" {
+                (t - f, t / 2.0)
+            } else {
+                (f - t, step)
+            };
+            assert!((gap.0 - gap.1).abs() <= 1e-12 * gap.1.abs().max(1.0), "{a}");
+        }
+        let range = a["range"].as_array().unwrap();
+        assert_eq!(range.len(), 2);
+    }
+    // The checks above are not vacuous: some margin ends inside its range.
+    assert!(
+        axes.iter()
+            .any(|a| !a["tolerated"].is_null() && !a["falsified_at"].is_null()),
+        "{m}"
+    );
+    let delay = &axes[0];
+    assert_eq!(delay["range"][1].as_f64(), Some(1e-3));
+    assert_eq!(axes[1]["range"][0].as_f64(), Some(65536.0));
+    assert_eq!(axes[2]["range"][1].as_f64(), Some(0.5));
+
+    let out = d.join("page");
+    let o = rled(&["report", s(&a), "--out", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("Margins of the deployed loop"));
+    for q in ["delay", "encoder-counts", "motor-deviation"] {
+        let found = std::fs::read_dir(out.join("figures"))
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .any(|e| {
+                let n = e.file_name().to_string_lossy().to_string();
+                n.starts_with(&format!("margin-{q}-")) && n.ends_with(".svg")
+            });
+        assert!(found, "no margin figure for {q}");
+    }
+}

@@ -10,6 +10,7 @@ pub mod instances;
 pub mod l2;
 pub mod lanes;
 pub mod lti;
+pub mod margins;
 pub mod mc;
 pub mod refine;
 pub mod report;
@@ -29,7 +30,9 @@ pub use lti::{Lti, LtiRun, hinf_norm, window_optimum};
 pub use mc::{Progress, RowsKept, Silent, VerifySettings, run_samples, run_samples_with};
 pub use report::{Probe, Report, SCHEMA_VERSION, Status};
 pub use rled_synth::lanes::Level;
-pub use settings::{DivergenceSettings, MeasurementSettings, SimSettings, VelocityMeasurement};
+pub use settings::{
+    DivergenceSettings, LoopOverride, MeasurementSettings, SimSettings, VelocityMeasurement,
+};
 pub use sim::{
     Dissipation, L2Figures, Outcome, Plant, PlantState, RunOptions, RunSummary, SteadyState, Trace,
     open_loop,

@@ -13,6 +13,7 @@
 use crate::families::{Distribution, Family, draw};
 use crate::lanes::Exec;
 use crate::report::*;
+use crate::settings::LoopOverride;
 use crate::stats::samples_for_rate;
 use crate::system::{Eval, EvalInput, TestSystem};
 use rayon::prelude::*;
@@ -130,6 +131,80 @@ impl Default for SensitivitySettings {
     }
 }
 
+/// `[verify.margins]`: how far the deployed loop may move (computation delay, encoder
+/// resolution, the motors' constants) before the falsifier's probes find a violation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MarginSettings {
+    /// Compute the margins of every design with a `γ` (`rled verify --margins`).
+    pub enabled: bool,
+    /// Bisection steps on the motors' deviation in `[0, deviation_max]` (its resolution
+    /// is `deviation_max / 2^steps`); the delay and the encoder bisect to their own grid.
+    pub bisection_steps: usize,
+    /// Largest relative deviation of R, L, K_e and K_N tested (every corner of `±s`).
+    pub deviation_max: f64,
+    /// The coarsest encoder tested, counts per revolution (a power of two).
+    pub encoder_counts_min: i64,
+    /// The finest, counts per revolution (a power of two).
+    pub encoder_counts_max: i64,
+}
+
+impl Default for MarginSettings {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            bisection_steps: 5,
+            deviation_max: 0.5,
+            encoder_counts_min: 64,
+            encoder_counts_max: 1 << 20,
+        }
+    }
+}
+
+impl MarginSettings {
+    fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    fn validate(&self) -> Result<(), SynthError> {
+        let f = "verify.margins";
+        if !(self.deviation_max > 0.0 && self.deviation_max < 1.0) {
+            return Err(SynthError::new(
+                format!("{f}.deviation_max"),
+                self.deviation_max,
+                "must lie in (0, 1) (a relative deviation of the motors' constants)",
+            ));
+        }
+        if self.bisection_steps > 20 {
+            return Err(SynthError::new(
+                format!("{f}.bisection_steps"),
+                self.bisection_steps,
+                "must be <= 20",
+            ));
+        }
+        for (key, c) in [
+            ("encoder_counts_min", self.encoder_counts_min),
+            ("encoder_counts_max", self.encoder_counts_max),
+        ] {
+            if !(4..=1 << 40).contains(&c) || c & (c - 1) != 0 {
+                return Err(SynthError::new(
+                    format!("{f}.{key}"),
+                    c,
+                    "must be a power of two in [4, 2^40] (counts per revolution)",
+                ));
+            }
+        }
+        if self.encoder_counts_max <= self.encoder_counts_min {
+            return Err(SynthError::new(
+                format!("{f}.encoder_counts_max"),
+                self.encoder_counts_max,
+                format!("must be > encoder_counts_min = {}", self.encoder_counts_min),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// `[verify]` settings of a scenario file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -162,6 +237,9 @@ pub struct VerifySettings {
     pub search: SearchSettings,
     /// The sampling-rate sensitivity.
     pub sensitivity: SensitivitySettings,
+    /// The deployed loop's margins (off by default).
+    #[serde(skip_serializing_if = "MarginSettings::is_default")]
+    pub margins: MarginSettings,
 }
 
 impl Default for VerifySettings {
@@ -180,6 +258,7 @@ impl Default for VerifySettings {
             distribution: Distribution::default(),
             search: SearchSettings::default(),
             sensitivity: SensitivitySettings::default(),
+            margins: MarginSettings::default(),
         }
     }
 }
@@ -305,7 +384,7 @@ impl VerifySettings {
                 format!("must be > ts_min = {}", t.ts_min),
             ));
         }
-        Ok(())
+        self.margins.validate()
     }
 
     /// N: `samples`, or the k = 0 sample size for `violation_rate`.
@@ -409,6 +488,7 @@ pub fn run_samples_with(
                             substeps,
                             horizon,
                             dissipation: vs.dissipation,
+                            overrides: Default::default(),
                         })
                         .collect();
                     let evals = sys.evaluate_batch(&inputs, exec);
@@ -446,8 +526,26 @@ pub fn validate_candidates(
     substeps: usize,
     exec: &Exec,
 ) -> Vec<Candidate> {
+    validate_candidates_with(sys, probes, ts, substeps, LoopOverride::default(), exec)
+}
+
+/// [`validate_candidates`] of the loop changed by `overrides` (both runs of each probe).
+pub fn validate_candidates_with(
+    sys: &dyn TestSystem,
+    probes: &[Probe],
+    ts: f64,
+    substeps: usize,
+    overrides: LoopOverride,
+    exec: &Exec,
+) -> Vec<Candidate> {
     let batch = |sub: usize, ps: &[&Probe]| -> Vec<Eval> {
-        let inputs: Vec<EvalInput<'_>> = ps.iter().map(|p| p.input(ts, sub)).collect();
+        let inputs: Vec<EvalInput<'_>> = ps
+            .iter()
+            .map(|p| EvalInput {
+                overrides,
+                ..p.input(ts, sub)
+            })
+            .collect();
         inputs
             .par_chunks(exec.lanes.max(1))
             .map(|c| sys.evaluate_batch(c, exec))

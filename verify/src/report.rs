@@ -60,6 +60,9 @@ pub struct DesignReport {
     pub gain_lower_bound: Option<GainBound>,
     /// Sampling-rate sensitivity.
     pub sensitivity: Option<SensitivityReport>,
+    /// The deployed loop's margins (`verify.margins`).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub margins: Option<MarginsReport>,
     /// The verdict.
     pub verdict: Option<Verdict>,
 }
@@ -348,6 +351,88 @@ pub struct SensitivityReport {
     pub smallest_falsified_ts: Option<f64>,
 }
 
+/// One value a margin tested.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MarginRow {
+    /// The value (the axis's unit).
+    pub value: f64,
+    /// A probe violates and survives the twice-the-substeps check.
+    pub falsified: bool,
+    /// Largest `gamma_eff` over the probes.
+    pub gamma_eff_max: f64,
+    /// Largest `eps0_required − ε0` over the probes (`None`: a probe diverged).
+    pub margin_max: Option<f64>,
+}
+
+/// How far one quantity of the deployed loop may move, everything else as the scenario
+/// has it, before the probes find a violation (bisection on a grid, assuming that a more
+/// demanding value never passes where a milder one fails).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MarginAxis {
+    /// `delay`, `encoder_counts` or `motor_deviation`.
+    pub quantity: String,
+    /// `s`, `counts/rev` or `relative`.
+    pub unit: String,
+    /// What is tested at each value, in words.
+    pub meaning: String,
+    /// The mildest and the most demanding value of the grid.
+    pub range: [f64; 2],
+    /// The grid's step near the answer (the margin's resolution), in the axis's unit.
+    pub resolution: f64,
+    /// The most demanding value not falsified (`None`: falsified at the mildest).
+    pub tolerated: Option<f64>,
+    /// The mildest value falsified (`None`: not falsified at the most demanding).
+    pub falsified_at: Option<f64>,
+    /// Every value tested, in the order tested.
+    pub tested: Vec<MarginRow>,
+}
+
+impl MarginAxis {
+    /// The margin in words: "delay ≤ 0.6 ms (falsified at 0.7 ms)".
+    pub fn describe(&self) -> String {
+        // Four decimals at most, trailing zeros dropped: "0.6 ms", "0 ms", "±18.75 %".
+        let short = |x: f64| {
+            let t = format!("{x:.4}");
+            let t = t.trim_end_matches('0').trim_end_matches('.');
+            if t == "-0" {
+                "0".to_string()
+            } else {
+                t.to_string()
+            }
+        };
+        let show = |v: f64| match self.quantity.as_str() {
+            "delay" => format!("{} ms", short(v * 1e3)),
+            "encoder_counts" => format!("{v:.0} counts/rev"),
+            "motor_deviation" => format!("±{} %", short(v * 100.0)),
+            _ => format!("{} {}", short(v), self.unit),
+        };
+        let (name, bound) = match self.quantity.as_str() {
+            "delay" => ("delay", "≤"),
+            "encoder_counts" => ("encoders", "≥"),
+            "motor_deviation" => ("motor constants", "within"),
+            q => (q, "≤"),
+        };
+        match (self.tolerated, self.falsified_at) {
+            (Some(t), Some(f)) => format!("{name} {bound} {} (falsified at {})", show(t), show(f)),
+            (Some(t), None) => format!("{name} {bound} {} (the whole range)", show(t)),
+            (None, Some(f)) => format!("{name}: falsified even at {}", show(f)),
+            (None, None) => format!("{name}: not tested"),
+        }
+    }
+}
+
+/// The deployed loop's margins of one design (`verify.margins`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MarginsReport {
+    /// The probe set (sources), as the sensitivity's.
+    pub probes: Vec<String>,
+    /// Computation delay, encoder resolution, motors' constants.
+    pub axes: Vec<MarginAxis>,
+}
+
 /// Verdict status. Sampled evidence never says "verified".
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -409,6 +494,7 @@ impl Candidate {
             substeps: self.substeps,
             horizon: self.horizon,
             dissipation: false,
+            overrides: Default::default(),
         }
     }
 }
@@ -424,6 +510,7 @@ impl Probe {
             substeps,
             horizon: self.horizon,
             dissipation: false,
+            overrides: Default::default(),
         }
     }
 }

@@ -134,6 +134,30 @@ impl MeasurementSettings {
     }
 }
 
+/// What one run changes in the deployed loop against the scenario: the runs of
+/// `verify.margins`, which ask how much delay and how coarse an encoder a design tolerates.
+/// The default changes nothing.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LoopOverride {
+    /// The computation delay as a fraction of the run's `ts` (replaces
+    /// `simulation.measurement.delay`); rounded to whole RK4 steps.
+    pub delay_fraction: Option<f64>,
+    /// Encoder counts per revolution on every joint (replaces `encoder_counts`; 0: exact).
+    pub encoder_counts: Option<i64>,
+}
+
+impl LoopOverride {
+    /// `s` (already at the run's `ts`) with the override applied, for an arm of `n` joints.
+    pub fn apply(&self, s: &mut SimSettings, n: usize) {
+        if let Some(f) = self.delay_fraction {
+            s.measurement.delay = f * s.ts;
+        }
+        if let Some(c) = self.encoder_counts {
+            s.measurement.encoder_counts = Some(vec![c; n]);
+        }
+    }
+}
+
 /// When a run counts as diverged (`[simulation.divergence]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -8,7 +8,7 @@ use crate::disturbance::{Disturbance, DisturbanceSpec};
 use crate::families::Deviation;
 use crate::l2::{L2Maxima, norm_of, rk4_combine};
 use crate::lanes::Exec;
-use crate::settings::SimSettings;
+use crate::settings::{LoopOverride, SimSettings};
 use crate::sim::{Dissipation, Outcome, Plant, RunOptions, RunSummary, simulate};
 use rled_synth::{Arm, ControllerKind, Coulomb, Params, Sinusoid, Vector, VoltageLaw};
 use serde::{Deserialize, Serialize};
@@ -70,6 +70,8 @@ pub struct EvalInput<'a> {
     pub horizon: f64,
     /// Evaluate the dissipation check.
     pub dissipation: bool,
+    /// What the run changes in the deployed loop (a margin's runs; the default nothing).
+    pub overrides: LoopOverride,
 }
 
 /// A design under test: one controller with one `γ` (or none) in closed loop.
@@ -110,6 +112,13 @@ pub trait TestSystem: Sync + std::fmt::Debug {
     fn evaluate_batch(&self, inputs: &[EvalInput<'_>], exec: &Exec) -> Vec<Eval> {
         let _ = exec;
         inputs.iter().map(|i| self.evaluate(i)).collect()
+    }
+
+    /// Whether the system reads [`EvalInput::overrides`] and [`Deviation::motors`] (a
+    /// deployed loop with delay, encoders and motors: the arm). The margins are computed
+    /// only for such systems.
+    fn deployable(&self) -> bool {
+        false
     }
 }
 
@@ -227,6 +236,7 @@ where
         s.substeps = substeps;
         s.horizon = horizon;
         s.steady_from = None;
+        input.overrides.apply(&mut s, N);
         let (r, _) = simulate(
             &plant,
             &self.law,
@@ -245,8 +255,8 @@ where
         let mut i = 0;
         while i < inputs.len() {
             let same = |a: &EvalInput<'_>, b: &EvalInput<'_>| {
-                (a.ts, a.substeps, a.horizon, a.dissipation)
-                    == (b.ts, b.substeps, b.horizon, b.dissipation)
+                (a.ts, a.substeps, a.horizon, a.dissipation, a.overrides)
+                    == (b.ts, b.substeps, b.horizon, b.dissipation, b.overrides)
             };
             let mut j = i + 1;
             while j < inputs.len() && same(&inputs[i], &inputs[j]) {
@@ -279,6 +289,7 @@ where
             s.substeps = g0.substeps;
             s.horizon = g0.horizon;
             s.steady_from = None;
+            g0.overrides.apply(&mut s, N);
             let runs = crate::lanes::simulate_batch(
                 exec,
                 &plants,
@@ -298,6 +309,10 @@ where
             i = j;
         }
         out
+    }
+
+    fn deployable(&self) -> bool {
+        true
     }
 }
 

@@ -449,7 +449,7 @@ impl Problem<'_> {
 
 /// The `[verify]` settings of an attack: `samples` Monte-Carlo samples (no violation-rate
 /// sizing), the worst-case search as configured, no dissipation check and no
-/// sampling-rate sensitivity.
+/// sampling-rate sensitivity or margins.
 pub fn attack_settings(verify: &VerifySettings, samples: u64) -> VerifySettings {
     let mut vs = verify.clone();
     vs.samples = samples;
@@ -459,6 +459,7 @@ pub fn attack_settings(verify: &VerifySettings, samples: u64) -> VerifySettings 
     vs.sensitivity.samples = 0;
     vs.sensitivity.bisection_steps = 0;
     vs.sensitivity.probes = 0;
+    vs.margins.enabled = false;
     vs
 }
 

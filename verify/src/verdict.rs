@@ -296,18 +296,21 @@ fn finish_design(
         payload: best.1.payload,
     };
 
-    let sensitivity = gamma.map(|_| {
-        let mut probes = vec![nominal.clone()];
-        if let Some(s) = &search {
-            probes.extend(
-                s.levels
-                    .iter()
-                    .map(|l| l.best_probe(vs.distribution.run_horizon())),
-            );
-        }
-        probes.extend(worst_probes.iter().take(vs.sensitivity.probes).cloned());
-        crate::worst::sensitivity_in(sys, vs, &probes, exec)
-    });
+    // The probe set of the sensitivity and the margins: the scenario's `w`, the search's
+    // best per level, the worst Monte-Carlo samples.
+    let mut probes = vec![nominal.clone()];
+    if let Some(s) = &search {
+        probes.extend(
+            s.levels
+                .iter()
+                .map(|l| l.best_probe(vs.distribution.run_horizon())),
+        );
+    }
+    probes.extend(worst_probes.iter().take(vs.sensitivity.probes).cloned());
+    let sensitivity = gamma.map(|_| crate::worst::sensitivity_in(sys, vs, &probes, exec));
+    let margins = gamma
+        .filter(|_| vs.margins.enabled && sys.deployable())
+        .map(|_| crate::margins::margins_in(sys, &vs.margins, &probes, exec));
 
     let verdict = match gamma {
         None => Verdict {
@@ -354,6 +357,7 @@ fn finish_design(
         candidates,
         gain_lower_bound: Some(lower_bound),
         sensitivity,
+        margins,
         verdict: Some(verdict),
     }
 }

@@ -37,6 +37,7 @@ pub(crate) fn evaluate_all(
                     substeps,
                     horizon,
                     dissipation: false,
+                    overrides: Default::default(),
                 })
                 .collect();
             sys.evaluate_batch(&inputs, exec)
@@ -526,6 +527,7 @@ fn level(
             substeps: sub,
             horizon: run_h,
             dissipation: false,
+            overrides: Default::default(),
         });
         (obj(&e), e)
     };

@@ -9,6 +9,7 @@ mod closed_loop;
 mod energy;
 mod lanes;
 mod linear;
+mod margins;
 mod measurement;
 mod search;
 mod tune;
