@@ -571,6 +571,28 @@ pub fn verification(
             steps * probes,
         )?;
         at(b, t.ts_min, "verify.sensitivity.ts_min", steps * probes)?;
+        // Margins: per axis both ends and a bisection to its grid, each probe once (a
+        // violation again with twice the substeps, counted as if all violated); the
+        // motors' deviation at its 16 corners.
+        let m = &v.margins;
+        if m.enabled {
+            let log2 = |n: f64| n.max(1.0).log2().ceil();
+            let delay = 2.0 + log2(sim.substeps as f64);
+            let encoder = 2.0
+                + log2(
+                    (m.encoder_counts_max.trailing_zeros() - m.encoder_counts_min.trailing_zeros())
+                        as f64,
+                );
+            let deviation = 1.0 + 16.0 * (1.0 + m.bisection_steps as f64);
+            let per_probe = delay + encoder + deviation;
+            b.count(
+                "verify.margins.bisection_steps",
+                "margin runs per design",
+                per_probe * probes,
+            )?;
+            b.runs(&run, gamma_designs * per_probe * probes, joints, chain)?;
+            b.runs(&fine, gamma_designs * per_probe * probes, joints, chain)?;
+        }
     }
     Ok(())
 }

@@ -2,6 +2,7 @@
 //! `main.rs` only parses arguments, prints and exits.
 
 pub mod app;
+pub mod bench;
 pub mod budget;
 pub mod cli;
 pub mod commands;

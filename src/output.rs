@@ -167,6 +167,15 @@ pub fn check_outputs(
 /// the directories created here are removed, and the error names the target, never the
 /// temporary name.
 pub fn write_set(files: &[(PathBuf, Vec<u8>)]) -> crate::Result<()> {
+    // Two contents for one path would leave whichever staged last: a bug of the caller.
+    let mut paths: Vec<&PathBuf> = files.iter().map(|(p, _)| p).collect();
+    paths.sort();
+    if let Some(w) = paths.windows(2).find(|w| w[0] == w[1]) {
+        return Err(crate::Error::Internal(format!(
+            "two files of one output are named {}",
+            w[0].display()
+        )));
+    }
     let pid = std::process::id();
     let mut created: Vec<PathBuf> = Vec::new();
     let mut staged: Vec<(PathBuf, &Path)> = Vec::with_capacity(files.len());

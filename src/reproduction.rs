@@ -230,6 +230,7 @@ pub fn verify_budget(s: &mut Scenario, quick: bool) {
         v.sensitivity.bisection_steps = 1;
         v.sensitivity.probes = 1;
         v.sensitivity.samples = 0;
+        v.margins.bisection_steps = 2;
     } else {
         v.samples = 200;
         v.search.energy_levels = vec![1.0, 0.1];
@@ -382,6 +383,9 @@ struct Summary<'a> {
     bounds: &'static str,
     verify: &'static str,
     stage_seconds: Vec<(String, f64)>,
+    /// The bench section (absent: none ran).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    bench: Option<&'a crate::bench::BenchRecord>,
     files: &'a [String],
 }
 
@@ -397,6 +401,8 @@ pub struct ReproducePlan {
     pub source: Option<String>,
     /// How the verify budget was scaled for the arm, if it was.
     pub scaled: Option<Scaled>,
+    /// The bench section's designs and where its profile comes from (`None`: no section).
+    pub bench: Option<(String, Vec<crate::bench::BenchDesign>)>,
 }
 
 impl ReproducePlan {
@@ -406,12 +412,39 @@ impl ReproducePlan {
         s.validate()?;
         crate::app::validate(&s)?;
         let scaled = scale_verify(&mut s, quick)?;
-        Ok(Self {
+        let mut plan = Self {
             scenario: s,
             quick,
             source,
             scaled,
-        })
+            bench: None,
+        };
+        if plan.source.is_none() {
+            plan.set_bench(
+                "examples/bench.toml (built in)".into(),
+                crate::bench::profile()?,
+                &[],
+            )?;
+        }
+        Ok(plan)
+    }
+
+    /// The bench section: the paper's gains and the `tuned` scenarios (file name, scenario)
+    /// on `profile`, verified with the mode's verify budget.
+    pub fn set_bench(
+        &mut self,
+        source: String,
+        mut profile: Scenario,
+        tuned: &[(String, Scenario)],
+    ) -> crate::Result<()> {
+        verify_budget(&mut profile, self.quick);
+        self.bench = Some((source, crate::bench::designs(&profile, tuned)?));
+        Ok(())
+    }
+
+    /// No bench section.
+    pub fn without_bench(&mut self) {
+        self.bench = None;
     }
 
     fn sweep(&self) -> &'static [f64] {
@@ -433,7 +466,20 @@ impl ReproducePlan {
                 traced: false,
             });
         }
-        crate::budget::reproduction(budget, &self.scenario, &batches)
+        crate::budget::reproduction(budget, &self.scenario, &batches)?;
+        for d in self.bench.iter().flat_map(|(_, d)| d) {
+            let s = &d.scenario;
+            crate::budget::reproduction(
+                budget,
+                s,
+                &[crate::budget::Batch {
+                    ts: s.simulation.ts,
+                    count: 2,
+                    traced: true,
+                }],
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -549,7 +595,16 @@ pub fn run(plan: &ReproducePlan, progress: &dyn Progress) -> crate::Result<Repro
     )?;
     lap(&mut stages, "verify");
 
-    // 5. Claims, figures, page.
+    // 5. The bench section.
+    let bench = match &plan.bench {
+        Some((source, designs)) => Some(crate::bench::run(source, designs, progress)?),
+        None => None,
+    };
+    if bench.is_some() {
+        lap(&mut stages, "bench");
+    }
+
+    // 6. Claims, figures, page.
     let claim_sets: Vec<Vec<Claim>> = sections.iter().map(claims).collect();
     let names: Vec<&str> = param_names.iter().map(String::as_str).collect();
     let mut figs = Vec::new();
@@ -588,6 +643,17 @@ pub fn run(plan: &ReproducePlan, progress: &dyn Progress) -> crate::Result<Repro
     traces.extend(witness_traces);
     let mut all_figs: Vec<Rendered> = rendered;
     all_figs.extend(verify_figs);
+    let mut bench_files = Vec::new();
+    let mut bench_blocks = Vec::new();
+    let mut bench_record = None;
+    let mut bench_text = String::new();
+    if let Some(b) = bench {
+        all_figs.extend(b.figures);
+        bench_files = b.files;
+        bench_blocks = b.blocks;
+        bench_record = Some(b.record);
+        bench_text = b.text;
+    }
 
     let mut listed: Vec<String> = vec![
         "index.html".into(),
@@ -597,6 +663,7 @@ pub fn run(plan: &ReproducePlan, progress: &dyn Progress) -> crate::Result<Repro
         "claims.md".into(),
     ];
     listed.extend(traces.iter().map(|(n, _)| format!("traces/{n}")));
+    listed.extend(bench_files.iter().map(|(n, _)| n.clone()));
     for f in &all_figs {
         listed.push(format!("figures/{}.png", f.stem));
         listed.push(format!("figures/{}.svg", f.stem));
@@ -642,6 +709,7 @@ pub fn run(plan: &ReproducePlan, progress: &dyn Progress) -> crate::Result<Repro
         bounds: "bounds.json",
         verify: "verify.json",
         stage_seconds: stage_seconds.clone(),
+        bench: bench_record.as_ref(),
         files: &listed,
     };
     let md = claims_markdown(&PERIODS, &claim_sets);
@@ -652,6 +720,7 @@ pub fn run(plan: &ReproducePlan, progress: &dyn Progress) -> crate::Result<Repro
         &claim_sets,
         &all_figs,
         verify_blocks,
+        bench_blocks,
         &listed,
         plan.quick,
         plan.source.as_deref(),
@@ -664,6 +733,7 @@ pub fn run(plan: &ReproducePlan, progress: &dyn Progress) -> crate::Result<Repro
         .map(|(n, b)| (format!("figures/{n}"), b))
         .collect();
     files.extend(traces.into_iter().map(|(n, b)| (format!("traces/{n}"), b)));
+    files.extend(bench_files);
     for (n, b) in [
         ("bounds.json", json_bytes(&bounds)?),
         ("verify.json", json_bytes(&verify_report)?),
@@ -688,6 +758,7 @@ pub fn run(plan: &ReproducePlan, progress: &dyn Progress) -> crate::Result<Repro
         );
     }
     text += &crate::verify_output::human(&verify_report);
+    text += &bench_text;
     Ok(Reproduction {
         files,
         claims: claim_sets,
@@ -714,6 +785,7 @@ fn page(
     claim_sets: &[Vec<Claim>],
     figs: &[Rendered],
     verify_blocks: Vec<Block>,
+    bench_blocks: Vec<Block>,
     listed: &[String],
     quick: bool,
     config: Option<&str>,
@@ -778,6 +850,7 @@ fn page(
         b.push(Block::Paragraph(sc.sentence()));
     }
     b.extend(verify_blocks);
+    b.extend(bench_blocks);
     b.push(Block::Heading("Files".into()));
     b.push(links(listed));
     b.push(scenario_block(s)?);

@@ -27,6 +27,17 @@ pub struct ReproduceArgs {
     /// tests and a first look; the closed-loop runs of §5 are the same.
     #[arg(long)]
     pub quick: bool,
+    /// The bench profile of the bench section (a scenario file: the loop as deployed);
+    /// default: examples/bench.toml (built in) for the built-in scenario, none with --config.
+    #[arg(long, value_name = "FILE", conflicts_with = "no_bench")]
+    pub bench: Option<PathBuf>,
+    /// Tuned designs for the bench section: the `tuned*.toml` files `rled tune --out DIR`
+    /// wrote, run and verified on the bench profile beside the paper's gains.
+    #[arg(long, value_name = "DIR", conflicts_with = "no_bench")]
+    pub tuned: Option<PathBuf>,
+    /// No bench section.
+    #[arg(long)]
+    pub no_bench: bool,
     /// Worker threads (default: all cores, or RAYON_NUM_THREADS); the result does not
     /// depend on it.
     #[arg(long, value_name = "N", value_parser = super::parse_threads, allow_hyphen_values = true)]
@@ -48,7 +59,23 @@ fn run_on_pool(args: &ReproduceArgs, mut budget: crate::budget::Budget) -> crate
     crate::output::check_dir("--out", &args.out)?;
     let s = super::load_scenario(args.config.as_deref())?;
     let source = args.config.as_ref().map(|p| p.display().to_string());
-    let plan = ReproducePlan::new(s, args.quick, source)?;
+    let mut plan = ReproducePlan::new(s, args.quick, source)?;
+    if args.no_bench {
+        plan.without_bench();
+    } else if args.bench.is_some() || args.tuned.is_some() {
+        let (label, profile) = match &args.bench {
+            Some(p) => (p.display().to_string(), super::load_scenario(Some(p))?),
+            None => (
+                "examples/bench.toml (built in)".to_string(),
+                crate::bench::profile()?,
+            ),
+        };
+        let tuned = match &args.tuned {
+            Some(dir) => crate::bench::tuned_in(dir)?,
+            None => Vec::new(),
+        };
+        plan.set_bench(label, profile, &tuned)?;
+    }
     // The whole reproduction's estimate, checked against the limits before any work.
     plan.estimate(&mut budget)?;
     budget.finish("reproduce")?;

@@ -641,7 +641,10 @@ fn deployed_loop_inputs_are_refused() {
         (
             "margin-order",
             "[verify.margins]\nencoder_counts_min = 4096\nencoder_counts_max = 1024\n",
-            &["verify.margins.encoder_counts_max = 1024", "> encoder_counts_min"],
+            &[
+                "verify.margins.encoder_counts_max = 1024",
+                "> encoder_counts_min",
+            ],
         ),
     ];
     for (name, toml, needles) in cases {

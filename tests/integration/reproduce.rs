@@ -731,3 +731,124 @@ samples = 0
     }
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// `rled simulate --json` of `args`.
+fn simulated(args: &[&str]) -> serde_json::Value {
+    let mut a = vec!["simulate", "--json"];
+    a.extend(args);
+    let o = rled(&a);
+    assert!(o.status.success(), "{a:?}: {}", stderr(&o));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// The bench section's runs are what `rled simulate` runs: the paper's gains on the built-in
+/// bench profile (`--config examples/bench.toml`) and on the ideal loop (the built-in
+/// scenario), the same L2 figures and peak voltages; its verify reports ran on the bench
+/// with margins.
+#[test]
+fn the_bench_section_runs_what_simulate_runs() {
+    let (dir, stdout) = quick();
+    assert!(stdout.contains("on the bench"), "{stdout}");
+    let report = json(&dir.join("report.json"));
+    let designs = report["bench"]["designs"].as_array().unwrap();
+    assert_eq!(designs.len(), 6, "RBL and RAL at the paper's three γ");
+    let bench = common::repo("examples/bench.toml");
+    for d in designs {
+        let id = d["id"].as_str().unwrap();
+        let (c, g) = id.split_once('-').unwrap();
+        let on_bench = simulated(&[
+            "--config",
+            bench.to_str().unwrap(),
+            "--controller",
+            c,
+            "--gamma",
+            g,
+        ]);
+        let ideal = simulated(&["--controller", c, "--gamma", g]);
+        for (row, sim) in [(&d["bench"], &on_bench), (&d["ideal"], &ideal)] {
+            assert_eq!(
+                row["l2"]["eps0_required"], sim["l2"]["eps0_required"],
+                "{id}"
+            );
+            assert_eq!(row["l2"]["ratio"], sim["l2"]["ratio"], "{id}");
+            assert_eq!(row["peak_voltage"], sim["peak_voltage"], "{id}");
+        }
+        // The bench limits the voltage to 48 V; the ideal loop does not.
+        for v in d["bench"]["peak_voltage"].as_array().unwrap() {
+            assert!(v.as_f64().unwrap() <= 48.0, "{id}: {v}");
+        }
+        let v = json(&dir.join(d["verify"].as_str().unwrap()));
+        assert_eq!(v["scenario"]["simulation"]["measurement"]["delay"], 0.001);
+        assert_eq!(
+            v["designs"][0]["margins"]["axes"].as_array().unwrap().len(),
+            3
+        );
+        assert_eq!(d["margins"].as_array().unwrap().len(), 3);
+    }
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    assert!(html.contains("On the bench"));
+}
+
+/// `--tuned DIR` adds each tuned scenario's design to the bench section, run as its own file
+/// runs on the bench; a tuned file for another arm is refused before any work.
+#[test]
+fn tuned_designs_join_the_bench_section() {
+    let d = common::tmpdir("reproduce-tuned");
+    let tuned = d.join("tuned");
+    std::fs::create_dir_all(&tuned).unwrap();
+    // A tuned design is a scenario file: the bench profile with other gains.
+    let profile = std::fs::read_to_string(common::repo("examples/bench.toml")).unwrap();
+    let file = tuned.join("tuned-rbl-1.toml");
+    std::fs::write(
+        &file,
+        format!("{profile}\n[controller]\nkind = \"rbl\"\n[gains]\ngamma = 1.0\nalpha1 = 5.0\nalpha3 = 100.0\n"),
+    )
+    .unwrap();
+    let out = d.join("out");
+    let o = rled(&[
+        "reproduce",
+        "--quick",
+        "--tuned",
+        tuned.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report = json(&out.join("report.json"));
+    let designs = report["bench"]["designs"].as_array().unwrap();
+    assert_eq!(designs.len(), 7);
+    let last = &designs[6];
+    assert_eq!(last["id"], "tuned-rbl-1");
+    let sim = simulated(&["--config", file.to_str().unwrap()]);
+    assert_eq!(
+        last["bench"]["l2"]["eps0_required"],
+        sim["l2"]["eps0_required"]
+    );
+    assert_eq!(last["bench"]["peak_voltage"], sim["peak_voltage"]);
+
+    // Another arm's tuned file: exit 2 naming --tuned, nothing written.
+    let other = d.join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(
+        other.join("tuned.toml"),
+        "[motors]\nresistance = [6.0, 8.9]\n",
+    )
+    .unwrap();
+    let out2 = d.join("out2");
+    let o = rled(&[
+        "reproduce",
+        "--quick",
+        "--tuned",
+        other.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--tuned") && stderr(&o).lines().count() == 1,
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out2.exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
