@@ -193,13 +193,30 @@ fn verdict_line(d: &DesignReport) -> String {
         ),
         Status::Falsified => {
             let w = v.witness.as_ref();
+            // A diverged witness has no finite eps0_required to compare.
+            let diverged =
+                |o: Option<rled_verify::Outcome>| o == Some(rled_verify::Outcome::Diverged);
+            let how = if diverged(w.map(|w| w.outcome)) {
+                format!(
+                    "the run diverges ({} with twice the substeps)",
+                    if diverged(w.and_then(|w| w.fine_outcome)) {
+                        "also"
+                    } else {
+                        "not"
+                    }
+                )
+            } else {
+                format!(
+                    "eps0_required {} > ε0 = {:.4e}, {} with twice the substeps",
+                    opt(w.and_then(|w| w.eps0_required)),
+                    d.eps0,
+                    opt(w.and_then(|w| w.fine_eps0_required)),
+                )
+            };
             format!(
-                "FALSIFIED by {} (payload {:.4} kg): eps0_required {} > ε0 = {:.4e}, {} with twice the substeps; N = {}, k = {}; lower bound on the gain {:.3e}{sens}",
+                "FALSIFIED by {} (payload {:.4} kg): {how}; N = {}, k = {}; lower bound on the gain {:.3e}{sens}",
                 w.map_or("?", |w| w.source.as_str()),
                 w.map_or(0.0, |w| w.payload),
-                opt(w.and_then(|w| w.eps0_required)),
-                d.eps0,
-                opt(w.and_then(|w| w.fine_eps0_required)),
                 v.samples,
                 v.violations.unwrap_or(0),
                 v.gain_lower_bound
