@@ -230,7 +230,9 @@ pub fn verify_budget(s: &mut Scenario, quick: bool) {
         v.sensitivity.bisection_steps = 1;
         v.sensitivity.probes = 1;
         v.sensitivity.samples = 0;
-        v.margins.bisection_steps = 2;
+        if v.margins.enabled {
+            v.margins.bisection_steps = 2;
+        }
     } else {
         v.samples = 200;
         v.search.energy_levels = vec![1.0, 0.1];
@@ -437,6 +439,7 @@ impl ReproducePlan {
         mut profile: Scenario,
         tuned: &[(String, Scenario)],
     ) -> crate::Result<()> {
+        profile.verify.margins.enabled = true;
         verify_budget(&mut profile, self.quick);
         self.bench = Some((source, crate::bench::designs(&profile, tuned)?));
         Ok(())
