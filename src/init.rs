@@ -272,7 +272,7 @@ const DOCS: &[(&str, &str)] = &[
     ),
     (
         "tune",
-        "rled tune: which gains it may move (in log space, within boxes) and its budget. The spec (gamma, eps0, q1, q2, [disturbance], [verify.distribution], ts, the voltage limit) is never changed.",
+        "rled tune: which gains it may move (in log space, within boxes) and its budget. The spec (gamma, eps0, q1, q2, [disturbance], [verify.distribution], [simulation] with its measurement and actuation, [plant]) is never changed.",
     ),
     (
         "tune.free",
