@@ -95,6 +95,60 @@ fn reports_do_not_depend_on_lanes_or_dispatch() {
     }
 }
 
+/// The deployed loop (current noise, encoders, a filtered backward difference, a partial
+/// delay, the voltage limit, motor tolerances and drawn Coulomb friction) with its margins
+/// writes the same bytes at every lane width and instruction set, and at 1 and 2 threads:
+/// each sample's noise is its own, whatever batch it runs in.
+#[test]
+fn the_deployed_loop_does_not_depend_on_lanes_dispatch_or_threads() {
+    let d = tmpdir("deployed-widths");
+    let cfg = d.join("deployed.toml");
+    let deployed = "[simulation.measurement]\nencoder_counts = [4096, 8192]\n\
+        velocity = { kind = \"backward-difference\", cutoff_hz = 200.0 }\n\
+        current_resolution = [0.01, 0.01]\ncurrent_noise = [0.002, 0.001]\nnoise_seed = 7\n\
+        voltage_limit = [48.0, 48.0]\ndelay = 0.0004\n\
+        [verify]\ncontrollers = [\"rbl\", \"ral\"]\n\
+        [verify.distribution]\ncoulomb_max = [0.05, 0.02]\n\
+        [verify.distribution.motors]\nresistance = 0.2\ntorque_constant = 0.05\n\
+        [verify.margins]\nenabled = true\nbisection_steps = 2\nencoder_counts_min = 1024\nencoder_counts_max = 16384\n";
+    std::fs::write(&cfg, small_with(&[LANES, deployed])).unwrap();
+    let run = |name: &str, lanes: &str, simd: Option<&str>, threads: &str| {
+        let out = d.join(format!("{name}.json"));
+        let args = [
+            "verify",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--lanes",
+            lanes,
+            "--threads",
+            threads,
+        ];
+        let o = rled(&args, simd);
+        assert!(
+            o.status.code().is_some_and(|c| c <= 1),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        std::fs::read(&out).unwrap()
+    };
+    let one = run("lanes1", "1", None, "1");
+    let r: serde_json::Value = serde_json::from_slice(&one).unwrap();
+    assert!(r["designs"][0]["margins"]["axes"].is_array(), "margins ran");
+    for (name, lanes, simd, threads) in [
+        ("lanes4", "4", None, "2"),
+        ("lanes16", "16", None, "1"),
+        ("lanes32", "32", None, "2"),
+        ("baseline8", "8", Some("baseline"), "2"),
+    ] {
+        assert!(
+            one == run(name, lanes, simd, threads),
+            "{name} differs from --lanes 1"
+        );
+    }
+}
+
 /// One run of the built-in scenario and of the 6-joint URDF arm (whose link frames come
 /// from roll-pitch-yaw angles) writes the same bytes, the trace too, whichever versions
 /// of its functions glibc picked.
