@@ -470,17 +470,11 @@ impl ReproducePlan {
             });
         }
         crate::budget::reproduction(budget, &self.scenario, &batches)?;
+        // The bench section: a verify pass per design (its two runs of the scenario's w
+        // are a few of that pass's runs).
         for d in self.bench.iter().flat_map(|(_, d)| d) {
             let s = &d.scenario;
-            crate::budget::reproduction(
-                budget,
-                s,
-                &[crate::budget::Batch {
-                    ts: s.simulation.ts,
-                    count: 2,
-                    traced: true,
-                }],
-            )?;
+            crate::budget::verification(budget, s, Some(s.verify.sample_count()), true)?;
         }
         Ok(())
     }
