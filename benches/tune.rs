@@ -32,7 +32,7 @@ fn bench_round(c: &mut Criterion) {
         nominal: rled::app::nominal(&s),
         voltage_limit: None,
     };
-    let pool = Pool::initial(&problem, s.tune.pool_samples, 2);
+    let pool = Pool::initial(&problem, s.tune.pool_samples, 2, s.simulation.ts);
     // A generation spread around the paper's design (a fixed, deterministic set).
     let n = free.len();
     let lambda = 4 + (3.0 * (n as f64).ln()).floor() as usize;

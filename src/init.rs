@@ -203,8 +203,24 @@ const DOCS: &[(&str, &str)] = &[
         "s: w = 0 afterwards, so the response's energy still counts",
     ),
     (
+        "verify.distribution.frequency_min_hz",
+        "Hz: bottom of the oscillating families' band",
+    ),
+    (
         "verify.search",
-        "Worst-case search: CMA-ES over piecewise-constant w per joint, coarse to fine, per energy level.",
+        "Worst-case search: CMA-ES over piecewise-constant w per joint, coarse to fine, per energy level, then a frequency stage over the class's band.",
+    ),
+    (
+        "verify.search.sines",
+        "sinusoids of the frequency stage (scan, zooms, CMA-ES up to the band's top); 0: none",
+    ),
+    (
+        "verify.search.sine_scan",
+        "log-spaced single sinusoids the frequency stage scans",
+    ),
+    (
+        "verify.search.sine_evaluations",
+        "CMA-ES runs of the frequency stage per level",
     ),
     (
         "verify.search.energy_levels",
@@ -380,6 +396,10 @@ const OPTIONAL: &[(&str, &str)] = &[
     (
         "simulation.measurement",
         "# voltage_limit = [24.0, 24.0]   # V per motor, symmetric",
+    ),
+    (
+        "verify.distribution",
+        "# frequency_max_hz = 2000.0       # Hz: top of the oscillating families (default 2 / simulation.ts, past Nyquist, so aliasing about 1/ts is tested; below 1/ts the verdict holds for that band only)",
     ),
     (
         "verify.distribution",

@@ -202,8 +202,12 @@ pub fn verify_section(s: &Scenario, r: &Report) -> crate::Result<VerifySection> 
     let figures = render_all(&figs)?;
     let mut blocks = vec![
         Block::Paragraph(format!(
-            "N = {} Monte-Carlo samples per design (seed {}; {}), {}; the spec tested is ‖z‖_T ≤ γ‖w‖_T + ε0 for every prefix T. Sampled evidence never says \"verified\": \"not falsified\" is a statement about this distribution and this search.",
-            r.samples, r.seed, r.seeding, r.tool
+            "N = {} Monte-Carlo samples per design (seed {}; {}), {}; the spec tested is ‖z‖_T ≤ γ‖w‖_T + ε0 for every prefix T. The class the verdicts cover: {}. Sampled evidence never says \"verified\": \"not falsified\" is a statement about this distribution and this search.",
+            r.samples,
+            r.seed,
+            r.seeding,
+            r.tool,
+            s.verify.distribution.describe(s.simulation.ts)
         )),
         verdict_table(r, &witnesses),
     ];

@@ -184,7 +184,7 @@ fn verdict_line(d: &DesignReport) -> String {
             }
         )
     });
-    match v.status {
+    let line = match v.status {
         Status::ComparisonOnly => format!(
             "comparison only (no γ): N = {}, γ_eff max {:.3e}, lower bound on the gain {:.3e}",
             v.samples,
@@ -231,6 +231,11 @@ fn verdict_line(d: &DesignReport) -> String {
             v.search_evaluations,
             v.gain_lower_bound
         ),
+    };
+    if v.class.is_empty() {
+        line
+    } else {
+        format!("{line}; {}", v.class)
     }
 }
 

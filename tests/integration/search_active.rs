@@ -49,7 +49,13 @@ fn search_variants_on_the_arm() {
         });
         let mut starts = vec![nominal.clone()];
         for &i in order.iter().take(vs.search.starts) {
-            let d = draw(&vs.distribution, vs.seed, rows[i].index, sys.channels());
+            let d = draw(
+                &vs.distribution,
+                vs.seed,
+                rows[i].index,
+                sys.channels(),
+                sys.sampling().0,
+            );
             starts.push(Probe {
                 source: format!("monte-carlo sample {}", rows[i].index),
                 disturbance: d.disturbance,

@@ -27,17 +27,23 @@ pub enum Family {
     Chirp,
     /// 4–64 uniform segments with uniform random values.
     PiecewiseConstant,
+    /// Two sinusoids at `1/ts − f` and `1/ts + f`, `f` log-uniform up to the Nyquist
+    /// frequency `1/(2 ts)`, random amplitudes and phases: at the sample instants both
+    /// read as a sinusoid at `f`, which the controller answers while the plant feels the
+    /// fast components (docs/method.md, "The disturbance class").
+    Aliased,
 }
 
 impl Family {
     /// All families.
-    pub const ALL: [Family; 6] = [
+    pub const ALL: [Family; 7] = [
         Family::Sinusoid,
         Family::MultiSine,
         Family::Noise,
         Family::Pulses,
         Family::Chirp,
         Family::PiecewiseConstant,
+        Family::Aliased,
     ];
 }
 
@@ -63,8 +69,12 @@ pub struct Distribution {
     pub tail: f64,
     /// Lowest frequency of the oscillating families, Hz.
     pub frequency_min_hz: f64,
-    /// Highest frequency, Hz.
-    pub frequency_max_hz: f64,
+    /// Highest frequency, Hz. Unset: `2 / simulation.ts`, twice the sampling frequency, so
+    /// that the class reaches past Nyquist and aliasing about `1/ts` is exercised
+    /// ([`Distribution::band`]). A value below `1/ts` narrows the class, and the reports say
+    /// the verdict holds for that band only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frequency_max_hz: Option<f64>,
     /// Relative tolerances of the real motors' constants about `[plant.motors]` (or
     /// `[motors]`): each sample draws one deviation per constant, uniform in `±tolerance`,
     /// for every motor. All 0: the motors are as specified.
@@ -167,7 +177,7 @@ impl Default for Distribution {
             horizon: 10.0,
             tail: 2.0,
             frequency_min_hz: 0.05,
-            frequency_max_hz: 20.0,
+            frequency_max_hz: None,
             motors: MotorTolerance::default(),
             coulomb_max: None,
         }
@@ -213,13 +223,15 @@ impl Distribution {
         positive(&format!("{f}.horizon"), self.horizon)?;
         non_negative(&format!("{f}.tail"), self.tail)?;
         positive(&format!("{f}.frequency_min_hz"), self.frequency_min_hz)?;
-        positive(&format!("{f}.frequency_max_hz"), self.frequency_max_hz)?;
-        if self.frequency_max_hz < self.frequency_min_hz {
-            return Err(SynthError::new(
-                format!("{f}.frequency_max_hz"),
-                self.frequency_max_hz,
-                format!("must be >= frequency_min_hz = {}", self.frequency_min_hz),
-            ));
+        if let Some(top) = self.frequency_max_hz {
+            positive(&format!("{f}.frequency_max_hz"), top)?;
+            if top < self.frequency_min_hz {
+                return Err(SynthError::new(
+                    format!("{f}.frequency_max_hz"),
+                    top,
+                    format!("must be >= frequency_min_hz = {}", self.frequency_min_hz),
+                ));
+            }
         }
         let t = &self.motors;
         for (key, x) in [
@@ -285,6 +297,53 @@ impl Distribution {
     pub fn run_horizon(&self) -> f64 {
         self.horizon + self.tail
     }
+
+    /// The band `(lowest, highest)` of the oscillating families, Hz, for a loop sampled
+    /// every `ts` s: `frequency_max_hz`, or `2 / ts` where it is unset.
+    pub fn band(&self, ts: f64) -> (f64, f64) {
+        let top = self.frequency_max_hz.unwrap_or(2.0 / ts);
+        (self.frequency_min_hz, top.max(self.frequency_min_hz))
+    }
+
+    /// Whether the band stops below the sampling frequency `1/ts`: the verdict then
+    /// covers that band only.
+    pub fn narrowed(&self, ts: f64) -> bool {
+        self.band(ts).1 < 1.0 / ts
+    }
+
+    /// The class as the reports state it next to a verdict, e.g. `w: energy 0.02–20
+    /// N²m²s, 0.05 Hz – 2 kHz, payload 0–0.25 kg`.
+    pub fn describe(&self, ts: f64) -> String {
+        let (lo, hi) = self.band(ts);
+        let mut out = format!(
+            "w: energy {}–{} N²m²s over {} s, {} – {}, payload {}–{} kg",
+            self.energy_min,
+            self.energy_max,
+            self.horizon,
+            hertz(lo),
+            hertz(hi),
+            self.payload_min,
+            self.payload_max
+        );
+        if self.narrowed(ts) {
+            out += &format!(
+                " (narrowed below the sampling frequency {}: the verdict holds for this band only)",
+                hertz(1.0 / ts)
+            );
+        }
+        out
+    }
+}
+
+/// `f` Hz as text: `0.05 Hz`, `20 Hz`, `2 kHz`.
+fn hertz(f: f64) -> String {
+    // Four significant digits, printed in the shortest form that reads back the same.
+    let sig = |x: f64| format!("{:.3e}", x).parse::<f64>().unwrap_or(x);
+    if f >= 1e3 {
+        format!("{} kHz", sig(f / 1e3))
+    } else {
+        format!("{} Hz", sig(f))
+    }
 }
 
 /// One drawn sample.
@@ -319,22 +378,84 @@ fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
     libm::exp(libm::log(lo) + uniform(rng) * (libm::log(hi) - libm::log(lo)))
 }
 
-/// `∫₀^H s(t)² dt` by the midpoint rule on 4096 points (the target energy is met to the
-/// rule's accuracy; the simulator measures the exact `‖w‖_T` of each run).
+/// `∫₀^H s(t)² dt`: in closed form for sines, steps and piecewise-constant signals; for a
+/// chirp by the midpoint rule on at least 4096 points and 16 per period of its highest
+/// instantaneous frequency. The target energy is met to that accuracy; the simulator
+/// measures the exact `‖w‖_T` of each run on its own grid.
 pub fn signal_energy(s: &Signal, horizon: f64) -> f64 {
-    let m = 4096;
+    let overlap = |a: f64, b: f64| (b.min(horizon) - a.max(0.0)).max(0.0);
+    match s {
+        Signal::Zero => 0.0,
+        Signal::Sines {
+            amplitude,
+            frequency_hz,
+            phase,
+        } => {
+            // sin A sin B = ½ [cos(A − B) − cos(A + B)], each term integrated exactly.
+            let mut sum = 0.0;
+            for k in 0..amplitude.len() {
+                for l in 0..amplitude.len() {
+                    let (wk, wl) = (TAU * frequency_hz[k], TAU * frequency_hz[l]);
+                    let (pk, pl) = (phase[k], phase[l]);
+                    let i = 0.5
+                        * (cos_integral(wk - wl, pk - pl, horizon)
+                            - cos_integral(wk + wl, pk + pl, horizon));
+                    sum += amplitude[k] * amplitude[l] * i;
+                }
+            }
+            sum.max(0.0)
+        }
+        Signal::Steps { times, levels } => (0..times.len())
+            .map(|k| {
+                let end = times.get(k + 1).copied().unwrap_or(f64::INFINITY);
+                levels[k].powi(2) * overlap(times[k], end)
+            })
+            .sum(),
+        Signal::PiecewiseConstant { segment, values } => values
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v.powi(2) * overlap(k as f64 * segment, (k + 1) as f64 * segment))
+            .sum(),
+        Signal::Chirp {
+            f0_hz,
+            f1_hz,
+            sweep,
+            ..
+        } => {
+            let top = f0_hz
+                .abs()
+                .max((f0_hz + (f1_hz - f0_hz) * horizon / sweep).abs());
+            let m = 4096usize.max((16.0 * top * horizon).ceil().min(1e8) as usize);
+            midpoint_energy(s, horizon, m)
+        }
+    }
+}
+
+/// `∫₀^H cos(ω t + φ) dt = H cos(φ + ωH/2) sinc(ωH/2)`, exact also as `ω → 0`.
+fn cos_integral(omega: f64, phi: f64, h: f64) -> f64 {
+    let x = 0.5 * omega * h;
+    let sinc = if x.abs() < 1e-8 {
+        1.0 - x * x / 6.0
+    } else {
+        libm::sin(x) / x
+    };
+    h * libm::cos(phi + x) * sinc
+}
+
+/// `∫₀^H s(t)² dt` by the midpoint rule on `m` points, the squares added in order.
+fn midpoint_energy(s: &Signal, horizon: f64, m: usize) -> f64 {
     let dt = horizon / m as f64;
-    // The values in blocks (on the stack), the squares added in order.
     const BLOCK: usize = 256;
     let mut sum = 0.0;
     for b in (0..m).step_by(BLOCK) {
+        let n = BLOCK.min(m - b);
         let mut t = [0.0; BLOCK];
-        for (i, t) in t.iter_mut().enumerate() {
+        for (i, t) in t[..n].iter_mut().enumerate() {
             *t = ((b + i) as f64 + 0.5) * dt;
         }
         let mut v = [0.0; BLOCK];
-        s.values(&t, &mut v);
-        for x in v {
+        s.values(&t[..n], &mut v[..n]);
+        for x in &v[..n] {
             sum += x.powi(2);
         }
     }
@@ -351,8 +472,8 @@ fn scale(s: &mut Signal, k: f64) {
     }
 }
 
-fn shape(fam: Family, d: &Distribution, rng: &mut ChaCha8Rng) -> Signal {
-    let (flo, fhi, h) = (d.frequency_min_hz, d.frequency_max_hz, d.horizon);
+fn shape(fam: Family, d: &Distribution, ts: f64, rng: &mut ChaCha8Rng) -> Signal {
+    let ((flo, fhi), h) = (d.band(ts), d.horizon);
     match fam {
         Family::Sinusoid => Signal::Sines {
             amplitude: vec![1.0],
@@ -425,11 +546,40 @@ fn shape(fam: Family, d: &Distribution, rng: &mut ChaCha8Rng) -> Signal {
                 values: (0..segs).map(|_| 2.0 * uniform(rng) - 1.0).collect(),
             }
         }
+        Family::Aliased => {
+            let fs = 1.0 / ts;
+            // The offset's range keeps both components in the band; a band too narrow
+            // for any pair leaves one sinusoid at the highest in-band alias, `fhi`.
+            let top = (0.5 * fs).min(fhi - fs);
+            let (f, phases) = (
+                if top >= flo {
+                    log_uniform(rng, flo, top)
+                } else {
+                    0.0
+                },
+                [TAU * uniform(rng), TAU * uniform(rng)],
+            );
+            let a = [0.2 + 0.8 * uniform(rng), 0.2 + 0.8 * uniform(rng)];
+            if f > 0.0 {
+                Signal::Sines {
+                    amplitude: a.to_vec(),
+                    frequency_hz: vec![fs - f, fs + f],
+                    phase: phases.to_vec(),
+                }
+            } else {
+                Signal::Sines {
+                    amplitude: vec![a[0]],
+                    frequency_hz: vec![fhi],
+                    phase: vec![phases[0]],
+                }
+            }
+        }
     }
 }
 
-/// Draw sample `index` for an arm with `channels` joints.
-pub fn draw(d: &Distribution, seed: u64, index: u64, channels: usize) -> Sample {
+/// Draw sample `index` for an arm with `channels` joints whose loop is sampled every
+/// `ts` s (it sets the band, [`Distribution::band`], and the aliased pairs).
+pub fn draw(d: &Distribution, seed: u64, index: u64, channels: usize, ts: f64) -> Sample {
     let mut rng = rng_for(seed, 0, index);
     let payload = d.payload_min + uniform(&mut rng) * (d.payload_max - d.payload_min);
     let energy = log_uniform(&mut rng, d.energy_min, d.energy_max);
@@ -443,7 +593,7 @@ pub fn draw(d: &Distribution, seed: u64, index: u64, channels: usize) -> Sample 
     let total: f64 = shares.iter().sum();
     let mut joints = Vec::with_capacity(channels);
     for (j, &fam) in families.iter().enumerate() {
-        let mut s = shape(fam, d, &mut rng);
+        let mut s = shape(fam, d, ts, &mut rng);
         let e = signal_energy(&s, d.horizon);
         if e > 0.0 {
             scale(&mut s, (energy * shares[j] / total / e).sqrt());
@@ -521,8 +671,8 @@ mod tests {
     fn draws_are_reproducible_and_scaled() {
         let d = Distribution::default();
         for i in 0..60 {
-            let a = draw(&d, 42, i, 2);
-            assert_eq!(a, draw(&d, 42, i, 2));
+            let a = draw(&d, 42, i, 2, 1e-3);
+            assert_eq!(a, draw(&d, 42, i, 2, 1e-3));
             assert!((d.payload_min..=d.payload_max).contains(&a.payload));
             let DisturbanceSpec::PerJoint { joints, .. } = &a.disturbance else {
                 panic!()
@@ -531,6 +681,78 @@ mod tests {
             assert!((e / a.energy - 1.0).abs() < 1e-9, "{e} vs {}", a.energy);
             assert!(a.disturbance.build::<2>().is_ok());
         }
-        assert_ne!(draw(&d, 42, 0, 2), draw(&d, 43, 0, 2));
+        assert_ne!(draw(&d, 42, 0, 2, 1e-3), draw(&d, 43, 0, 2, 1e-3));
+    }
+
+    /// The closed forms agree with the midpoint rule on a grid fine enough for the
+    /// highest frequency (16 384 points per period), also for sines whose frequencies
+    /// nearly coincide and near the band's top.
+    #[test]
+    fn energies_in_closed_form_match_a_fine_quadrature() {
+        let h = 0.5;
+        let cases = [
+            Signal::Sines {
+                amplitude: vec![0.7, -0.3, 1.1],
+                frequency_hz: vec![1999.0, 1000.0 - 13.0, 1000.0 + 13.0],
+                phase: vec![0.1, 2.0, -1.0],
+            },
+            Signal::Sines {
+                amplitude: vec![1.0, 1.0],
+                frequency_hz: vec![3.0, 3.0 + 1e-9],
+                phase: vec![0.0, 0.5],
+            },
+            Signal::Steps {
+                times: vec![0.1, 0.2, 0.45],
+                levels: vec![1.0, -2.0, 0.5],
+            },
+            Signal::PiecewiseConstant {
+                segment: 0.15,
+                values: vec![0.3, -1.0, 2.0, 4.0],
+            },
+        ];
+        for s in &cases {
+            let exact = signal_energy(s, h);
+            let fine = midpoint_energy(s, h, 1 << 24);
+            assert!(
+                (exact - fine).abs() <= 1e-6 * fine.max(1e-12),
+                "{s:?}: {exact} vs {fine}"
+            );
+        }
+    }
+
+    /// With the band unset it reaches 2 / ts, and every drawn frequency stays in it; an
+    /// aliased pair straddles 1 / ts symmetrically.
+    #[test]
+    fn the_default_band_reaches_twice_the_sampling_frequency() {
+        let d = Distribution::default();
+        let ts = 1e-3;
+        assert_eq!(d.band(ts), (0.05, 2000.0));
+        assert!(!d.narrowed(ts));
+        let narrowed = Distribution {
+            frequency_max_hz: Some(20.0),
+            ..Distribution::default()
+        };
+        assert!(narrowed.narrowed(ts));
+        assert!(narrowed.describe(ts).contains("this band only"));
+        let mut pairs = 0;
+        for i in 0..400 {
+            let s = draw(&d, 7, i, 2, ts);
+            let DisturbanceSpec::PerJoint { joints, .. } = &s.disturbance else {
+                panic!()
+            };
+            for (fam, j) in s.families.iter().zip(joints) {
+                if let Signal::Sines { frequency_hz, .. } = j {
+                    for f in frequency_hz {
+                        assert!((0.0..=2000.0 * (1.0 + 1e-12)).contains(f), "{fam:?} {f}");
+                    }
+                    if *fam == Family::Aliased {
+                        pairs += 1;
+                        let [a, b] = frequency_hz[..] else { panic!() };
+                        assert!(((a + b) / 2.0 - 1000.0).abs() < 1e-9, "{a} {b}");
+                    }
+                }
+            }
+        }
+        assert!(pairs > 0);
     }
 }

@@ -53,6 +53,17 @@ pub struct SearchSettings {
     pub starts: usize,
     /// Search over the payload too (within the distribution's range).
     pub payload: bool,
+    /// Sinusoids of the frequency stage, which follows the piecewise-constant stages at
+    /// each energy level and reaches the class's whole band: a scan of `sine_scan` single
+    /// sinusoids log-spaced over it, three zooms of 8 about the best, then CMA-ES over
+    /// this many sinusoids (each a frequency with an amplitude and a phase per joint).
+    /// 0: no frequency stage.
+    pub sines: usize,
+    /// Frequencies of the frequency stage's scan (at least 2 where `sines` > 0).
+    pub sine_scan: usize,
+    /// CMA-ES runs of the frequency stage per energy level (whole generations of
+    /// `population`).
+    pub sine_evaluations: usize,
 }
 
 fn is_true(b: &bool) -> bool {
@@ -92,6 +103,9 @@ impl Default for SearchSettings {
             population: 8,
             starts: 3,
             payload: true,
+            sines: 2,
+            sine_scan: 24,
+            sine_evaluations: 40,
         }
     }
 }
@@ -371,6 +385,20 @@ impl VerifySettings {
                 "must be >= 2",
             ));
         }
+        if s.sines > 0 && s.sine_scan < 2 {
+            return Err(SynthError::new(
+                "verify.search.sine_scan",
+                s.sine_scan,
+                "must be >= 2 (the scan's ends are the band's) where sines > 0",
+            ));
+        }
+        if s.sines > 16 {
+            return Err(SynthError::new(
+                "verify.search.sines",
+                s.sines,
+                "must be <= 16 (each sinusoid adds 1 + 2 × joints search coordinates)",
+            ));
+        }
         let t = &self.sensitivity;
         for (i, ts) in t.ts.iter().enumerate() {
             positive(&format!("verify.sensitivity.ts[{i}]"), *ts)?;
@@ -472,7 +500,15 @@ pub fn run_samples_with(
             progress.checkpoint();
             let samples: Vec<_> = chunk
                 .iter()
-                .map(|&i| draw(d, vs.seed, i, designs[0].channels()))
+                .map(|&i| {
+                    draw(
+                        d,
+                        vs.seed,
+                        i,
+                        designs[0].channels(),
+                        designs[0].sampling().0,
+                    )
+                })
                 .collect();
             let rows = designs
                 .iter()
@@ -620,8 +656,14 @@ fn candidate_of(
     }
 }
 
-pub(crate) fn sample_probe(vs: &VerifySettings, channels: usize, index: u64) -> Probe {
-    let s = draw(&vs.distribution, vs.seed, index, channels);
+pub(crate) fn sample_probe(vs: &VerifySettings, sys: &dyn TestSystem, index: u64) -> Probe {
+    let s = draw(
+        &vs.distribution,
+        vs.seed,
+        index,
+        sys.channels(),
+        sys.sampling().0,
+    );
     Probe {
         source: format!("monte-carlo sample {index}"),
         disturbance: s.disturbance,

@@ -285,6 +285,27 @@ pub struct LevelReport {
     pub best_disturbance: DisturbanceSpec,
     /// Where it started.
     pub started_from: String,
+    /// The frequency stage (`search.sines` > 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frequency_stage: Option<FrequencyStage>,
+}
+
+/// What the search's frequency stage found at one energy level.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrequencyStage {
+    /// Its runs (scan, zooms, CMA-ES).
+    pub evaluations: u64,
+    /// The band it searched, Hz.
+    pub band_hz: (f64, f64),
+    /// The scan frequency with the largest objective, Hz.
+    pub scan_best_hz: f64,
+    /// The frequencies of its best point, Hz.
+    pub best_hz: Vec<f64>,
+    /// That point's `gamma_eff`.
+    pub best_gamma_eff: f64,
+    /// Whether that point is the level's best (it then is `best_disturbance`).
+    pub level_best: bool,
 }
 
 impl LevelReport {
@@ -466,6 +487,9 @@ pub struct Verdict {
     pub gain_lower_bound: f64,
     /// The validated counter-example.
     pub witness: Option<Candidate>,
+    /// The disturbance class the verdict covers ([`crate::Distribution::describe`]).
+    #[serde(default)]
+    pub class: String,
 }
 
 /// A fixed disturbance to test besides the samples: the scenario's own.

@@ -306,7 +306,7 @@ impl Pool {
     /// (the vertices of the parameter box, where a robust design is usually hardest to
     /// hold: multi-model tuning's standard set), when they differ from the scenario's
     /// payload; and Monte-Carlo samples `0 … pool_samples − 1`.
-    pub fn initial(problem: &Problem<'_>, pool_samples: u64, channels: usize) -> Self {
+    pub fn initial(problem: &Problem<'_>, pool_samples: u64, channels: usize, ts: f64) -> Self {
         let vs = problem.verify;
         let horizon = vs.distribution.run_horizon();
         let nominal = &problem.nominal;
@@ -335,7 +335,7 @@ impl Pool {
             }
         }
         probes.extend((0..pool_samples).map(|i| {
-            let s = draw(&vs.distribution, vs.seed, i, channels);
+            let s = draw(&vs.distribution, vs.seed, i, channels, ts);
             Probe {
                 source: format!("Monte-Carlo sample {i}"),
                 disturbance: s.disturbance,
@@ -443,7 +443,13 @@ impl Problem<'_> {
         progress.phase("attack: monte carlo", samples);
         let rows = run_samples(&designs, &vs, &indices, progress);
         let d = finish(&designs, &vs, &self.nominal, rows, progress).remove(0);
-        from_report(&d, &vs, sys.channels(), sys.eps0(), samples)
+        from_report(
+            &d,
+            &vs,
+            (sys.channels(), sys.sampling().0),
+            sys.eps0(),
+            samples,
+        )
     }
 }
 
@@ -468,7 +474,7 @@ pub fn attack_settings(verify: &VerifySettings, samples: u64) -> VerifySettings 
 fn from_report(
     d: &DesignReport,
     vs: &VerifySettings,
-    channels: usize,
+    (channels, ts): (usize, f64),
     eps0: f64,
     samples: u64,
 ) -> (Vec<Probe>, bool, u64) {
@@ -481,7 +487,7 @@ fn from_report(
     for r in &d.rows {
         if r.violation == Some(true) {
             violated = true;
-            let s = draw(&vs.distribution, vs.seed, r.index, channels);
+            let s = draw(&vs.distribution, vs.seed, r.index, channels, ts);
             out.push(Probe {
                 source: format!("attack: Monte-Carlo sample {}", r.index),
                 disturbance: s.disturbance,
@@ -526,8 +532,8 @@ pub fn tune(
     let start = problem
         .factory
         .build(&problem.free.iter().map(|g| g.start).collect::<Vec<_>>())?;
-    let (channels, eps0) = (start.channels(), start.eps0());
-    let mut pool = Pool::initial(problem, budget.pool_samples, channels);
+    let (channels, eps0, ts) = (start.channels(), start.eps0(), start.sampling().0);
+    let mut pool = Pool::initial(problem, budget.pool_samples, channels, ts);
     let y0: Vec<f64> = problem.free.iter().map(|g| g.unit_of(g.start)).collect();
     let x0 = problem.decode(&y0);
     let start_score = problem
@@ -598,7 +604,7 @@ pub fn tune(
                     final_verify = Some(d);
                     ending = Ending::NotFalsified;
                 } else {
-                    let (probes, _, _) = from_report(&d, vs, channels, eps0, 0);
+                    let (probes, _, _) = from_report(&d, vs, (channels, ts), eps0, 0);
                     for p in probes {
                         let src = p.source.replace("attack:", "full verify:");
                         if pool.add(p, budget.max_pool) {

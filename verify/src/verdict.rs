@@ -218,7 +218,6 @@ fn finish_design(
 ) -> DesignReport {
     let gamma = sys.gamma();
     let (ts, substeps) = sys.sampling();
-    let ch = sys.channels();
     let mc = summarise(&rows, vs, gamma.is_some());
     let dissipation = summarise_dissipation(&rows);
     let worst = worst_by(
@@ -228,7 +227,7 @@ fn finish_design(
     );
     let worst_probes: Vec<Probe> = worst
         .iter()
-        .map(|&i| sample_probe(vs, ch, rows[i].index))
+        .map(|&i| sample_probe(vs, sys, rows[i].index))
         .collect();
 
     // The worst-case search (γ designs only).
@@ -249,7 +248,7 @@ fn finish_design(
             .into_iter()
             .filter(|&i| rows[i].violation == Some(true))
             .collect();
-        probes.extend(viol.iter().map(|&i| sample_probe(vs, ch, rows[i].index)));
+        probes.extend(viol.iter().map(|&i| sample_probe(vs, sys, rows[i].index)));
         if let Some(s) = &search {
             probes.extend(
                 s.levels
@@ -276,7 +275,7 @@ fn finish_design(
     let mut best: (f64, Probe) = (nominal_gamma_eff(&candidates, nominal), nominal.clone());
     if let Some(&i) = worst_by(&rows, 1, |r| r.gamma_eff).first() {
         if rows[i].gamma_eff > best.0 {
-            best = (rows[i].gamma_eff, sample_probe(vs, ch, rows[i].index));
+            best = (rows[i].gamma_eff, sample_probe(vs, sys, rows[i].index));
         }
     }
     if let Some(s) = &search {
@@ -322,6 +321,7 @@ fn finish_design(
             search_evaluations: 0,
             gain_lower_bound: lower_bound.gamma_eff,
             witness: None,
+            class: vs.distribution.describe(ts),
         },
         Some(_) => Verdict {
             status: if witness.is_some() {
@@ -336,6 +336,7 @@ fn finish_design(
             search_evaluations: search.as_ref().map_or(0, |s| s.evaluations),
             gain_lower_bound: lower_bound.gamma_eff,
             witness: witness.clone(),
+            class: vs.distribution.describe(ts),
         },
     };
 

@@ -386,9 +386,20 @@ pub fn search_opts(
     } else {
         String::new()
     };
+    let frequency = if s.sines > 0 {
+        let (lo, hi) = vs.distribution.band(sys.sampling().0);
+        format!(
+            "; then a frequency stage over {lo}–{hi} Hz: {} log-spaced single sinusoids, {ZOOMS} zooms of {ZOOM_POINTS} about the best, CMA-ES over {} sinusoids (a frequency, and an amplitude and phase per joint, each) for {} runs",
+            s.sine_scan,
+            s.sines,
+            frequency_runs(s) - s.sine_scan - ZOOMS * ZOOM_POINTS
+        )
+    } else {
+        String::new()
+    };
     SearchReport {
         method: format!(
-            "CMA-ES{} ({}, state carried across refinements) over piecewise-constant w per joint, segments {:?}, {} runs per stage{}{}, energies {:?} × energy_max{}; objective gamma_eff",
+            "CMA-ES{} ({}, state carried across refinements) over piecewise-constant w per joint, segments {:?}, {} runs per stage{}{}{frequency}, energies {:?} × energy_max{}; objective gamma_eff",
             if opts.active {
                 " with active covariance update"
             } else {
@@ -446,7 +457,7 @@ pub fn planned_runs(sys: &dyn TestSystem, vs: &VerifySettings, starts: usize) ->
         })
         .sum();
     let refine = refine_plan(sys, s, &opts).map_or(0, |p| p.2);
-    (s.energy_levels.len() * (starts * bases + 1 + stages + refine)) as u64
+    (s.energy_levels.len() * (starts * bases + 1 + stages + refine + frequency_runs(s))) as u64
 }
 
 /// Power-iteration steps of the finest stage (where the system has an adjoint).
@@ -674,17 +685,258 @@ fn level(
         // done, so that the bar ends at the announced total.
         progress.inc((planned - a.runs) as u64);
     }
-    let (w, m, dev) = decode(&best.x, ch, best.segs, energy, h, &tail);
+    let (mut w, mut m, mut dev) = decode(&best.x, ch, best.segs, energy, h, &tail);
+    let mut best_e = best.e.clone();
+    let frequency_stage = (s.sines > 0).then(|| {
+        let (payload, deviation) = tail.decode(&best.x[ch * best.segs..]);
+        let mut run = |ws: &[DisturbanceSpec], tail_of: &dyn Fn(usize) -> (f64, Deviation)| {
+            let runs: Vec<_> = ws
+                .iter()
+                .enumerate()
+                .map(|(i, w)| {
+                    let (m, d) = tail_of(i);
+                    (w.clone(), m, d)
+                })
+                .collect();
+            let es = evaluate_all(sys, &runs, ts, sub, run_h, exec, progress);
+            progress.inc(ws.len() as u64);
+            es.into_iter().map(|e| (obj(&e), e)).collect::<Vec<_>>()
+        };
+        let f = frequency_stage(
+            s,
+            FrequencyProblem {
+                channels: ch,
+                energy,
+                horizon: h,
+                band: d.band(ts),
+                payload,
+                deviation,
+                tail: &tail,
+            },
+            &mut rng,
+            &mut run,
+        );
+        evaluations += f.report.evaluations;
+        let mut report = f.report;
+        if f.objective > best.f {
+            (w, m, dev) = (f.w, f.payload, f.deviation);
+            best_e = f.eval;
+            report.level_best = true;
+        }
+        report
+    });
     LevelReport {
         energy,
         evaluations,
         stages,
-        best_eps0_required: best.e.eps0_required.unwrap_or(0.0),
-        best_gamma_eff: best.e.gamma_eff,
+        best_eps0_required: best_e.eps0_required.unwrap_or(0.0),
+        best_gamma_eff: best_e.gamma_eff,
         best_payload: m,
         best_deviation: dev,
         best_disturbance: w,
         started_from,
+        frequency_stage,
+    }
+}
+
+/// What the frequency stage searches at one energy level: `channels` joints, `w` of
+/// energy `energy` over `[0, horizon)`, frequencies in `band` (Hz); the scan and the zooms
+/// at the level's best payload and deviation so far, the CMA-ES over the [`Tail`] too.
+struct FrequencyProblem<'a> {
+    channels: usize,
+    energy: f64,
+    horizon: f64,
+    band: (f64, f64),
+    payload: f64,
+    deviation: Deviation,
+    tail: &'a Tail,
+}
+
+impl FrequencyProblem<'_> {
+    /// The frequency at `u ∈ [0, 1]` of the band, log-spaced.
+    fn hz(&self, u: f64) -> f64 {
+        let (lo, hi) = self.band;
+        libm::exp(libm::log(lo) + u.clamp(0.0, 1.0) * (libm::log(hi) - libm::log(lo)))
+    }
+
+    /// `w` from sinusoids at `u` (band coordinates) with per joint the coefficients
+    /// `(c, s)` of `c cos + s sin` (`coef[k][j]`), scaled to the level's energy.
+    fn signal(&self, u: &[f64], coef: &[Vec<(f64, f64)>]) -> DisturbanceSpec {
+        let hz: Vec<f64> = u.iter().map(|&u| self.hz(u)).collect();
+        let mut joints: Vec<Signal> = (0..self.channels)
+            .map(|j| Signal::Sines {
+                amplitude: coef.iter().map(|c| c[j].0.hypot(c[j].1)).collect(),
+                frequency_hz: hz.clone(),
+                phase: coef.iter().map(|c| libm::atan2(c[j].0, c[j].1)).collect(),
+            })
+            .collect();
+        let e: f64 = joints
+            .iter()
+            .map(|s| crate::families::signal_energy(s, self.horizon))
+            .sum();
+        let k = if e > 0.0 {
+            (self.energy / e).sqrt()
+        } else {
+            0.0
+        };
+        for s in &mut joints {
+            if let Signal::Sines { amplitude, .. } = s {
+                amplitude.iter_mut().for_each(|a| *a *= k);
+            }
+        }
+        DisturbanceSpec::PerJoint {
+            until: Some(self.horizon),
+            joints,
+        }
+    }
+}
+
+/// The frequency stage's best point and its report.
+struct FrequencyOutcome {
+    objective: f64,
+    eval: Eval,
+    w: DisturbanceSpec,
+    payload: f64,
+    deviation: Deviation,
+    report: crate::report::FrequencyStage,
+}
+
+/// The zoom rounds of the frequency stage and the points of each.
+const ZOOMS: usize = 3;
+const ZOOM_POINTS: usize = 8;
+
+/// Runs of the frequency stage per energy level.
+fn frequency_runs(s: &crate::mc::SearchSettings) -> usize {
+    if s.sines == 0 {
+        return 0;
+    }
+    let pop = s.population.max(2);
+    s.sine_scan + ZOOMS * ZOOM_POINTS + s.sine_evaluations.div_ceil(pop) * pop
+}
+
+/// The frequency stage (docs/method.md, "The disturbance class"): a scan of single
+/// sinusoids, the same on every joint, log-spaced over the band; three zooms of
+/// [`ZOOM_POINTS`] about the best frequency, each a ninth of the last spacing apart by
+/// two; then CMA-ES over `s.sines` sinusoids from the zoomed frequency and the next best
+/// scan frequencies, each with a cosine and a sine coefficient per joint, and the tail.
+/// `run` scores a batch of inputs, each with the payload and deviation `tail_of(i)`.
+type Runner<'r> =
+    dyn FnMut(&[DisturbanceSpec], &dyn Fn(usize) -> (f64, Deviation)) -> Vec<(f64, Eval)> + 'r;
+
+fn frequency_stage(
+    s: &crate::mc::SearchSettings,
+    p: FrequencyProblem<'_>,
+    rng: &mut rand_chacha::ChaCha8Rng,
+    run: &mut Runner<'_>,
+) -> FrequencyOutcome {
+    let ch = p.channels;
+    let fixed = |_: usize| (p.payload, p.deviation);
+    let unit = vec![(0.0, 1.0); ch];
+    let scan_n = s.sine_scan.max(2);
+    let step = 1.0 / (scan_n - 1) as f64;
+    let scan_u: Vec<f64> = (0..scan_n).map(|i| i as f64 * step).collect();
+    let scan: Vec<_> = scan_u
+        .iter()
+        .map(|&u| p.signal(&[u], std::slice::from_ref(&unit)))
+        .collect();
+    let scored = run(&scan, &fixed);
+    let mut evaluations = scan.len() as u64;
+    let mut order: Vec<usize> = (0..scan_n).collect();
+    order.sort_by(|&a, &b| scored[b].0.total_cmp(&scored[a].0).then(a.cmp(&b)));
+    let mut best = (
+        scored[order[0]].0,
+        scored[order[0]].1.clone(),
+        scan[order[0]].clone(),
+        (p.payload, p.deviation),
+        vec![scan_u[order[0]]],
+    );
+    // Zooms about the best frequency so far.
+    let mut spacing = step;
+    let mut centre = scan_u[order[0]];
+    for _ in 0..ZOOMS {
+        let us: Vec<f64> = (0..ZOOM_POINTS)
+            .map(|k| {
+                let x = -1.0 + 2.0 * (k + 1) as f64 / (ZOOM_POINTS + 1) as f64;
+                (centre + spacing * x).clamp(0.0, 1.0)
+            })
+            .collect();
+        let ws: Vec<_> = us
+            .iter()
+            .map(|&u| p.signal(&[u], std::slice::from_ref(&unit)))
+            .collect();
+        let fs = run(&ws, &fixed);
+        evaluations += ws.len() as u64;
+        for (i, (f, e)) in fs.into_iter().enumerate() {
+            if f > best.0 {
+                best = (f, e, ws[i].clone(), (p.payload, p.deviation), vec![us[i]]);
+            }
+        }
+        centre = best.4[0];
+        spacing *= 2.0 / (ZOOM_POINTS + 1) as f64;
+    }
+    let scan_best_hz = p.hz(scan_u[order[0]]);
+    // CMA-ES: the frequencies in units of an eighth of the scan's spacing, then per
+    // sinusoid and joint (c, s), then the tail.
+    let k = s.sines;
+    let scale = step / 8.0;
+    let mut mean: Vec<f64> = Vec::new();
+    mean.push(centre / scale);
+    mean.extend(order.iter().skip(1).take(k - 1).map(|&i| scan_u[i] / scale));
+    while mean.len() < k {
+        mean.push(centre / scale);
+    }
+    for i in 0..k {
+        let a = if i == 0 { 1.0 } else { 0.3 };
+        for _ in 0..ch {
+            mean.extend([0.0, a]);
+        }
+    }
+    mean.extend(p.tail.encode(p.payload, &p.deviation));
+    let decode = |x: &[f64]| {
+        let u: Vec<f64> = x[..k].iter().map(|v| (v * scale).clamp(0.0, 1.0)).collect();
+        let coef: Vec<Vec<(f64, f64)>> = (0..k)
+            .map(|i| {
+                (0..ch)
+                    .map(|j| {
+                        let o = k + 2 * (i * ch + j);
+                        (x[o], x[o + 1])
+                    })
+                    .collect()
+            })
+            .collect();
+        let (m, d) = p.tail.decode(&x[k + 2 * k * ch..]);
+        (p.signal(&u, &coef), (m, d), u)
+    };
+    let pop = s.population.max(2);
+    let mut es = Cmaes::new(mean, 0.3, Some(pop));
+    for _ in 0..s.sine_evaluations.div_ceil(pop) {
+        let xs = es.ask(rng);
+        let pts: Vec<_> = xs.iter().map(|x| decode(x)).collect();
+        let ws: Vec<_> = pts.iter().map(|p| p.0.clone()).collect();
+        let fs = run(&ws, &|i| pts[i].1);
+        evaluations += ws.len() as u64;
+        for (i, (f, e)) in fs.iter().enumerate() {
+            if *f > best.0 {
+                best = (*f, e.clone(), ws[i].clone(), pts[i].1, pts[i].2.clone());
+            }
+        }
+        es.tell(&fs.iter().map(|f| f.0).collect::<Vec<_>>());
+    }
+    let (objective, eval, w, (payload, deviation), u) = best;
+    FrequencyOutcome {
+        objective,
+        report: crate::report::FrequencyStage {
+            evaluations,
+            band_hz: p.band,
+            scan_best_hz,
+            best_hz: u.iter().map(|&u| p.hz(u)).collect(),
+            best_gamma_eff: eval.gamma_eff,
+            level_best: false,
+        },
+        eval,
+        w,
+        payload,
+        deviation,
     }
 }
 
@@ -742,7 +994,7 @@ fn monte_carlo_at(sys: &dyn TestSystem, vs: &VerifySettings, ts: f64, exec: &Exe
     let n = vs.sensitivity.samples;
     let samples: Vec<_> = (0..n)
         .into_par_iter()
-        .map(|i| crate::families::draw(d, vs.seed, i, sys.channels()))
+        .map(|i| crate::families::draw(d, vs.seed, i, sys.channels(), sys.sampling().0))
         .collect();
     let runs: Vec<_> = samples
         .iter()

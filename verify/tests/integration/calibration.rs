@@ -147,8 +147,11 @@ fn default_search_reaches_the_window_optimum() {
                 sys.name
             ));
         }
-        if best < 0.95 * opt {
-            failures.push(format!("{}: search {best} < 95 % of {opt}", sys.name));
+        if best < 0.95 * opt || best < 0.9 * hinf {
+            failures.push(format!(
+                "{}: search {best} < 95 % of {opt} or < 90 % of H∞ {hinf}",
+                sys.name
+            ));
         }
         if v.status != Status::Falsified {
             failures.push(format!("{}: γ = 0.9 × {opt} not falsified", sys.name));
@@ -312,7 +315,13 @@ fn verify_starts(s: &dyn TestSystem, vs: &VerifySettings) -> Vec<Probe> {
     });
     let mut starts = vec![nominal()];
     for &i in order.iter().take(vs.search.starts) {
-        let x = rled_verify::families::draw(d, vs.seed, rows[i].index, 1.max(s.channels()));
+        let x = rled_verify::families::draw(
+            d,
+            vs.seed,
+            rows[i].index,
+            1.max(s.channels()),
+            s.sampling().0,
+        );
         starts.push(Probe {
             source: format!("monte-carlo sample {}", rows[i].index),
             disturbance: x.disturbance,
@@ -446,6 +455,85 @@ fn refiner_lifts_cma_es_without_adjoint() {
         );
         if refined < 0.92 || alone >= 0.92 {
             failures.push(format!("{}: alone {alone}, refined {refined}", sys.name));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// `ωn² / (s² + 2ζωn s + ωn²)` at `f` Hz, ζ = 0.02 (H∞ ≈ 1/(2ζ) = 25).
+fn resonance(f: f64) -> Lti {
+    let wn = 2.0 * PI * f;
+    lti(
+        &format!("resonance {f} Hz, ζ = 0.02"),
+        &[0.0, 1.0, -wn * wn, -2.0 * 0.02 * wn],
+        &[0.0, wn * wn],
+        &[1.0, 0.0],
+        2,
+        1,
+        1,
+    )
+}
+
+/// The high-frequency suite at ts = 1 ms (resonances at 50, 200 and 450 Hz, the last
+/// near Nyquist): the default search reaches ≥ 95 % of the window optimum and falsifies
+/// γ = 0.9 × it. The reference is the optimum over piecewise-constant w on the RK4 grid
+/// (0.1 ms) over [0, 0.15) s, z to 2.15 s: a lower bound on the 10-s window's (its
+/// inputs are among those), while the H∞ norm bounds every window from above. The loop
+/// runs at 10 substeps, the arm's default, so that RK4 resolves the 450-Hz mode
+/// (ωh = 0.28). Over the search's 10-s window a sinusoid at the resonance gains the H∞
+/// norm up to the mode's build-up (time constant 1/(ζωn) ≤ 16 ms): the search must also
+/// reach 90 % of it.
+#[test]
+fn default_search_reaches_high_frequency_resonances() {
+    let vs = settings(30);
+    eprintln!(
+        "| system | H∞ norm | 0.15-s optimum (0.1-ms segments) | search best | fraction | frequency stage best, Hz | γ = 0.9 × optimum |"
+    );
+    eprintln!("|---|---|---|---|---|---|---|");
+    let mut failures = Vec::new();
+    for f in [50.0, 200.0, 450.0] {
+        let sys = resonance(f);
+        let hinf = sys.hinf_norm().unwrap();
+        let opt = sys.window_optimum(1500, 0.15, 2.15);
+        assert!(opt <= hinf * (1.0 + 1e-9), "{}: {opt} > {hinf}", sys.name);
+        let mut s = with(sys.clone(), 0.9 * opt);
+        s.substeps = 10;
+        let r = verify(&s, &vs);
+        let best = search_best(&r);
+        let v = r.verdict.as_ref().unwrap();
+        let hz: Vec<String> = r
+            .search
+            .as_ref()
+            .unwrap()
+            .levels
+            .iter()
+            .filter_map(|l| l.frequency_stage.as_ref())
+            .map(|fs| format!("{:.2}", fs.best_hz[0]))
+            .collect();
+        eprintln!(
+            "| {} | {hinf:.4} | {opt:.4} | {best:.4} | {:.1} % | {} | {} |",
+            sys.name,
+            100.0 * best / opt,
+            hz.join(", "),
+            match v.status {
+                Status::Falsified => "falsified",
+                _ => "**not falsified**",
+            },
+        );
+        if best > hinf * 1.01 {
+            failures.push(format!("{}: search {best} above H∞ {hinf}", sys.name));
+        }
+        if best < 0.95 * opt || best < 0.9 * hinf {
+            failures.push(format!(
+                "{}: search {best} < 95 % of {opt} or < 90 % of H∞ {hinf}",
+                sys.name
+            ));
+        }
+        if v.status != Status::Falsified {
+            failures.push(format!("{}: γ = 0.9 × {opt} not falsified", sys.name));
+        } else {
+            let w = v.witness.as_ref().unwrap();
+            assert!(w.counter_example && w.fine_margin.unwrap() > w.difference.unwrap());
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");

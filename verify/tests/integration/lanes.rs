@@ -39,7 +39,7 @@ fn samples(n: u64, seed: u64) -> (Vec<Plant<Arm, 2, 5>>, Vec<Box<dyn Disturbance
     let mut plants = Vec::new();
     let mut dists = Vec::new();
     for i in 0..n {
-        let s = draw(&d, seed, i, 2);
+        let s = draw(&d, seed, i, 2, 1e-3);
         plants.push(Plant::new(
             TwoLinkHorizontal,
             paper::params_at_payload(s.payload),

@@ -201,3 +201,126 @@ fn stops_at_a_design_the_verifier_does_not_falsify() {
     assert_eq!(again.best, out.best);
     assert_eq!(again.rounds, out.rounds);
 }
+
+/// The failure mode of a class that stops at 20 Hz. The closed loop at gain `k` is a
+/// first-order lag `1/(s + 1 + k)` in parallel with a lightly damped mode at 200 Hz
+/// whose weight grows with `k`: `G_k = 1/(s + 1 + k) + 0.01 k · ωn²/(s² + 2·0.02 ωn s + ωn²)`.
+/// Below 20 Hz the gain is about `1/(1 + k) + 0.01 k`, which meets γ = 0.3 for k in
+/// about [2.6, 27]; at 200 Hz the mode adds `0.25 k` (ζ = 0.02), so every such k fails.
+/// Tuned against the 20-Hz class, the tuner returns a design its verify passes; the
+/// default class (to 2 / ts = 2 kHz) falsifies that design.
+#[test]
+fn a_design_tuned_below_20_hz_is_falsified_by_the_default_class() {
+    use nalgebra::DMatrix;
+    use rled_verify::Lti;
+    let gamma = 0.3;
+    let wn = 2.0 * std::f64::consts::PI * 200.0;
+    let design = |k: f64| {
+        let mut l = Lti::new(
+            "lag + 200-Hz mode",
+            DMatrix::from_row_slice(
+                3,
+                3,
+                &[
+                    -(1.0 + k),
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    1.0,
+                    0.0,
+                    -wn * wn,
+                    -0.04 * wn,
+                ],
+            ),
+            DMatrix::from_row_slice(3, 1, &[1.0, 0.0, wn * wn]),
+            DMatrix::from_row_slice(1, 3, &[1.0, 0.01 * k, 0.0]),
+            None,
+        )
+        .unwrap();
+        l.gamma = Some(gamma);
+        l.eps0 = 0.0;
+        l.ts = 1e-3;
+        l.substeps = 10;
+        l
+    };
+    struct Factory<F>(F);
+    impl<F: Fn(f64) -> Lti + Sync> DesignFactory for Factory<F> {
+        fn build(&self, x: &[f64]) -> Result<Box<dyn TestSystem>, SynthError> {
+            Ok(Box::new((self.0)(x[0])))
+        }
+    }
+    struct Full<F> {
+        design: F,
+        vs: VerifySettings,
+        nominal: Probe,
+    }
+    impl<F: Fn(f64) -> Lti + Sync> FullVerify for Full<F> {
+        fn verify(&self, x: &[f64], progress: &dyn Progress) -> Result<DesignReport, SynthError> {
+            let sys = (self.design)(x[0]);
+            let designs: [&dyn TestSystem; 1] = [&sys];
+            let idx: Vec<u64> = (0..self.vs.samples).collect();
+            let rows = run_samples(&designs, &self.vs, &idx, progress);
+            Ok(finish(&designs, &self.vs, &self.nominal, rows, progress).remove(0))
+        }
+    }
+    let mut narrow = settings();
+    narrow.samples = 40;
+    narrow.distribution.horizon = 2.0;
+    narrow.distribution.tail = 0.5;
+    narrow.distribution.frequency_max_hz = Some(20.0);
+    narrow.sensitivity.ts_min = 5e-4;
+    narrow.sensitivity.ts_max = 1e-3;
+    let nominal = Probe {
+        horizon: 2.5,
+        ..step()
+    };
+    let free = [FreeGain {
+        name: "k".into(),
+        lower: 0.1,
+        upper: 100.0,
+        start: 0.5,
+    }];
+    let full = Full {
+        design,
+        vs: narrow.clone(),
+        nominal: nominal.clone(),
+    };
+    let problem = Problem {
+        factory: &Factory(design),
+        full: &full,
+        free: &free,
+        verify: &narrow,
+        nominal: nominal.clone(),
+        voltage_limit: None,
+    };
+    let mut b = budget(30);
+    b.attack_every = 3;
+    let out = tune(&problem, &b, &Silent).unwrap();
+    assert_eq!(out.ending, Ending::NotFalsified, "the 20-Hz class is met");
+    let k = out.best[0];
+    assert!(k > 1.2, "k = {k}: the 200-Hz mode must exceed γ there");
+    let v = out.final_verify.verdict.as_ref().unwrap();
+    assert!(v.class.contains("this band only"), "{}", v.class);
+    let wide = VerifySettings {
+        distribution: rled_verify::Distribution {
+            frequency_max_hz: None,
+            ..narrow.distribution.clone()
+        },
+        ..narrow.clone()
+    };
+    let full_wide = Full {
+        design,
+        vs: wide,
+        nominal,
+    };
+    let r = full_wide.verify(&out.best, &Silent).unwrap();
+    let v = r.verdict.as_ref().unwrap();
+    assert_eq!(
+        v.status,
+        Status::Falsified,
+        "k = {k}: the default class must find the 200-Hz mode ({})",
+        v.class
+    );
+    assert!(!v.class.contains("this band only"), "{}", v.class);
+}
