@@ -517,7 +517,7 @@ pub fn verification(
         // Per level: the starts (the scenario's w at each corner of the plant's deviation
         // box, the worst samples, a constant), the CMA-ES stages, and at most the
         // adjoint-free gradient refiner's budget (whole steps within `stages ×
-        // evaluations_per_stage` runs).
+        // evaluations_per_stage` runs), and the frequency stage.
         let refine_stages = rled_verify::worst::REFINE.map_or(0, |r| r.stages);
         let refine = refine_stages as f64 * search.evaluations_per_stage as f64;
         let corners = d.deviation_vertices().len() as f64;
@@ -526,7 +526,8 @@ pub fn verification(
                 + corners
                 + 1.0
                 + search.segments.len() as f64 * gens * pop
-                + refine);
+                + refine
+                + rled_verify::worst::frequency_runs(search) as f64);
         b.count(
             "verify.search.evaluations_per_stage",
             "search runs per design",

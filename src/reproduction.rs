@@ -224,6 +224,8 @@ pub fn verify_budget(s: &mut Scenario, quick: bool) {
         v.search.evaluations_per_stage = 10;
         v.search.population = 5;
         v.search.starts = 1;
+        v.search.sine_scan = 8;
+        v.search.sine_evaluations = 10;
         v.sensitivity.ts = vec![1e-3];
         v.sensitivity.ts_min = 5e-4;
         v.sensitivity.ts_max = 2e-3;
@@ -279,6 +281,8 @@ fn reduced(v: &rled_verify::VerifySettings, k: u32) -> rled_verify::VerifySettin
     s.segments.truncate(half(v.search.segments.len(), 1));
     s.population = v.search.population.clamp(2, 4);
     s.evaluations_per_stage = half(v.search.evaluations_per_stage, s.population);
+    s.sine_scan = half(v.search.sine_scan, 2);
+    s.sine_evaluations = half(v.search.sine_evaluations, s.population);
     let t = &mut r.sensitivity;
     t.ts.truncate(half(v.sensitivity.ts.len(), 1));
     t.probes = half(v.sensitivity.probes, 1);

@@ -401,6 +401,8 @@ pub fn quick(s: &mut Scenario) {
     v.search.evaluations_per_stage = v.search.evaluations_per_stage.min(20);
     v.search.segments.truncate(3);
     v.search.energy_levels.truncate(2);
+    v.search.sine_scan = v.search.sine_scan.min(12);
+    v.search.sine_evaluations = v.search.sine_evaluations.min(16);
     v.sensitivity.samples = 0;
     v.sensitivity.ts.clear();
     v.sensitivity.bisection_steps = v.sensitivity.bisection_steps.min(2);

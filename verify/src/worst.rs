@@ -806,7 +806,7 @@ const ZOOMS: usize = 3;
 const ZOOM_POINTS: usize = 8;
 
 /// Runs of the frequency stage per energy level.
-fn frequency_runs(s: &crate::mc::SearchSettings) -> usize {
+pub fn frequency_runs(s: &crate::mc::SearchSettings) -> usize {
     if s.sines == 0 {
         return 0;
     }

@@ -76,6 +76,9 @@ fn settings() -> VerifySettings {
     v.search.evaluations_per_stage = 14;
     v.search.population = 8;
     v.search.starts = 2;
+    // The frequency stage: a scan of 6, 3 zooms of 8, 2 generations of 8.
+    v.search.sine_scan = 6;
+    v.search.sine_evaluations = 10;
     v.sensitivity.ts = vec![1e-3, 5e-4];
     v.sensitivity.ts_min = 5e-4;
     v.sensitivity.ts_max = 2e-3;
@@ -138,7 +141,7 @@ fn count(designs: &[&dyn TestSystem], vs: &VerifySettings, nominal: &Probe) -> (
 /// to its announced total, which is the runs the reports state; the starts count too
 /// (per level: 3 starts × 2 bases + 1 constant, then 3 stages of 16 runs, then the
 /// refiner's one step of 2 joints × 16 segments forward differences and 8 line-search
-/// runs: the arm has no adjoint).
+/// runs: the arm has no adjoint; then the frequency stage's 6 + 3 × 8 + 2 × 8 runs).
 #[test]
 fn arm_search_progress_ends_at_its_total() {
     let vs = settings();
@@ -149,14 +152,14 @@ fn arm_search_progress_ends_at_its_total() {
     );
     let designs: [&dyn TestSystem; 3] = [&*rb, &*rbl, &*ral];
     let (total, done, reported) = count(&designs, &vs, &nominal(3.0));
-    let per_level = 3 * 2 + 1 + 3 * 16 + (2 * 16 + 8);
+    let per_level = 3 * 2 + 1 + 3 * 16 + (2 * 16 + 8) + (6 + 3 * 8 + 2 * 8);
     assert_eq!(total, 2 * 2 * per_level, "announced");
     assert_eq!(done, total, "counted");
     assert_eq!(reported, total, "reported");
 }
 
 /// An LTI system with an adjoint (the finest stage by power iteration: 8 steps of 3 runs,
-/// and no refiner): the same identity.
+/// and no refiner; the frequency stage as on the arm): the same identity.
 #[test]
 fn lti_search_progress_ends_at_its_total() {
     let vs = settings();
@@ -170,7 +173,7 @@ fn lti_search_progress_ends_at_its_total() {
         horizon: 3.0,
     };
     let (total, done, reported) = count(&designs, &vs, &nominal);
-    let per_level = 3 * 2 + 1 + 2 * 16 + 8 * 3;
+    let per_level = 3 * 2 + 1 + 2 * 16 + 8 * 3 + (6 + 3 * 8 + 2 * 8);
     assert_eq!(total, 2 * per_level, "announced");
     assert_eq!(done, total, "counted");
     assert_eq!(reported, total, "reported");
