@@ -645,8 +645,9 @@ pub fn reproduction(
 /// γ, each from `crate::tuning::design_scenario`): per design, at most `tune.rounds` rounds
 /// of CMA-ES candidates scored on a pool of up to `tune.max_pool` disturbances, an attack
 /// (Monte Carlo with `tune.attack_samples` samples and the worst-case search) every
-/// `tune.attack_every` rounds, and full verifications: the starting gains', one after each
-/// attack that finds nothing (counted for every attack, the worst case) and the final one.
+/// `tune.attack_every` rounds, and full verifications: the starting gains', a selection
+/// verify and a certification after each attack that finds nothing (counted for every
+/// attack, the worst case) and the final certification.
 /// Memory is held one design at a time, so it is counted once.
 pub fn tuning(
     b: &mut Budget,
@@ -701,7 +702,7 @@ pub fn tuning(
         b.repeat_since(stages, seconds, attacks - 1.0);
         let (stages, seconds) = (b.stages, b.seconds);
         verification(b, s, Some(s.verify.sample_count()), true)?;
-        b.repeat_since(stages, seconds, attacks + 1.0);
+        b.repeat_since(stages, seconds, 2.0 * attacks + 1.0);
         if i + 1 < designs.len() {
             // The next design reuses this one's memory.
             b.bytes = bytes;

@@ -384,6 +384,10 @@ const OPTIONAL: &[(&str, &str)] = &[
         "bounds",
         "# w_max = 1.005           # N m: largest |w| sampled (default: the [disturbance] peak)",
     ),
+    (
+        "tune",
+        "# certify_seed = 42              # seed of the first certification on fresh samples (certification c: certify_seed + c); default: derived from verify.seed, printed by rled tune",
+    ),
     ("tune.boxes", "# alpha1 = [1.0, 300.0]          # 1/s"),
     (
         "simulation",

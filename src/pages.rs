@@ -575,7 +575,7 @@ pub fn tune_page(label: &str, v: &serde_json::Value, text: &str) -> crate::Resul
                 "design".into(),
                 "ending".into(),
                 "given gains".into(),
-                "tuned gains".into(),
+                "tuned gains: the certification on fresh samples".into(),
                 "peak |v| on the scenario's w, V (given → tuned)".into(),
             ],
             rows,

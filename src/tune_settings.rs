@@ -73,6 +73,10 @@ pub struct TuneSettings {
     pub max_pool: usize,
     /// Seed of the search.
     pub seed: u64,
+    /// Seed of the first certification (certification `c` draws from `certify_seed + c`);
+    /// absent: derived from `verify.seed` ([`rled_verify::tune::default_certify_seed`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub certify_seed: Option<u64>,
 }
 
 impl Default for TuneSettings {
@@ -88,6 +92,7 @@ impl Default for TuneSettings {
             attack_samples: 200,
             max_pool: 40,
             seed: 1,
+            certify_seed: None,
         }
     }
 }
@@ -102,8 +107,8 @@ impl TuneSettings {
         self.max_pool = self.max_pool.min(16);
     }
 
-    /// The search's budget.
-    pub fn budget(&self) -> TuneBudget {
+    /// The search's budget, for a scenario whose `verify.seed` is `verify_seed`.
+    pub fn budget(&self, verify_seed: u64) -> TuneBudget {
         TuneBudget {
             rounds: self.rounds,
             population: (self.population > 0).then_some(self.population),
@@ -113,12 +118,21 @@ impl TuneSettings {
             attack_samples: self.attack_samples,
             max_pool: self.max_pool,
             seed: self.seed,
+            certify_seed: self
+                .certify_seed
+                .unwrap_or_else(|| rled_verify::tune::default_certify_seed(verify_seed)),
         }
     }
 
-    /// Check names and boxes (for `kind`'s law, starting from `gains`) and the budget.
-    /// Errors name `tune.<field>`.
-    pub fn validate(&self, kind: ControllerKind, gains: &Gains) -> Result<(), SynthError> {
+    /// Check names and boxes (for `kind`'s law, starting from `gains`), the budget, and
+    /// that no certification seed is the scenario's `verify_seed`. Errors name
+    /// `tune.<field>`.
+    pub fn validate(
+        &self,
+        kind: ControllerKind,
+        gains: &Gains,
+        verify_seed: u64,
+    ) -> Result<(), SynthError> {
         self.free_gains(kind, gains)?;
         for name in self.boxes.keys() {
             if !self.free.contains(name) {
@@ -129,7 +143,9 @@ impl TuneSettings {
                 ));
             }
         }
-        self.budget().validate()
+        let budget = self.budget(verify_seed);
+        budget.validate()?;
+        budget.check_certify_seed(verify_seed)
     }
 
     /// The free gains of `kind`'s law with their boxes and starting values.

@@ -8,7 +8,9 @@ use crate::scenario::Scenario;
 use rled_synth::error::SynthError;
 use rled_synth::{ControllerKind, Gains};
 use rled_verify::report::{DesignReport, Report, Status};
-use rled_verify::tune::{DesignFactory, Ending, FreeGain, FullVerify, Problem, Score};
+use rled_verify::tune::{
+    Certification, DesignFactory, Ending, FreeGain, FullVerify, Problem, Score, Selection,
+};
 use rled_verify::{Progress, RunOptions, TestSystem};
 use serde::Serialize;
 
@@ -98,6 +100,13 @@ pub fn tuned_scenario(
     Ok((back, text))
 }
 
+/// `s` with its samples drawn from `seed`.
+fn with_seed(s: &Scenario, seed: u64) -> Scenario {
+    let mut s = s.clone();
+    s.verify.seed = seed;
+    s
+}
+
 /// Builds the arm's closed loop from a point of the gain space.
 #[derive(Debug)]
 pub struct Factory<'a> {
@@ -118,7 +127,8 @@ impl DesignFactory for Factory<'_> {
     }
 }
 
-/// The full verification: `rled verify` of the tuned scenario.
+/// The full verification: `rled verify` of the tuned scenario with `verify.seed` set to the
+/// seed asked for (the scenario's for selection, a fresh one for certification).
 #[derive(Debug)]
 pub struct Full<'a> {
     /// The design scenario.
@@ -128,9 +138,14 @@ pub struct Full<'a> {
 }
 
 impl FullVerify for Full<'_> {
-    fn verify(&self, x: &[f64], progress: &dyn Progress) -> Result<DesignReport, SynthError> {
+    fn verify(
+        &self,
+        x: &[f64],
+        seed: u64,
+        progress: &dyn Progress,
+    ) -> Result<DesignReport, SynthError> {
         let err = |e: crate::Error| SynthError::new("tune", "<final verify>", format!("{e:#}"));
-        let (s, _) = tuned_scenario(self.base, self.free, x).map_err(err)?;
+        let (s, _) = tuned_scenario(&with_seed(self.base, seed), self.free, x).map_err(err)?;
         let r = app::verify(&s, progress).map_err(err)?;
         r.designs
             .into_iter()
@@ -156,8 +171,12 @@ pub struct DesignTuning {
     pub gains_tuned: Gains,
     /// The free gains' tuned values, in the order of `free`.
     pub best: Vec<f64>,
-    /// Not falsified, or the budget ran out.
+    /// Not falsified on fresh samples, or the budget ran out.
     pub ending: Ending,
+    /// The search's own full verifies, on the scenario's seed (they select).
+    pub selection: Selection,
+    /// The certifications on fresh seeds, in order (the last one is `final_verify`).
+    pub certifications: Vec<Certification>,
     /// The starting design's score on the initial pool.
     pub start_score: Score,
     /// The tuned design's score on the final pool.
@@ -168,7 +187,8 @@ pub struct DesignTuning {
     pub runs: u64,
     /// The verify report of the starting gains.
     pub start_verify: Report,
-    /// The verify report of the tuned gains (`rled verify --config <tuned_file>` gives it).
+    /// The tuned gains' last certification, the design's verdict (`rled verify --config
+    /// <tuned_file>` gives it: the file carries the certification's seed).
     pub final_verify: Report,
     /// The scenario's own run with the starting and the tuned gains.
     pub nominal_run: NominalRuns,
@@ -224,8 +244,11 @@ pub fn tune_design(
         nominal: app::nominal(s),
         voltage_limit: s.simulation.measurement.voltage_limit.clone(),
     };
-    let out = rled_verify::tune::tune(&problem, &settings.budget(), progress)?;
-    let (tuned, text) = tuned_scenario(s, &free, &out.best)?;
+    let out = rled_verify::tune::tune(&problem, &settings.budget(s.verify.seed), progress)?;
+    // The tuned file draws from the last certification's seed, so that it replays the
+    // design's verdict.
+    let certified = out.certifications.last().map_or(s.verify.seed, |c| c.seed);
+    let (tuned, text) = tuned_scenario(&with_seed(s, certified), &free, &out.best)?;
     let t = std::time::Instant::now();
     let start_verify = app::verify(s, progress)?;
     let times = DesignTimes {
@@ -246,6 +269,8 @@ pub fn tune_design(
         gains_tuned: tuned.gains.clone(),
         best: out.best.clone(),
         ending: out.ending,
+        selection: out.selection,
+        certifications: out.certifications,
         start_score: out.start_score,
         best_score: out.best_score,
         rounds: out.rounds,
@@ -349,7 +374,7 @@ impl TunePlan {
         }
         app::validate(&s)?;
         for &c in &controllers {
-            s.tune.validate(c, &s.gains)?;
+            s.tune.validate(c, &s.gains, s.verify.seed)?;
         }
         let ts_list = match (ts_list, frontier) {
             (Some(l), true) => l,
@@ -562,7 +587,7 @@ pub fn run(
                 note(&format!(
                     "rled tune: {label}: {} in {:.0} s",
                     match tuning.ending {
-                        Ending::NotFalsified => "design found, not falsified",
+                        Ending::NotFalsified => "design found, not falsified on fresh samples",
                         Ending::BudgetSpent => "budget spent, still falsified",
                     },
                     t.elapsed().as_secs_f64()
@@ -609,11 +634,11 @@ pub fn run(
         }
     }
     let report = TuneReport {
-        schema_version: 1,
+        schema_version: 2,
         tool: format!("rled {}", env!("CARGO_PKG_VERSION")),
         kind: "tune",
         scenario: serde_json::to_value(s)?,
-        evidence: "not falsified = no validated counter-example in N Monte-Carlo samples of verify.distribution (violation rate bounded by Clopper-Pearson at confidence 1 - beta) and the worst-case search's budget; sampled evidence, never a proof".into(),
+        evidence: "not falsified = no validated counter-example in N Monte-Carlo samples of verify.distribution (violation rate bounded by Clopper-Pearson at confidence 1 - beta) and the worst-case search's budget; a design's verdict is its certification, drawn from a seed the tuner never scored, attacked or selected with; sampled evidence, never a proof".into(),
         designs,
         frontier,
         timings: Timings {
@@ -632,12 +657,13 @@ fn passed(r: &rled_verify::report::Report) -> bool {
 
 fn tuned_toml(t: &DesignTuning, text: &str) -> String {
     format!(
-        "# rled tune: {} with γ = {} ({}); the spec is the input scenario's.\n# Replay the final verdict: rled verify --config THIS_FILE\n{text}",
+        "# rled tune: {} with γ = {} ({}); the spec is the input scenario's.\n# Replay the certification: rled verify --config THIS_FILE (verify.seed = {}, a seed the tuner never drew from)\n{text}",
         t.controller,
         t.gamma,
         match t.ending {
-            Ending::NotFalsified => "not falsified by the final verify",
+            Ending::NotFalsified => "not falsified by its certification on fresh samples",
             Ending::BudgetSpent => "budget spent: the best design found, still falsified",
-        }
+        },
+        t.certifications.last().map_or(0, |c| c.seed),
     )
 }

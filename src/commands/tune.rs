@@ -170,6 +170,8 @@ fn summary(r: &TuneReport) -> serde_json::Value {
                 "ending": t.ending,
                 "start": verdict_json(&t.start_verify),
                 "tuned": verdict_json(&t.final_verify),
+                "certifications": t.certifications,
+                "selection": t.selection,
                 "free": t.free.iter().map(|f| &f.name).collect::<Vec<_>>(),
                 "start_values": t.free.iter().map(|f| f.start).collect::<Vec<_>>(),
                 "tuned_values": t.best,
@@ -231,6 +233,50 @@ fn words(r: &rled_verify::report::Report) -> String {
     }
 }
 
+/// Where a design's verdict comes from: the certifications spent (their seeds) and the
+/// selection verifies on the scenario's seed.
+fn evidence_trail(t: &crate::tuning::DesignTuning) -> String {
+    let seeds: Vec<String> = t
+        .certifications
+        .iter()
+        .map(|c| {
+            format!(
+                "{}{}",
+                c.seed,
+                if c.status == Status::Falsified {
+                    " (falsified)"
+                } else {
+                    ""
+                }
+            )
+        })
+        .collect();
+    let rejected = if t.selection.rejected_rounds.is_empty() {
+        String::new()
+    } else {
+        let r: Vec<String> = t
+            .selection
+            .rejected_rounds
+            .iter()
+            .map(|r| r.to_string())
+            .collect();
+        format!(", rejecting the incumbents of rounds {}", r.join(", "))
+    };
+    format!(
+        "{} certification{} on seed{} {}; selection: {} verif{} on verify.seed{rejected}",
+        seeds.len(),
+        if seeds.len() == 1 { "" } else { "s" },
+        if seeds.len() == 1 { "" } else { "s" },
+        seeds.join(", "),
+        t.selection.verifies,
+        if t.selection.verifies == 1 {
+            "y"
+        } else {
+            "ies"
+        },
+    )
+}
+
 /// A list, or `none (diverged)` for a run without steady-state figures.
 fn opt_list(xs: &Option<Vec<f64>>) -> String {
     xs.as_deref().map_or("none (diverged)".into(), list)
@@ -258,7 +304,11 @@ fn human(r: &TuneReport) -> String {
             }
         ));
         o.push_str(&format!("  given gains: {}\n", words(&t.start_verify)));
-        o.push_str(&format!("  tuned gains: {}\n", words(&t.final_verify)));
+        o.push_str(&format!(
+            "  tuned gains, certification on fresh samples: {}\n",
+            words(&t.final_verify)
+        ));
+        o.push_str(&format!("    {}\n", evidence_trail(t)));
         if t.ending == Ending::BudgetSpent && t.best_score.violations > 0 {
             o.push_str(&format!(
                 "    and it violates the spec on {} of the pool's {} disturbances (witnesses of earlier attacks; {} diverged): no design\n",

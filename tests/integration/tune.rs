@@ -113,6 +113,18 @@ fn tuned_scenario_keeps_the_spec_and_replays_its_verdict() {
     );
     // tune.json embeds the same report.
     let t = without_timings(&o1.join("tune.json"));
+    // That verdict is the last certification's, on a seed that is not the input's: the
+    // selection verifies (and the pool and the attacks) drew from verify.seed alone.
+    let certs = t["designs"][0]["certifications"].as_array().unwrap();
+    assert!(!certs.is_empty());
+    let last = certs.last().unwrap()["seed"].as_u64().unwrap();
+    assert_eq!(
+        tuned.verify.seed, last,
+        "tuned.toml carries the certification seed"
+    );
+    for c in certs {
+        assert_ne!(c["seed"].as_u64().unwrap(), input.verify.seed);
+    }
     let embedded = &t["designs"][0]["final_verify"];
     let replayed: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&replay).unwrap()).unwrap();
@@ -158,6 +170,8 @@ fn bad_tune_settings_are_refused_naming_the_field() {
             "tune.attack_samples",
         ),
         ("[tune]\npopulation = 1000000000\n", "tune.population"),
+        // A certification stream that would reuse the selection's samples (verify.seed = 1).
+        ("[tune]\ncertify_seed = 0\n", "tune.certify_seed"),
     ] {
         let cfg = d.join("bad.toml");
         std::fs::write(&cfg, small_with(&[VERIFY, extra])).unwrap();

@@ -22,8 +22,14 @@
 //! falsifier (Monte Carlo on `attack_samples` samples and the worst-case search, the same
 //! code as `rled verify`) attacks it; what violates joins the pool together with the
 //! search's best input per energy level. If the attack finds nothing, the caller's full
-//! verification runs ([`FullVerify`]); the tuning ends when that does not falsify the
-//! incumbent, or when the rounds are spent.
+//! verification runs ([`FullVerify`]) on the scenario's seed: the *selection* verify, whose
+//! samples overlap the pool's and the attacks'. An incumbent it does not falsify is then
+//! *certified*: verified once more on a seed no part of the search has drawn from
+//! ([`TuneBudget::certify_seed`], then the next seeds, one per certification). The tuning
+//! ends when a certification does not falsify the incumbent, or when the rounds are spent
+//! (then the best design is certified on the next fresh seed). A certification that
+//! falsifies adds its witnesses to the pool, and the tuning goes on. So the verdict a
+//! tuning reports always comes from samples it was not selected on.
 //!
 //! Everything is deterministic: the CMA-ES draws from ChaCha8 keyed by `(seed, 3)`, pool
 //! runs are evaluated in parallel but reduced in index order.
@@ -77,8 +83,27 @@ pub trait DesignFactory: Sync {
 /// The full verification of an incumbent (for `rled tune`: `rled verify` of the tuned
 /// scenario, so that the tuned file replays the verdict).
 pub trait FullVerify: Sync {
-    /// Verify the design with gains `x`.
-    fn verify(&self, x: &[f64], progress: &dyn Progress) -> Result<DesignReport, SynthError>;
+    /// Verify the design with gains `x`, drawing every sample from `seed` (the scenario's
+    /// `verify.seed` for selection, a fresh one for certification).
+    fn verify(
+        &self,
+        x: &[f64],
+        seed: u64,
+        progress: &dyn Progress,
+    ) -> Result<DesignReport, SynthError>;
+}
+
+/// The default seed of the first certification for a scenario whose `verify.seed` is
+/// `verify_seed`: the top 30 bits of a SplitMix64 step from it (short enough to print
+/// and to write into a scenario file, whose integers are signed 64-bit).
+/// [`TuneBudget::check_certify_seed`] refuses the rare seed whose stream would reach
+/// `verify_seed`.
+pub fn default_certify_seed(verify_seed: u64) -> u64 {
+    let mut z = verify_seed ^ 0x6365_7274_6966_7900; // "certify\0"
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    (z ^ (z >> 31)) >> 34
 }
 
 /// How the tuner searches (`[tune]` minus the gain boxes).
@@ -100,9 +125,46 @@ pub struct TuneBudget {
     pub max_pool: usize,
     /// Seed of the CMA-ES.
     pub seed: u64,
+    /// Seed of the first certification; certification `c` (0-based) draws from
+    /// `certify_seed + c`. None of them may be the scenario's `verify.seed`.
+    pub certify_seed: u64,
 }
 
 impl TuneBudget {
+    /// The seed certification `c` (0-based) draws from.
+    pub fn certification_seed(&self, c: u64) -> u64 {
+        self.certify_seed.wrapping_add(c)
+    }
+
+    /// Check that no certification seed a tuning of this budget can use (at most one per
+    /// round and a last one) is the selection's `verify_seed`, and that all of them fit a
+    /// scenario file's signed 64-bit integers.
+    pub fn check_certify_seed(&self, verify_seed: u64) -> Result<(), SynthError> {
+        let span = self.rounds as u64 + 1;
+        if self.certify_seed > i64::MAX as u64 - span {
+            return Err(SynthError::new(
+                "tune.certify_seed",
+                self.certify_seed,
+                format!(
+                    "must be at most {} (2^63 − 1 − tune.rounds − 1): the tuned file writes the certification's seed as verify.seed",
+                    i64::MAX as u64 - span
+                ),
+            ));
+        }
+        if verify_seed.wrapping_sub(self.certify_seed) < span {
+            return Err(SynthError::new(
+                "tune.certify_seed",
+                self.certify_seed,
+                format!(
+                    "the certifications draw from seeds {} … {} (one per round at most, and a last one), which include verify.seed = {verify_seed}: a certification must not reuse the samples the tuner was selected on",
+                    self.certify_seed,
+                    self.certify_seed.wrapping_add(span - 1)
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// Check the budget; errors name `tune.<field>`.
     pub fn validate(&self) -> Result<(), SynthError> {
         if self.rounds == 0 {
@@ -168,7 +230,9 @@ pub struct Round {
     pub score: Score,
     /// The pool size after the round.
     pub pool: usize,
-    /// What the falsifier did this round: `none`, `attack` or `full-verify`.
+    /// What the falsifier did this round: `none`, `attack`, `selection` (the attack found
+    /// nothing and the selection verify falsified the incumbent) or `certification` (the
+    /// selection verify did not falsify it, and it was certified).
     pub check: String,
     /// Sources of the witnesses that joined the pool this round.
     pub witnesses: Vec<String>,
@@ -180,10 +244,33 @@ pub struct Round {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Ending {
-    /// The full verification did not falsify the incumbent.
+    /// A certification on fresh samples did not falsify the incumbent.
     NotFalsified,
-    /// The rounds ran out; the final verification of the best design is reported.
+    /// The rounds ran out; the best design's certification is reported.
     BudgetSpent,
+}
+
+/// One certification: a full verification on a seed the search never drew from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Certification {
+    /// The round it ran in (`None`: after the rounds were spent, of the best design).
+    pub round: Option<usize>,
+    /// The seed every sample was drawn from.
+    pub seed: u64,
+    /// The verdict.
+    pub status: Status,
+    /// Monte-Carlo violations `k` of the certification's samples.
+    pub violations: Option<u64>,
+}
+
+/// The search's own full verifications (on the scenario's seed): they select, they do not
+/// certify.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Selection {
+    /// Selection verifies run.
+    pub verifies: usize,
+    /// The rounds whose incumbent a selection verify falsified.
+    pub rejected_rounds: Vec<usize>,
 }
 
 /// The outcome of one tuning.
@@ -201,7 +288,11 @@ pub struct TuneOutcome {
     pub rounds: Vec<Round>,
     /// Simulations run in all (pool and attacks; the full verifications not included).
     pub runs: u64,
-    /// The full verification of the returned design.
+    /// The selection verifies.
+    pub selection: Selection,
+    /// Every certification, in order; the last one is `final_verify`.
+    pub certifications: Vec<Certification>,
+    /// The last certification of the returned design: its verdict.
     pub final_verify: DesignReport,
     /// Where the wall time went (machine-dependent; not serialised with the outcome).
     #[serde(skip)]
@@ -217,8 +308,10 @@ pub struct TuneTimes {
     pub pool_s: f64,
     /// The falsifier's attacks (Monte Carlo and worst-case search), s.
     pub attack_s: f64,
-    /// Full verifications of incumbents (the last one included), s.
+    /// Selection verifies of incumbents, s.
     pub verify_s: f64,
+    /// Certifications (the last one included), s.
+    pub certify_s: f64,
 }
 
 fn score_of(evals: &[Eval], gamma: f64, eps0: f64, voltage_limit: Option<&[f64]>) -> Score {
@@ -446,6 +539,7 @@ impl Problem<'_> {
         from_report(
             &d,
             &vs,
+            vs.seed,
             (sys.channels(), sys.sampling().0),
             sys.eps0(),
             samples,
@@ -469,11 +563,13 @@ pub fn attack_settings(verify: &VerifySettings, samples: u64) -> VerifySettings 
     vs
 }
 
-/// The probes a verify report offers to the pool: its violating Monte-Carlo rows, its
-/// candidates that violate, and the search's best input per energy level.
+/// The probes a verify report offers to the pool: its violating Monte-Carlo rows (drawn
+/// from `seed`, the report's), its candidates that violate, and the search's best input
+/// per energy level.
 fn from_report(
     d: &DesignReport,
     vs: &VerifySettings,
+    seed: u64,
     (channels, ts): (usize, f64),
     eps0: f64,
     samples: u64,
@@ -487,7 +583,7 @@ fn from_report(
     for r in &d.rows {
         if r.violation == Some(true) {
             violated = true;
-            let s = draw(&vs.distribution, vs.seed, r.index, channels, ts);
+            let s = draw(&vs.distribution, seed, r.index, channels, ts);
             out.push(Probe {
                 source: format!("attack: Monte-Carlo sample {}", r.index),
                 disturbance: s.disturbance,
@@ -529,6 +625,7 @@ pub fn tune(
     progress: &dyn Progress,
 ) -> Result<TuneOutcome, SynthError> {
     let vs = problem.verify;
+    budget.check_certify_seed(vs.seed)?;
     let start = problem
         .factory
         .build(&problem.free.iter().map(|g| g.start).collect::<Vec<_>>())?;
@@ -547,8 +644,33 @@ pub fn tune(
     progress.phase("tune", budget.rounds as u64);
     let mut ending = Ending::BudgetSpent;
     let mut final_verify = None;
+    let mut selection = Selection::default();
+    let mut certifications: Vec<Certification> = Vec::new();
     let mut times = TuneTimes::default();
     let secs = |t: Instant| t.elapsed().as_secs_f64();
+    let falsified = |d: &DesignReport| {
+        d.verdict
+            .as_ref()
+            .is_some_and(|v| v.status == Status::Falsified)
+    };
+    // Certify `x` on the next fresh seed.
+    let certify = |x: &[f64],
+                   round: Option<usize>,
+                   certifications: &mut Vec<Certification>,
+                   times: &mut TuneTimes|
+     -> Result<(DesignReport, u64), SynthError> {
+        let seed = budget.certification_seed(certifications.len() as u64);
+        let t = Instant::now();
+        let d = problem.full.verify(x, seed, progress)?;
+        times.certify_s += secs(t);
+        certifications.push(Certification {
+            round,
+            seed,
+            status: d.verdict.as_ref().map_or(Status::Falsified, |v| v.status),
+            violations: d.monte_carlo.as_ref().and_then(|m| m.violations),
+        });
+        Ok((d, seed))
+    };
     for round in 1..=budget.rounds {
         let t_round = Instant::now();
         let ys = es.ask(&mut rng);
@@ -592,21 +714,32 @@ pub fn tune(
                 grew = true;
             }
             if !violated {
-                check = "full-verify".into();
+                check = "selection".into();
                 let t = Instant::now();
-                let d = problem.full.verify(&incumbent.0, progress)?;
+                selection.verifies += 1;
+                let d = problem.full.verify(&incumbent.0, vs.seed, progress)?;
                 times.verify_s += secs(t);
-                let falsified = d
-                    .verdict
-                    .as_ref()
-                    .is_some_and(|v| v.status == Status::Falsified);
-                if !falsified {
-                    final_verify = Some(d);
-                    ending = Ending::NotFalsified;
+                // The witnesses of a falsifying verify (selection or certification)
+                // join the pool, named after it.
+                let (rejected, seed, name) = if falsified(&d) {
+                    selection.rejected_rounds.push(round);
+                    (Some(d), vs.seed, "selection verify:")
                 } else {
-                    let (probes, _, _) = from_report(&d, vs, (channels, ts), eps0, 0);
+                    check = "certification".into();
+                    let (c, seed) =
+                        certify(&incumbent.0, Some(round), &mut certifications, &mut times)?;
+                    if falsified(&c) {
+                        (Some(c), seed, "certification:")
+                    } else {
+                        final_verify = Some((c, seed));
+                        ending = Ending::NotFalsified;
+                        (None, seed, "")
+                    }
+                };
+                if let Some(d) = rejected {
+                    let (probes, _, _) = from_report(&d, vs, seed, (channels, ts), eps0, 0);
                     for p in probes {
-                        let src = p.source.replace("attack:", "full verify:");
+                        let src = p.source.replace("attack:", name);
                         if pool.add(p, budget.max_pool) {
                             witnesses.push(src);
                         }
@@ -625,7 +758,7 @@ pub fn tune(
             }
         }
         if check != "none" {
-            // The attack and the full verify showed their own phases.
+            // The attack and the verifies showed their own phases.
             progress.phase("tune", budget.rounds as u64);
             progress.inc(round as u64 - 1);
         }
@@ -645,14 +778,9 @@ pub fn tune(
             break;
         }
     }
-    let final_verify = match final_verify {
+    let (final_verify, _) = match final_verify {
         Some(d) => d,
-        None => {
-            let t = Instant::now();
-            let d = problem.full.verify(&incumbent.0, progress)?;
-            times.verify_s += secs(t);
-            d
-        }
+        None => certify(&incumbent.0, None, &mut certifications, &mut times)?,
     };
     Ok(TuneOutcome {
         ending,
@@ -661,6 +789,8 @@ pub fn tune(
         start_score,
         rounds,
         runs: runs_total,
+        selection,
+        certifications,
         final_verify,
         times,
     })

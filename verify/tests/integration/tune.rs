@@ -73,13 +73,30 @@ struct Verify {
 }
 
 impl FullVerify for Verify {
-    fn verify(&self, x: &[f64], progress: &dyn Progress) -> Result<DesignReport, SynthError> {
+    fn verify(
+        &self,
+        x: &[f64],
+        seed: u64,
+        progress: &dyn Progress,
+    ) -> Result<DesignReport, SynthError> {
         let sys = closed_loop(x[0], self.gamma);
-        let designs: [&dyn TestSystem; 1] = [&sys];
-        let idx: Vec<u64> = (0..self.vs.samples).collect();
-        let rows = run_samples(&designs, &self.vs, &idx, progress);
-        Ok(finish(&designs, &self.vs, &self.nominal, rows, progress).remove(0))
+        verify_on(&sys, &self.vs, seed, &self.nominal, progress)
     }
+}
+
+/// `rled verify`'s phases on one system, every sample drawn from `seed`.
+fn verify_on(
+    sys: &dyn TestSystem,
+    vs: &VerifySettings,
+    seed: u64,
+    nominal: &Probe,
+    progress: &dyn Progress,
+) -> Result<DesignReport, SynthError> {
+    let vs = VerifySettings { seed, ..vs.clone() };
+    let designs = [sys];
+    let idx: Vec<u64> = (0..vs.samples).collect();
+    let rows = run_samples(&designs, &vs, &idx, progress);
+    Ok(finish(&designs, &vs, nominal, rows, progress).remove(0))
 }
 
 /// A constant `w` over a long window: the worst input of a first-order low-pass.
@@ -109,6 +126,7 @@ fn budget(rounds: usize) -> TuneBudget {
         attack_samples: 10,
         max_pool: 8,
         seed: 5,
+        certify_seed: 1000,
     }
 }
 
@@ -256,12 +274,19 @@ fn a_design_tuned_below_20_hz_is_falsified_by_the_default_class() {
         nominal: Probe,
     }
     impl<F: Fn(f64) -> Lti + Sync> FullVerify for Full<F> {
-        fn verify(&self, x: &[f64], progress: &dyn Progress) -> Result<DesignReport, SynthError> {
-            let sys = (self.design)(x[0]);
-            let designs: [&dyn TestSystem; 1] = [&sys];
-            let idx: Vec<u64> = (0..self.vs.samples).collect();
-            let rows = run_samples(&designs, &self.vs, &idx, progress);
-            Ok(finish(&designs, &self.vs, &self.nominal, rows, progress).remove(0))
+        fn verify(
+            &self,
+            x: &[f64],
+            seed: u64,
+            progress: &dyn Progress,
+        ) -> Result<DesignReport, SynthError> {
+            verify_on(
+                &(self.design)(x[0]),
+                &self.vs,
+                seed,
+                &self.nominal,
+                progress,
+            )
         }
     }
     let mut narrow = settings();
@@ -314,7 +339,7 @@ fn a_design_tuned_below_20_hz_is_falsified_by_the_default_class() {
         vs: wide,
         nominal,
     };
-    let r = full_wide.verify(&out.best, &Silent).unwrap();
+    let r = full_wide.verify(&out.best, narrow.seed, &Silent).unwrap();
     let v = r.verdict.as_ref().unwrap();
     assert_eq!(
         v.status,
@@ -323,4 +348,182 @@ fn a_design_tuned_below_20_hz_is_falsified_by_the_default_class() {
         v.class
     );
     assert!(!v.class.contains("this band only"), "{}", v.class);
+}
+
+/// A [`FullVerify`] that records the seed of every verification it runs.
+struct Recording<'a> {
+    inner: &'a Verify,
+    seeds: std::sync::Mutex<Vec<u64>>,
+}
+
+impl FullVerify for Recording<'_> {
+    fn verify(
+        &self,
+        x: &[f64],
+        seed: u64,
+        progress: &dyn Progress,
+    ) -> Result<DesignReport, SynthError> {
+        self.seeds.lock().unwrap().push(seed);
+        self.inner.verify(x, seed, progress)
+    }
+}
+
+/// The design's verdict comes from samples the tuner never saw: every certification draws
+/// from its own seed, none of its samples is one the pool, an attack or a selection verify
+/// drew, and the reported verdict is what a verification on that seed gives again.
+#[test]
+fn certification_draws_no_sample_the_tuner_scored_attacked_or_selected_with() {
+    use rled_verify::families::draw;
+    let gamma = 0.5;
+    let free = [FreeGain {
+        name: "k".into(),
+        lower: 0.1,
+        upper: 100.0,
+        start: 0.2,
+    }];
+    let vs = settings();
+    let inner = Verify {
+        gamma,
+        vs: vs.clone(),
+        nominal: step(),
+    };
+    let full = Recording {
+        inner: &inner,
+        seeds: Default::default(),
+    };
+    let problem = Problem {
+        factory: &Feedback { gamma },
+        full: &full,
+        free: &free,
+        verify: &vs,
+        nominal: step(),
+        voltage_limit: None,
+    };
+    let mut b = budget(40);
+    b.attack_every = 2;
+    b.pool_samples = 4;
+    b.max_pool = 16;
+    let out = tune(&problem, &b, &Silent).unwrap();
+    assert_eq!(out.ending, Ending::NotFalsified);
+    let seeds = full.seeds.lock().unwrap().clone();
+    let certs: Vec<u64> = out.certifications.iter().map(|c| c.seed).collect();
+    assert!(!certs.is_empty());
+    // The verifications in order: selections on verify.seed, certifications on theirs.
+    assert_eq!(
+        seeds.iter().filter(|&&s| s == vs.seed).count(),
+        out.selection.verifies
+    );
+    let others: Vec<u64> = seeds.iter().copied().filter(|&s| s != vs.seed).collect();
+    assert_eq!(others, certs);
+    for (c, seed) in certs.iter().enumerate() {
+        assert_eq!(*seed, b.certification_seed(c as u64));
+    }
+    // The samples themselves: none a certification runs is one the search drew.
+    let (channels, ts) = (1, 0.02);
+    let seen_n = vs.samples.max(b.attack_samples).max(b.pool_samples);
+    let seen: Vec<_> = (0..seen_n)
+        .map(|i| draw(&vs.distribution, vs.seed, i, channels, ts).disturbance)
+        .collect();
+    for &seed in &certs {
+        for i in 0..vs.samples {
+            let d = draw(&vs.distribution, seed, i, channels, ts).disturbance;
+            assert!(
+                seen.iter().all(|s| *s != d),
+                "certification seed {seed}, sample {i} is one the tuner drew"
+            );
+        }
+    }
+    // The verdict replays on the last certification's seed.
+    let again = inner
+        .verify(&out.best, *certs.last().unwrap(), &Silent)
+        .unwrap();
+    assert_eq!(again, out.final_verify);
+    // A certification seed equal to verify.seed is refused.
+    let mut clash = b.clone();
+    clash.certify_seed = vs.seed.wrapping_sub(3);
+    let e = tune(&problem, &clash, &Silent).unwrap_err();
+    assert!(e.to_string().contains("tune.certify_seed"), "{e}");
+}
+
+/// A design that passes selection but fails certification goes on tuning. The pool sees
+/// only the scenario's w, here a 20-Hz sinusoid that the first-order loop (pole at 1 + k
+/// rad/s) attenuates whatever k, and the attacks and the selection verify see a single
+/// Monte-Carlo sample of the scenario's seed and no search; so the starting design
+/// (L2 gain 0.84 > γ = 0.5, the violations below about 0.3 Hz) passes them when those
+/// samples carry no low-frequency energy. The certification's fresh sample does (the
+/// seeds below are chosen so: the test checks that it happened), its witness joins the
+/// pool, and the tuning goes on until a certification passes.
+#[test]
+fn a_design_that_fails_certification_goes_on_tuning() {
+    let gamma = 0.5;
+    let free = [FreeGain {
+        name: "k".into(),
+        lower: 0.1,
+        upper: 100.0,
+        start: 0.2,
+    }];
+    let mut vs = settings();
+    vs.samples = 1;
+    vs.search.enabled = false;
+    vs.seed = 3;
+    let nominal = Probe {
+        source: "20-Hz sinusoid".into(),
+        deviation: Default::default(),
+        disturbance: DisturbanceSpec::Sinusoid {
+            amplitude: vec![1.0],
+            frequency_hz: vec![20.0],
+            phase: vec![0.0],
+        },
+        payload: 0.0,
+        horizon: 20.0,
+    };
+    let full = Verify {
+        gamma,
+        vs: vs.clone(),
+        nominal: nominal.clone(),
+    };
+    let problem = Problem {
+        factory: &Feedback { gamma },
+        full: &full,
+        free: &free,
+        verify: &vs,
+        nominal,
+        voltage_limit: None,
+    };
+    let mut b = budget(30);
+    b.attack_every = 1;
+    b.attack_samples = 1;
+    // Seed 104's one sample violates the starting design; 100-103 do not.
+    b.certify_seed = 104;
+    let out = tune(&problem, &b, &Silent).unwrap();
+    let failed = out
+        .certifications
+        .iter()
+        .position(|c| c.status == Status::Falsified)
+        .expect("the construction needs a certification that falsifies");
+    let round = out.certifications[failed].round.expect("within the rounds");
+    // The tuning went on after it, with the witness in the pool.
+    let r = &out.rounds[round - 1];
+    assert_eq!(r.check, "certification");
+    assert!(
+        r.witnesses.iter().any(|w| w.starts_with("certification:")),
+        "{:?}",
+        r.witnesses
+    );
+    assert!(
+        out.rounds.len() > round,
+        "tuning stopped at the failed certification"
+    );
+    assert!(out.certifications.len() > failed + 1);
+    assert_eq!(out.ending, Ending::NotFalsified);
+    let last = out.certifications.last().unwrap();
+    assert_eq!(last.status, Status::NotFalsified);
+    assert_eq!(
+        last.seed,
+        b.certification_seed(out.certifications.len() as u64 - 1)
+    );
+    assert_eq!(
+        out.final_verify.verdict.as_ref().map(|v| v.status),
+        Some(Status::NotFalsified)
+    );
 }
