@@ -107,6 +107,22 @@ fn search_best(r: &rled_verify::report::DesignReport) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// γ = 0.9 × `opt` must be falsified, with a witness that the re-run at twice the substeps
+/// confirms.
+fn expect_validated_witness(
+    v: &rled_verify::report::Verdict,
+    name: &str,
+    opt: f64,
+    failures: &mut Vec<String>,
+) {
+    if v.status != Status::Falsified {
+        failures.push(format!("{name}: γ = 0.9 × {opt} not falsified"));
+    } else {
+        let w = v.witness.as_ref().unwrap();
+        assert!(w.counter_example && w.fine_margin.unwrap() > w.difference.unwrap());
+    }
+}
+
 /// ≥ 95 % of the 64-segment optimum with the default budget, and γ = 0.9 × optimum
 /// falsified with a validated witness, on every system of the suite.
 #[test]
@@ -150,12 +166,7 @@ fn default_search_reaches_the_window_optimum() {
         if best < 0.95 * opt {
             failures.push(format!("{}: search {best} < 95 % of {opt}", sys.name));
         }
-        if v.status != Status::Falsified {
-            failures.push(format!("{}: γ = 0.9 × {opt} not falsified", sys.name));
-        } else {
-            let w = v.witness.as_ref().unwrap();
-            assert!(w.counter_example && w.fine_margin.unwrap() > w.difference.unwrap());
-        }
+        expect_validated_witness(v, &sys.name, opt, &mut failures);
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
@@ -536,12 +547,7 @@ fn default_search_reaches_high_frequency_resonances() {
                 sys.name
             ));
         }
-        if v.status != Status::Falsified {
-            failures.push(format!("{}: γ = 0.9 × {opt} not falsified", sys.name));
-        } else {
-            let w = v.witness.as_ref().unwrap();
-            assert!(w.counter_example && w.fine_margin.unwrap() > w.difference.unwrap());
-        }
+        expect_validated_witness(v, &sys.name, opt, &mut failures);
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }

@@ -116,6 +116,16 @@ fn step() -> Probe {
     }
 }
 
+/// The one free gain `k`, searched in [0.1, 100] from `start`.
+fn gain_k(start: f64) -> [FreeGain; 1] {
+    [FreeGain {
+        name: "k".into(),
+        lower: 0.1,
+        upper: 100.0,
+        start,
+    }]
+}
+
 fn budget(rounds: usize) -> TuneBudget {
     TuneBudget {
         rounds,
@@ -136,12 +146,7 @@ fn budget(rounds: usize) -> TuneBudget {
 #[test]
 fn finds_the_closed_form_optimal_gain() {
     let gamma = 0.3;
-    let free = [FreeGain {
-        name: "k".into(),
-        lower: 0.1,
-        upper: 100.0,
-        start: 0.5,
-    }];
+    let free = gain_k(0.5);
     let vs = settings();
     let full = Verify {
         gamma,
@@ -182,12 +187,7 @@ fn finds_the_closed_form_optimal_gain() {
 #[test]
 fn stops_at_a_design_the_verifier_does_not_falsify() {
     let gamma = 0.5;
-    let free = [FreeGain {
-        name: "k".into(),
-        lower: 0.1,
-        upper: 100.0,
-        start: 0.2,
-    }];
+    let free = gain_k(0.2);
     let vs = settings();
     let full = Verify {
         gamma,
@@ -300,12 +300,7 @@ fn a_design_tuned_below_20_hz_is_falsified_by_the_default_class() {
         horizon: 2.5,
         ..step()
     };
-    let free = [FreeGain {
-        name: "k".into(),
-        lower: 0.1,
-        upper: 100.0,
-        start: 0.5,
-    }];
+    let free = gain_k(0.5);
     let full = Full {
         design,
         vs: narrow.clone(),
@@ -375,12 +370,7 @@ impl FullVerify for Recording<'_> {
 fn certification_draws_no_sample_the_tuner_scored_attacked_or_selected_with() {
     use rled_verify::families::draw;
     let gamma = 0.5;
-    let free = [FreeGain {
-        name: "k".into(),
-        lower: 0.1,
-        upper: 100.0,
-        start: 0.2,
-    }];
+    let free = gain_k(0.2);
     let vs = settings();
     let inner = Verify {
         gamma,
@@ -456,12 +446,7 @@ fn certification_draws_no_sample_the_tuner_scored_attacked_or_selected_with() {
 #[test]
 fn a_design_that_fails_certification_goes_on_tuning() {
     let gamma = 0.5;
-    let free = [FreeGain {
-        name: "k".into(),
-        lower: 0.1,
-        upper: 100.0,
-        start: 0.2,
-    }];
+    let free = gain_k(0.2);
     let mut vs = settings();
     vs.samples = 1;
     vs.search.enabled = false;
