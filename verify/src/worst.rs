@@ -814,15 +814,16 @@ pub fn frequency_runs(s: &crate::mc::SearchSettings) -> usize {
     s.sine_scan + ZOOMS * ZOOM_POINTS + s.sine_evaluations.div_ceil(pop) * pop
 }
 
+/// Scores a batch of inputs, input `i` with the payload and deviation `tail_of(i)`.
+type Runner<'r> =
+    dyn FnMut(&[DisturbanceSpec], &dyn Fn(usize) -> (f64, Deviation)) -> Vec<(f64, Eval)> + 'r;
+
 /// The frequency stage (docs/method.md, "The disturbance class"): a scan of single
 /// sinusoids, the same on every joint, log-spaced over the band; three zooms of
 /// [`ZOOM_POINTS`] about the best frequency, each a ninth of the last spacing apart by
 /// two; then CMA-ES over `s.sines` sinusoids from the zoomed frequency and the next best
 /// scan frequencies, each with a cosine and a sine coefficient per joint, and the tail.
 /// `run` scores a batch of inputs, each with the payload and deviation `tail_of(i)`.
-type Runner<'r> =
-    dyn FnMut(&[DisturbanceSpec], &dyn Fn(usize) -> (f64, Deviation)) -> Vec<(f64, Eval)> + 'r;
-
 fn frequency_stage(
     s: &crate::mc::SearchSettings,
     p: FrequencyProblem<'_>,

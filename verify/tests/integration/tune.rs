@@ -428,11 +428,25 @@ fn certification_draws_no_sample_the_tuner_scored_attacked_or_selected_with() {
         .verify(&out.best, *certs.last().unwrap(), &Silent)
         .unwrap();
     assert_eq!(again, out.final_verify);
-    // A certification seed equal to verify.seed is refused.
+    // A certification stream that reaches verify.seed is refused (three seeds below it:
+    // the third certification would reuse the selection's samples).
     let mut clash = b.clone();
-    clash.certify_seed = vs.seed.wrapping_sub(3);
-    let e = tune(&problem, &clash, &Silent).unwrap_err();
+    clash.certify_seed = 100;
+    let clash_vs = VerifySettings {
+        seed: 103,
+        ..vs.clone()
+    };
+    let e = tune(
+        &Problem {
+            verify: &clash_vs,
+            ..problem
+        },
+        &clash,
+        &Silent,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("tune.certify_seed"), "{e}");
+    assert!(e.to_string().contains("include verify.seed = 103"), "{e}");
 }
 
 /// A design that passes selection but fails certification goes on tuning. The pool sees
