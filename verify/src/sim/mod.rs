@@ -457,17 +457,13 @@ pub(crate) fn simulate_lanes<T: Lane, A: Batched<N, P>, const N: usize, const P:
         rec.period(alive, &v, &e, t_k >= setup.steady_from - 0.5 * h);
         let a_hat_next = law.advance_lanes(&a_hat, &out, ts);
         let record = opts.trace && k % settings.trace_every == 0;
-        let visit = record || monitor.is_some();
-        for l in (0..width).filter(|&l| visit && alive.test(l)) {
-            let xl = x.lane(l);
-            if record {
-                let a = ral.then(|| a_hat.lane(l));
-                let (eta, vl) = (out.eta.lane(l), v.lane(l));
-                rec.trace(l, t_k, &xl, &r, &eta, &vl, grids.w(l, 0), a.as_ref());
-            }
-            if let Some(mon) = monitor.as_mut() {
-                mon.period_start(l, xl.zz, xl.ww);
-            }
+        for l in (0..width).filter(|&l| record && alive.test(l)) {
+            let a = ral.then(|| a_hat.lane(l));
+            let (eta, vl) = (out.eta.lane(l), v.lane(l));
+            rec.trace(l, t_k, &x.lane(l), &r, &eta, &vl, grids.w(l, 0), a.as_ref());
+        }
+        if let Some(mon) = monitor.as_mut() {
+            mon.period_start(x.zz, x.ww);
         }
 
         // The plant between samples, the L2 accounting and the monitor per substep.

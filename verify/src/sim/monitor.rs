@@ -6,94 +6,113 @@
 use super::Dissipation;
 use super::plant::{Loop, XL};
 use crate::batching::Batched;
-use rled_synth::lanes::{LVec, Lane, LaneMask};
+use rled_synth::lanes::{LVec, Lane};
 use rled_synth::rate::desired_current_rate_lanes;
 use rled_synth::{Arm, ControllerKind, Trajectory, Vector, VoltageLaw};
 
-/// Running accumulators of the dissipation check.
-#[derive(Debug, Default)]
-struct DissipationAcc {
-    v2_initial: f64,
-    periods: usize,
-    violating: usize,
-    worst_period: (f64, f64),
-    worst_cum: (f64, f64),
+/// The dissipation bookkeeping of a batch, one lane per sample, in lane arithmetic: lane
+/// `l` holds exactly what a one-sample run keeps (the same IEEE operations in the same
+/// order, counts as whole `f64`s), and a lane changes only while its sample runs.
+#[derive(Debug, Clone, Copy)]
+struct Books<T> {
+    v2_initial: T,
+    /// Periods checked, and those over which the inequality fails.
+    periods: T,
+    violating: T,
+    /// The largest excess over one period, and the period's start.
+    worst_period: T,
+    worst_period_t: T,
+    /// The largest cumulative excess, and where.
+    worst_cum: T,
+    worst_cum_t: T,
     /// ∫₀ᵗ (supply) so far.
-    integral: f64,
-    grid: usize,
-    df_viol: usize,
-    df_worst: f64,
-    id_viol: usize,
-    id_worst: f64,
-}
-
-/// One sample's dissipation bookkeeping, in scalar code from values the lanes computed,
-/// exactly as a one-sample run keeps it.
-#[derive(Debug, Default)]
-struct Book {
-    acc: DissipationAcc,
+    integral: T,
+    /// Grid points checked; where (3) and (21) fail, and by how much at most.
+    grid: T,
+    df_viol: T,
+    df_worst: T,
+    id_viol: T,
+    id_worst: T,
     /// V2 at the last grid point and at the period's start, the period's supply integral,
     /// ∫‖z‖² and ∫‖w‖² at its start.
-    v2_prev: f64,
-    v2_start: f64,
-    period_int: f64,
-    zz0: f64,
-    ww0: f64,
+    v2_prev: T,
+    v2_start: T,
+    period_int: T,
+    zz0: T,
+    ww0: T,
 }
 
-/// The dissipation monitor of a batch: one [`Book`] per lane.
-pub(super) struct Monitor {
-    books: Vec<Book>,
+/// The dissipation monitor of a batch.
+pub(super) struct Monitor<T> {
+    books: Books<T>,
     /// `α`, `ε` and `β` of (30) ([`rled_synth::Gains::alpha`] and its neighbours).
     alpha: f64,
     eps: f64,
     beta: f64,
     /// `γ²`.
     g2: f64,
+    /// RAL's estimate jumps at a period's end, so its `V2` there is evaluated anew; the
+    /// other laws' `V2` at the end is the last substep's (the same time, state and law).
+    jumps: bool,
 }
 
-impl Monitor {
+impl<T: Lane> Monitor<T> {
     /// The monitor at `t = 0`, with `V2(0)` of every lane.
-    pub(super) fn new<A: Batched<N, P>, T: Lane, const N: usize, const P: usize>(
+    pub(super) fn new<A: Batched<N, P>, const N: usize, const P: usize>(
         lp: &Loop<'_, A, T, N, P>,
         law: &VoltageLaw<A, N, P>,
         traj: &dyn Trajectory<N>,
         x: &XL<T, N>,
         a_hat: &LVec<T, P>,
-    ) -> Monitor {
+    ) -> Monitor<T> {
         let v2 = Check::at(lp, law, traj, 0.0, x, a_hat).storage();
         let gains = law.gains();
+        let zero = T::splat(0.0);
         Monitor {
-            books: (0..T::WIDTH)
-                .map(|l| Book {
-                    acc: DissipationAcc {
-                        v2_initial: v2.lane(l),
-                        ..DissipationAcc::default()
-                    },
-                    v2_prev: v2.lane(l),
-                    ..Book::default()
-                })
-                .collect(),
+            books: Books {
+                v2_initial: v2,
+                periods: zero,
+                violating: zero,
+                worst_period: zero,
+                worst_period_t: zero,
+                worst_cum: zero,
+                worst_cum_t: zero,
+                integral: zero,
+                grid: zero,
+                df_viol: zero,
+                df_worst: zero,
+                id_viol: zero,
+                id_worst: zero,
+                v2_prev: v2,
+                v2_start: zero,
+                period_int: zero,
+                zz0: zero,
+                ww0: zero,
+            },
             alpha: gains.alpha(),
             eps: gains.eps(),
             beta: gains.beta(),
             g2: law.gamma().unwrap_or(0.0).powi(2),
+            jumps: law.kind() == ControllerKind::Ral,
         }
     }
 
-    /// At the start of a period, lane `l` with the quadratures `zz`, `ww` (V2 here is the
-    /// last period's V2 at its end: same time, state and estimate).
-    pub(super) fn period_start(&mut self, l: usize, zz: f64, ww: f64) {
-        let b = &mut self.books[l];
+    /// At the start of a period, with the quadratures `zz`, `ww` (V2 here is the last
+    /// period's V2 at its end: same time, state and estimate). A stopped lane's values
+    /// here are never read again.
+    #[inline(always)]
+    pub(super) fn period_start(&mut self, zz: T, ww: T) {
+        let b = &mut self.books;
         (b.zz0, b.ww0) = (zz, ww);
         b.v2_start = b.v2_prev;
-        b.period_int = 0.0;
+        b.period_int = T::splat(0.0);
     }
 
     /// After the substep `[t0, t1]` (step `h`) to the state `x` under the disturbance `w`
     /// at `t1`, for the lanes `alive`.
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn substep<A: Batched<N, P>, T: Lane, const N: usize, const P: usize>(
+    #[inline(always)]
+    pub(super) fn substep<A: Batched<N, P>, const N: usize, const P: usize>(
         &mut self,
         lp: &Loop<'_, A, T, N, P>,
         law: &VoltageLaw<A, N, P>,
@@ -108,34 +127,30 @@ impl Monitor {
         let (alpha, eps, beta) = (self.alpha, self.eps, self.beta);
         // ∫ 2ε e^{−βt} over the substep, exactly.
         let decay = 2.0 * eps / beta * (libm::exp(-beta * t0) - libm::exp(-beta * t1));
-        for (l, s) in self.books.iter_mut().enumerate() {
-            if !alive.test(l) {
-                continue;
-            }
-            let v2 = ex.v2.lane(l);
-            // ∫ −2αV2 by the trapezoid rule.
-            s.period_int += -alpha * (s.v2_prev + v2) * h + decay;
-            // Premise (3): ‖Δf‖ ≤ ρΔf.
-            let df_ex = ex.model_error.lane(l) - ex.rho_df.lane(l);
-            s.acc.grid += 1;
-            if df_ex > 0.0 {
-                s.acc.df_viol += 1;
-                s.acc.df_worst = s.acc.df_worst.max(df_ex);
-            }
-            // Premise (21): ‖İ_d‖ ≤ ρId, with the exact İ_d.
-            let id_ex = ex.i_d_rate.lane(l) - ex.rho_id.lane(l);
-            if id_ex > 0.0 {
-                s.acc.id_viol += 1;
-                s.acc.id_worst = s.acc.id_worst.max(id_ex);
-            }
-            s.v2_prev = v2;
-        }
+        let (zero, one) = (T::splat(0.0), T::splat(1.0));
+        let b = &mut self.books;
+        // ∫ −2αV2 by the trapezoid rule.
+        let int = b.period_int + ((b.v2_prev + ex.v2) * -alpha * h + decay);
+        b.period_int = T::select(alive, int, b.period_int);
+        b.grid = T::select(alive, b.grid + one, b.grid);
+        // Premise (3): ‖Δf‖ ≤ ρΔf.
+        let df_ex = ex.model_error - ex.rho_df;
+        let df = alive & df_ex.gt(zero);
+        b.df_viol = T::select(df, b.df_viol + one, b.df_viol);
+        b.df_worst = T::select(df, b.df_worst.max(df_ex), b.df_worst);
+        // Premise (21): ‖İ_d‖ ≤ ρId, with the exact İ_d.
+        let id_ex = ex.i_d_rate - ex.rho_id;
+        let id = alive & id_ex.gt(zero);
+        b.id_viol = T::select(id, b.id_viol + one, b.id_viol);
+        b.id_worst = T::select(id, b.id_worst.max(id_ex), b.id_worst);
+        b.v2_prev = T::select(alive, ex.v2, b.v2_prev);
     }
 
     /// At the end of the period `[t_k, t_end]` with the state `x` and the advanced
     /// estimate `a_hat` (RAL's ã jumps here), for the lanes `alive` (some).
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn period_end<A: Batched<N, P>, T: Lane, const N: usize, const P: usize>(
+    #[inline(always)]
+    pub(super) fn period_end<A: Batched<N, P>, const N: usize, const P: usize>(
         &mut self,
         lp: &Loop<'_, A, T, N, P>,
         law: &VoltageLaw<A, N, P>,
@@ -145,53 +160,54 @@ impl Monitor {
         a_hat: &LVec<T, P>,
         alive: T::Mask,
     ) {
-        let v2_ends = Check::at(lp, law, traj, t_end, x, a_hat).storage();
-        for (l, s) in self.books.iter_mut().enumerate() {
-            if !alive.test(l) {
-                continue;
-            }
-            let xl = x.lane(l);
-            let v2_end = v2_ends.lane(l);
-            s.v2_prev = v2_end;
-            s.period_int += self.g2 * (xl.ww - s.ww0) - (xl.zz - s.zz0);
-            let excess = (v2_end - s.v2_start) - s.period_int;
-            let diss = &mut s.acc;
-            diss.periods += 1;
-            if excess > 0.0 {
-                diss.violating += 1;
-            }
-            if diss.periods == 1 || excess > diss.worst_period.0 {
-                diss.worst_period = (excess, t_k);
-            }
-            diss.integral += s.period_int;
-            let cum = (v2_end - diss.v2_initial) - diss.integral;
-            if diss.periods == 1 || cum > diss.worst_cum.0 {
-                diss.worst_cum = (cum, t_end);
-            }
-        }
+        let b = &mut self.books;
+        let v2_end = if self.jumps {
+            Check::at(lp, law, traj, t_end, x, a_hat).storage()
+        } else {
+            b.v2_prev
+        };
+        let (zero, one) = (T::splat(0.0), T::splat(1.0));
+        b.v2_prev = T::select(alive, v2_end, b.v2_prev);
+        let int = b.period_int + ((x.ww - b.ww0) * self.g2 - (x.zz - b.zz0));
+        b.period_int = T::select(alive, int, b.period_int);
+        let excess = (v2_end - b.v2_start) - int;
+        let periods = b.periods + one;
+        b.periods = T::select(alive, periods, b.periods);
+        b.violating = T::select(alive & excess.gt(zero), b.violating + one, b.violating);
+        let first = periods.eq(one);
+        let worse = alive & (first | excess.gt(b.worst_period));
+        b.worst_period = T::select(worse, excess, b.worst_period);
+        b.worst_period_t = T::select(worse, T::splat(t_k), b.worst_period_t);
+        let integral = b.integral + int;
+        b.integral = T::select(alive, integral, b.integral);
+        let cum = (v2_end - b.v2_initial) - integral;
+        let worse = alive & (first | cum.gt(b.worst_cum));
+        b.worst_cum = T::select(worse, cum, b.worst_cum);
+        b.worst_cum_t = T::select(worse, T::splat(t_end), b.worst_cum_t);
     }
 
     /// Lane `l`'s figures.
     pub(super) fn summary(&self, l: usize) -> Dissipation {
-        let diss = &self.books[l].acc;
+        let b = &self.books;
         Dissipation {
-            v2_initial: diss.v2_initial,
-            periods: diss.periods,
-            violating_periods: diss.violating,
-            worst_period_excess: diss.worst_period.0,
-            worst_period_t: diss.worst_period.1,
-            worst_cumulative_excess: diss.worst_cum.0,
-            worst_cumulative_t: diss.worst_cum.1,
-            df_violated_fraction: ratio_of(diss.df_viol, diss.grid),
-            df_worst_excess: diss.df_worst,
-            id_violated_fraction: ratio_of(diss.id_viol, diss.grid),
-            id_worst_excess: diss.id_worst,
+            v2_initial: b.v2_initial.lane(l),
+            periods: b.periods.lane(l) as usize,
+            violating_periods: b.violating.lane(l) as usize,
+            worst_period_excess: b.worst_period.lane(l),
+            worst_period_t: b.worst_period_t.lane(l),
+            worst_cumulative_excess: b.worst_cum.lane(l),
+            worst_cumulative_t: b.worst_cum_t.lane(l),
+            df_violated_fraction: ratio_of(b.df_viol.lane(l), b.grid.lane(l)),
+            df_worst_excess: b.df_worst.lane(l),
+            id_violated_fraction: ratio_of(b.id_viol.lane(l), b.grid.lane(l)),
+            id_worst_excess: b.id_worst.lane(l),
         }
     }
 }
 
-fn ratio_of(a: usize, b: usize) -> f64 {
-    if b == 0 { 0.0 } else { a as f64 / b as f64 }
+/// `a / b` of two counts, 0 when nothing was counted.
+fn ratio_of(a: f64, b: f64) -> f64 {
+    if b == 0.0 { 0.0 } else { a / b }
 }
 
 /// The dissipation check's evaluations at one time, for the lanes of a batch: out of
