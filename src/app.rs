@@ -116,15 +116,37 @@ pub fn systems(s: &Scenario) -> crate::Result<Vec<Box<dyn TestSystem>>> {
     }
 }
 
-/// `rled verify` of the whole scenario (no shards): every sample, then the finishing phase.
+/// `rled verify` of the whole scenario (no shards): every sample, then the finishing phase
+/// (with `verify.stop_at_first`, up to each design's first validated violation).
 pub fn verify(s: &Scenario, progress: &dyn Progress) -> crate::Result<Report> {
     validate(s)?;
+    if s.verify.stop_at_first {
+        return verify_until_first(s, progress, &rled_verify::Exec::detect());
+    }
     let indices: Vec<u64> = (0..s.verify.sample_count()).collect();
     progress.phase("monte carlo", indices.len() as u64);
     let rows = with_systems(s, |sys| {
         Ok(rled_verify::run_samples(sys, &s.verify, &indices, progress))
     })?;
     complete(s, rows, progress)
+}
+
+/// `rled verify --stop-at-first` of the whole scenario ([`rled_verify::first`]).
+pub fn verify_until_first(
+    s: &Scenario,
+    progress: &dyn Progress,
+    exec: &rled_verify::Exec,
+) -> crate::Result<Report> {
+    let designs = with_systems(s, |sys| {
+        Ok(rled_verify::first::verify_until_first(
+            sys,
+            &s.verify,
+            &nominal(s),
+            progress,
+            exec,
+        ))
+    })?;
+    header(s, None, designs)
 }
 
 /// Build the closed loops and run `f` on them.

@@ -250,7 +250,10 @@ pub fn tune_design(
     let certified = out.certifications.last().map_or(s.verify.seed, |c| c.seed);
     let (tuned, text) = tuned_scenario(&with_seed(s, certified), &free, &out.best)?;
     let t = std::time::Instant::now();
-    let start_verify = app::verify(s, progress)?;
+    // The given gains' verdict only: up to their first validated violation.
+    let mut given = s.clone();
+    given.verify.stop_at_first = true;
+    let start_verify = app::verify(&given, progress)?;
     let times = DesignTimes {
         tune: out.times.clone(),
         start_verify_s: t.elapsed().as_secs_f64(),

@@ -75,9 +75,12 @@ impl VerifyPlan {
     /// whole run, the finishing phase. A shard's report carries its rows and no verdicts.
     pub fn run(&self, lanes: Option<usize>, progress: &dyn Progress) -> crate::Result<Report> {
         let s = &self.scenario;
+        let exec = rled_verify::Exec::detect().with_lanes(lanes);
+        if s.verify.stop_at_first && self.shard.is_none() {
+            return crate::app::verify_until_first(s, progress, &exec);
+        }
         let indices = self.indices();
         progress.phase("monte carlo", indices.len() as u64);
-        let exec = rled_verify::Exec::detect().with_lanes(lanes);
         let rows = with_systems(s, |sys| {
             Ok(rled_verify::run_samples_with(
                 sys, &s.verify, &indices, progress, &exec,

@@ -213,12 +213,19 @@ fn verdict_line(d: &DesignReport) -> String {
                     opt(w.and_then(|w| w.fine_eps0_required)),
                 )
             };
+            let counted = if v.stopped_early {
+                format!(
+                    "stopped at the first validated violation: {} sample(s) run, k = {}",
+                    v.samples,
+                    v.violations.unwrap_or(0)
+                )
+            } else {
+                format!("N = {}, k = {}", v.samples, v.violations.unwrap_or(0))
+            };
             format!(
-                "FALSIFIED by {} (payload {:.4} kg): {how}; N = {}, k = {}; lower bound on the gain {:.3e}{sens}",
+                "FALSIFIED by {} (payload {:.4} kg): {how}; {counted}; lower bound on the gain {:.3e}{sens}",
                 w.map_or("?", |w| w.source.as_str()),
                 w.map_or(0.0, |w| w.payload),
-                v.samples,
-                v.violations.unwrap_or(0),
                 v.gain_lower_bound
             )
         }

@@ -29,8 +29,13 @@ pub struct VerifyArgs {
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
     /// Run only the K-th of N disjoint slices of the samples (1-based); merge with `rled merge`.
-    #[arg(long, value_name = "K/N")]
+    #[arg(long, value_name = "K/N", conflicts_with = "stop_at_first")]
     pub shard: Option<String>,
+    /// Stop each design at its first validated violation (the scenario's w, then the
+    /// samples in order, then the search): the verdict only, in a fraction of the time for
+    /// a falsified design; one that nothing falsifies gets the full report.
+    #[arg(long)]
+    pub stop_at_first: bool,
     /// Controllers, comma-separated (overrides verify.controllers).
     #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = super::parse_controller)]
     pub controllers: Option<Vec<super::ControllerArg>>,
@@ -135,6 +140,7 @@ fn apply_overrides(s: &mut Scenario, a: &VerifyArgs) {
     if a.all_rows {
         v.rows = RowsKept::All;
     }
+    v.stop_at_first = a.stop_at_first;
     if let Some(ts) = a.ts {
         s.simulation.set_ts(ts);
     }

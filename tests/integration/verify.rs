@@ -356,3 +356,139 @@ fn margins_bracket_their_grid_and_are_drawn() {
         assert!(found, "no margin figure for {q}");
     }
 }
+
+/// `--stop-at-first` on the known-gain LTI system (H∞ norm 2.55, examples/lti.toml) with
+/// γ = 1 (the samples violate), 2 (only the search does) and 2.6 (nothing does): the γ = 1
+/// design stops at a validated Monte-Carlo violation with exactly the rows the full run
+/// has for the samples it ran; γ = 2 runs its samples and search in full and skips the
+/// sensitivity; γ = 2.6 is the full run's design, byte for byte; and where a run stops
+/// does not depend on the thread count.
+#[test]
+fn stop_at_first_spends_the_budget_only_where_nothing_falsifies() {
+    let d = tmpdir("stop-at-first");
+    let cfg = d.join("lti.toml");
+    let text = std::fs::read_to_string(super::common::repo("examples/lti.toml"))
+        .unwrap()
+        .replace("gammas = [2.0, 2.6]", "gammas = [1.0, 2.0, 2.6]");
+    assert!(text.contains("gammas = [1.0, 2.0, 2.6]"));
+    std::fs::write(&cfg, text + "rows = \"all\"\n").unwrap();
+    let run = |name: &str, t: &str, extra: &[&str]| -> (serde_json::Value, Vec<u8>) {
+        let out = d.join(name);
+        let mut a = vec!["verify", "--config", s(&cfg), "--out", s(&out)];
+        a.extend(extra);
+        let o = rled_env(&a, Some(t));
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        let bytes = std::fs::read(&out).unwrap();
+        (serde_json::from_slice(&bytes).unwrap(), bytes)
+    };
+    let (full, _) = run("full.json", "2", &[]);
+    let (first, bytes) = run("first.json", "2", &["--stop-at-first"]);
+    let (_, bytes1) = run("first1.json", "1", &["--stop-at-first"]);
+    assert_eq!(bytes, bytes1, "where a run stops depends on the threads");
+    let (f, e) = (&full["designs"], &first["designs"]);
+    let n = full["samples"].as_u64().unwrap();
+
+    // γ = 1: stopped at its first validated Monte-Carlo violation.
+    let v = &e[0]["verdict"];
+    assert_eq!(v["status"], "falsified");
+    assert_eq!(v["stopped_early"], true);
+    let ran = v["samples"].as_u64().unwrap();
+    assert!(0 < ran && ran < n, "ran {ran} of {n}");
+    assert!(
+        v["violation_rate_upper"].is_null(),
+        "no CP bound after optional stopping"
+    );
+    assert_eq!(
+        e[0]["rows"],
+        serde_json::json!(f[0]["rows"].as_array().unwrap()[..ran as usize])
+    );
+    let w = &v["witness"];
+    assert_eq!(w["counter_example"], true);
+    let source = w["source"].as_str().unwrap();
+    let i: usize = source.rsplit(' ').next().unwrap().parse().expect(source);
+    assert!(i < ran as usize, "{source}");
+    assert_eq!(
+        f[0]["rows"][i]["violation"], true,
+        "the witness is a violation of the full run"
+    );
+    assert!(e[0]["search"].is_null() && e[0]["sensitivity"].is_null());
+
+    // γ = 2: no sample violates, so the samples and the search run in full.
+    assert_eq!(f[1]["monte_carlo"]["violations"], 0);
+    assert_eq!(e[1]["verdict"]["status"], "falsified");
+    assert!(e[1]["verdict"].get("stopped_early").is_none());
+    assert_eq!(e[1]["monte_carlo"], f[1]["monte_carlo"]);
+    assert_eq!(e[1]["search"], f[1]["search"]);
+    assert!(e[1]["sensitivity"].is_null() && !f[1]["sensitivity"].is_null());
+
+    // γ = 2.6: nothing falsifies it; the full run's design.
+    assert_eq!(f[2]["verdict"]["status"], "not-falsified");
+    assert_eq!(e[2], f[2]);
+
+    let o = rled(&[
+        "verify",
+        "--config",
+        s(&cfg),
+        "--stop-at-first",
+        "--shard",
+        "1/2",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--shard"), "{}", stderr(&o));
+}
+
+/// The sensitivity's re-runs at another ts integrate with a step no longer than the
+/// design's (1 ms / 10 substeps): 1 substep at 0.1 ms, 20 at 2 ms; with a computation
+/// delay of 2 of the 10 steps (0.2 ms) the grid keeps the delay on whole steps, so the
+/// substeps are multiples of 10 / gcd(2, 10) = 5.
+#[test]
+fn sensitivity_reruns_keep_the_designs_step_and_a_delay_on_whole_steps() {
+    let d = tmpdir("sens-substeps");
+    let substeps_at = |extra: &str| -> Vec<(f64, u64)> {
+        let cfg = d.join("s.toml");
+        let text = super::common::small_with(&[
+            "[verify.sensitivity]\nts = [0.001, 0.0001]\nts_min = 0.0001\nts_max = 0.002\nsamples = 0\n",
+            extra,
+        ]);
+        std::fs::write(&cfg, text).unwrap();
+        let out = d.join("v.json");
+        let o = rled(&["verify", "--config", s(&cfg), "--out", s(&out)]);
+        assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+        let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+        let rows = r["designs"][0]["sensitivity"]["rows"]
+            .as_array()
+            .unwrap()
+            .clone();
+        rows.iter()
+            .map(|x| (x["ts"].as_f64().unwrap(), x["substeps"].as_u64().unwrap()))
+            .collect()
+    };
+    let h = 1e-3 / 10.0;
+    for (ts, n) in substeps_at("") {
+        assert!(
+            ts / n as f64 <= h * (1.0 + 1e-12),
+            "ts {ts}: {n} substeps, coarser than the design"
+        );
+        assert!(
+            n == 1 || ts / (n - 1) as f64 > h,
+            "ts {ts}: {n} substeps, more than needed"
+        );
+        if ts == 1e-3 {
+            assert_eq!(n, 10);
+        }
+    }
+    let with_delay = substeps_at("[simulation.measurement]\ndelay = 0.0002\n");
+    assert!(with_delay.iter().any(|&(ts, _)| ts == 1e-4));
+    for (ts, n) in with_delay {
+        assert_eq!(
+            n % 5,
+            0,
+            "ts {ts}: {n} substeps do not hold a delay of 2/10 of the period"
+        );
+        assert!(ts / n as f64 <= h * (1.0 + 1e-12), "ts {ts}: {n} substeps");
+        assert!(
+            n == 5 || ts / (n - 5) as f64 > h,
+            "ts {ts}: {n} substeps, more than needed"
+        );
+    }
+}

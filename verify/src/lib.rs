@@ -6,6 +6,7 @@ pub mod batching;
 pub mod cmaes;
 pub mod disturbance;
 pub mod families;
+pub mod first;
 pub mod instances;
 pub mod l2;
 pub mod lanes;

@@ -254,6 +254,12 @@ pub struct VerifySettings {
     /// The deployed loop's margins (off by default).
     #[serde(skip_serializing_if = "MarginSettings::is_default")]
     pub margins: MarginSettings,
+    /// Stop each design at its first validated violation (`rled verify --stop-at-first`,
+    /// and tune's verify of the given gains): the scenario's `w`, then the samples in
+    /// index order, then the search ([`crate::first`]). Not a scenario key: how much of a
+    /// run to spend, not what it tests.
+    #[serde(skip)]
+    pub stop_at_first: bool,
 }
 
 impl Default for VerifySettings {
@@ -273,6 +279,7 @@ impl Default for VerifySettings {
             search: SearchSettings::default(),
             sensitivity: SensitivitySettings::default(),
             margins: MarginSettings::default(),
+            stop_at_first: false,
         }
     }
 }

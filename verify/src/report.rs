@@ -339,6 +339,10 @@ pub struct SearchReport {
 pub struct SensitivityRow {
     /// Sampling period, s.
     pub ts: f64,
+    /// RK4 substeps per period of the runs at this `ts`
+    /// ([`crate::system::TestSystem::substeps_at`]: no coarser a step than the design's).
+    #[serde(default)]
+    pub substeps: usize,
     /// A probe violates and survives the twice-the-substeps check.
     pub falsified: bool,
     /// Largest `gamma_eff` over the probes.
@@ -490,6 +494,11 @@ pub struct Verdict {
     /// The disturbance class the verdict covers ([`crate::Distribution::describe`]).
     #[serde(default)]
     pub class: String,
+    /// The run stopped at this design's first validated violation
+    /// (`verify --stop-at-first`): `samples` and `violations` count the samples run, and
+    /// there is no Clopper–Pearson bound (the sample size depended on the outcome).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub stopped_early: bool,
 }
 
 /// A fixed disturbance to test besides the samples: the scenario's own.

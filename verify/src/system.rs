@@ -86,6 +86,28 @@ pub trait TestSystem: Sync + std::fmt::Debug {
     fn channels(&self) -> usize;
     /// The sampling period and substeps of the design as specified.
     fn sampling(&self) -> (f64, usize);
+    /// The RK4 substeps of a re-run at another sampling period `ts` (the sensitivity
+    /// sweep): the fewest whose step `ts / substeps` is no longer than the design's own,
+    /// so that every re-run integrates at least as finely as the design's runs and a
+    /// faster sampling does not also refine the integration (at 0.1 ms against 1 ms, 1
+    /// substep of 0.1 ms instead of 4 of 25 µs), and a multiple of
+    /// [`TestSystem::substep_quantum`]. At the design's `ts`, its substeps.
+    fn substeps_at(&self, ts: f64) -> usize {
+        let (ts0, sub0) = self.sampling();
+        if ts == ts0 {
+            return sub0;
+        }
+        // The tolerance keeps a ratio like 2 · (5e-4 / 1e-3) at 1 (not 2 + 1 ulp → 3).
+        let need = (sub0 as f64 * (ts / ts0) * (1.0 - 1e-9)).ceil().max(1.0);
+        let q = self.substep_quantum().max(1);
+        (need as usize).div_ceil(q) * q
+    }
+    /// The substeps of a re-run at another `ts` are a multiple of this (a computation
+    /// delay that is a whole number of RK4 steps keeps its fraction of the period only on
+    /// such grids); 1 by default.
+    fn substep_quantum(&self) -> usize {
+        1
+    }
     /// One run: disturbance `w` and payload (kg) and deviation of the plant, over
     /// `horizon` s, at sampling period `ts` with `substeps` RK4 steps per period.
     fn evaluate(&self, input: &EvalInput<'_>) -> Eval;
@@ -216,6 +238,19 @@ where
     }
     fn sampling(&self) -> (f64, usize) {
         (self.settings.ts, self.settings.substeps)
+    }
+    fn substep_quantum(&self) -> usize {
+        // A delay of d of the design's n steps is the fraction d / n of the period: whole
+        // steps on grids of a multiple of n / gcd(d, n) substeps.
+        let (ts, n) = self.sampling();
+        let d = self.settings.measurement.delay_steps(ts, n);
+        let gcd = |mut a: usize, mut b: usize| {
+            while b != 0 {
+                (a, b) = (b, a % b);
+            }
+            a
+        };
+        if d == 0 { 1 } else { n / gcd(d, n) }
     }
     fn evaluate(&self, input: &EvalInput<'_>) -> Eval {
         let EvalInput {

@@ -12,7 +12,7 @@ use crate::system::TestSystem;
 use rayon::prelude::*;
 
 /// Indices of the `k` rows with the largest key (ties: lower index first).
-fn worst_by(rows: &[Row], k: usize, key: impl Fn(&Row) -> f64) -> Vec<usize> {
+pub(crate) fn worst_by(rows: &[Row], k: usize, key: impl Fn(&Row) -> f64) -> Vec<usize> {
     let mut idx: Vec<usize> = (0..rows.len()).collect();
     idx.sort_by(|&a, &b| {
         key(&rows[b])
@@ -33,7 +33,7 @@ fn row_severity(r: &Row) -> f64 {
     }
 }
 
-fn summarise(rows: &[Row], vs: &VerifySettings, has_gamma: bool) -> McSummary {
+pub(crate) fn summarise(rows: &[Row], vs: &VerifySettings, has_gamma: bool) -> McSummary {
     let n = rows.len() as u64;
     let k = rows.iter().filter(|r| r.violation == Some(true)).count() as u64;
     let ge: Vec<f64> = rows.iter().map(|r| r.gamma_eff).collect();
@@ -66,7 +66,7 @@ fn summarise(rows: &[Row], vs: &VerifySettings, has_gamma: bool) -> McSummary {
     }
 }
 
-fn summarise_dissipation(rows: &[Row]) -> Option<DissipationSummary> {
+pub(crate) fn summarise_dissipation(rows: &[Row]) -> Option<DissipationSummary> {
     let with: Vec<(&Row, &RowDissipation)> = rows
         .iter()
         .filter_map(|r| r.dissipation.as_ref().map(|d| (r, d)))
@@ -194,7 +194,7 @@ pub fn finish_with(
 
 /// The scenario's `w` as the search starts from it: as the scenario has it, then at each
 /// other corner of the plant's deviation box (none without tolerances).
-fn nominal_starts(nominal: &Probe, vs: &VerifySettings) -> Vec<Probe> {
+pub(crate) fn nominal_starts(nominal: &Probe, vs: &VerifySettings) -> Vec<Probe> {
     let mut out = vec![nominal.clone()];
     for d in vs.distribution.deviation_vertices() {
         if d != nominal.deviation {
@@ -208,7 +208,7 @@ fn nominal_starts(nominal: &Probe, vs: &VerifySettings) -> Vec<Probe> {
     out
 }
 
-fn finish_design(
+pub(crate) fn finish_design(
     sys: &dyn TestSystem,
     vs: &VerifySettings,
     nominal: &Probe,
@@ -270,30 +270,7 @@ fn finish_design(
         })
         .cloned();
 
-    // The best lower bound on the gain: the largest γ_eff seen, re-simulated with twice
-    // the substeps (the smaller of the two is reported).
-    let mut best: (f64, Probe) = (nominal_gamma_eff(&candidates, nominal), nominal.clone());
-    if let Some(&i) = worst_by(&rows, 1, |r| r.gamma_eff).first() {
-        if rows[i].gamma_eff > best.0 {
-            best = (rows[i].gamma_eff, sample_probe(vs, sys, rows[i].index));
-        }
-    }
-    if let Some(s) = &search {
-        for l in &s.levels {
-            if l.best_gamma_eff > best.0 {
-                best = (
-                    l.best_gamma_eff,
-                    l.best_probe(vs.distribution.run_horizon()),
-                );
-            }
-        }
-    }
-    let fine = sys.evaluate(&best.1.input(ts, 2 * substeps));
-    let lower_bound = GainBound {
-        gamma_eff: best.0.min(fine.gamma_eff),
-        source: best.1.source.clone(),
-        payload: best.1.payload,
-    };
+    let lower_bound = gain_bound(sys, vs, nominal, &candidates, &rows, search.as_ref());
 
     // The probe set of the sensitivity and the margins: the scenario's `w`, the search's
     // best per level, the worst Monte-Carlo samples.
@@ -306,8 +283,10 @@ fn finish_design(
         );
     }
     probes.extend(worst_probes.iter().take(vs.sensitivity.probes).cloned());
-    let sensitivity = gamma.map(|_| crate::worst::sensitivity_in(sys, vs, &probes, exec));
-    let margins = gamma
+    // A run that stops at the first validated violation has its verdict here.
+    let more = gamma.filter(|_| !(vs.stop_at_first && witness.is_some()));
+    let sensitivity = more.map(|_| crate::worst::sensitivity_in(sys, vs, &rows, &probes, exec));
+    let margins = more
         .filter(|_| vs.margins.enabled && sys.deployable())
         .map(|_| crate::margins::margins_in(sys, &vs.margins, &probes, exec));
 
@@ -322,6 +301,7 @@ fn finish_design(
             gain_lower_bound: lower_bound.gamma_eff,
             witness: None,
             class: vs.distribution.describe(ts),
+            stopped_early: false,
         },
         Some(_) => Verdict {
             status: if witness.is_some() {
@@ -337,6 +317,7 @@ fn finish_design(
             gain_lower_bound: lower_bound.gamma_eff,
             witness: witness.clone(),
             class: vs.distribution.describe(ts),
+            stopped_early: false,
         },
     };
 
@@ -360,6 +341,40 @@ fn finish_design(
         sensitivity,
         margins,
         verdict: Some(verdict),
+    }
+}
+
+/// The best lower bound on the gain: the largest `γ_eff` seen (the scenario's `w` among
+/// the candidates, the rows, the search's best per level), re-simulated with twice the
+/// substeps (the smaller of the two is reported).
+pub(crate) fn gain_bound(
+    sys: &dyn TestSystem,
+    vs: &VerifySettings,
+    nominal: &Probe,
+    candidates: &[Candidate],
+    rows: &[Row],
+    search: Option<&SearchReport>,
+) -> GainBound {
+    let (ts, substeps) = sys.sampling();
+    let mut best: (f64, Probe) = (nominal_gamma_eff(candidates, nominal), nominal.clone());
+    if let Some(&i) = worst_by(rows, 1, |r| r.gamma_eff).first() {
+        if rows[i].gamma_eff > best.0 {
+            best = (rows[i].gamma_eff, sample_probe(vs, sys, rows[i].index));
+        }
+    }
+    for l in search.iter().flat_map(|s| &s.levels) {
+        if l.best_gamma_eff > best.0 {
+            best = (
+                l.best_gamma_eff,
+                l.best_probe(vs.distribution.run_horizon()),
+            );
+        }
+    }
+    let fine = sys.evaluate(&best.1.input(ts, 2 * substeps));
+    GainBound {
+        gamma_eff: best.0.min(fine.gamma_eff),
+        source: best.1.source.clone(),
+        payload: best.1.payload,
     }
 }
 

@@ -961,13 +961,14 @@ fn test_at(
     bisection: bool,
     exec: &Exec,
 ) -> SensitivityRow {
-    let sub = sys.sampling().1;
+    let sub = sys.substeps_at(ts);
     let cs = validate_candidates(sys, probes, ts, sub, exec);
     let diverged = cs
         .iter()
         .any(|c| c.margin.is_none() && c.outcome == crate::sim::Outcome::Diverged);
     SensitivityRow {
         ts,
+        substeps: sub,
         falsified: cs.iter().any(|c| c.counter_example),
         gamma_eff_max: cs.iter().map(|c| c.gamma_eff).fold(0.0, f64::max),
         mc_samples: None,
@@ -987,12 +988,28 @@ fn test_at(
 }
 
 /// Samples `0 … sensitivity.samples − 1` of the distribution at sampling period `ts`:
-/// `(N, k)` with `k` the runs that violate the spec (a diverged run violates).
-fn monte_carlo_at(sys: &dyn TestSystem, vs: &VerifySettings, ts: f64, exec: &Exec) -> (u64, u64) {
+/// `(N, k)` with `k` the runs that violate the spec (a diverged run violates). At the
+/// design's own ts these are the Monte-Carlo runs already made: counted from `rows` (the
+/// design's rows in index order) when they hold them, the same flags a re-run gives.
+fn monte_carlo_at(
+    sys: &dyn TestSystem,
+    vs: &VerifySettings,
+    rows: &[crate::report::Row],
+    ts: f64,
+    exec: &Exec,
+) -> (u64, u64) {
     let d = &vs.distribution;
     let horizon = d.run_horizon();
-    let sub = sys.sampling().1;
+    let sub = sys.substeps_at(ts);
     let n = vs.sensitivity.samples;
+    let held = usize::try_from(n)
+        .ok()
+        .and_then(|n| rows.get(..n))
+        .filter(|r| r.iter().enumerate().all(|(i, r)| r.index == i as u64));
+    if let Some(held) = held.filter(|_| (ts, sub) == sys.sampling()) {
+        let k = held.iter().filter(|r| r.violation == Some(true)).count() as u64;
+        return (n, k);
+    }
     let samples: Vec<_> = (0..n)
         .into_par_iter()
         .map(|i| crate::families::draw(d, vs.seed, i, sys.channels(), sys.sampling().0))
@@ -1011,14 +1028,16 @@ fn monte_carlo_at(sys: &dyn TestSystem, vs: &VerifySettings, ts: f64, exec: &Exe
 }
 
 /// The probe set at each `ts` of the list, and the largest not-falsified `ts` in
-/// `[ts_min, ts_max]` by bisection in log `ts` (assuming falsification is monotone in `ts`).
+/// `[ts_min, ts_max]` by bisection in log `ts` (assuming falsification is monotone in `ts`);
+/// `mc_rows`: the design's Monte-Carlo rows, in index order.
 /// Batched as [`Exec::detect`] says (the report does not depend on it).
 pub fn sensitivity(
     sys: &dyn TestSystem,
     vs: &VerifySettings,
+    mc_rows: &[crate::report::Row],
     probes: &[Probe],
 ) -> SensitivityReport {
-    sensitivity_in(sys, vs, probes, &Exec::detect())
+    sensitivity_in(sys, vs, mc_rows, probes, &Exec::detect())
 }
 
 /// [`sensitivity`] with the batches given: the probes and the Monte-Carlo re-runs at
@@ -1026,6 +1045,7 @@ pub fn sensitivity(
 pub fn sensitivity_in(
     sys: &dyn TestSystem,
     vs: &VerifySettings,
+    mc_rows: &[crate::report::Row],
     probes: &[Probe],
     exec: &Exec,
 ) -> SensitivityReport {
@@ -1043,7 +1063,7 @@ pub fn sensitivity_in(
     for &ts in &t.ts {
         at(ts, false, &mut rows);
         if t.samples > 0 && sys.gamma().is_some() {
-            let (n, k) = monte_carlo_at(sys, vs, ts, exec);
+            let (n, k) = monte_carlo_at(sys, vs, mc_rows, ts, exec);
             if let Some(r) = rows.iter_mut().find(|r| r.ts == ts) {
                 r.mc_samples = Some(n);
                 r.mc_violations = Some(k);

@@ -111,3 +111,37 @@ fn first_order_overclaim_is_falsified() {
     let e = p.evaluate(&w.input());
     assert_eq!(e.eps0_required, w.eps0_required);
 }
+
+/// The sensitivity at the design's own ts counts the Monte-Carlo runs already made: the
+/// same count as the first `sensitivity.samples` rows, and as running those samples again.
+#[test]
+fn sensitivity_at_the_designs_ts_counts_the_monte_carlo_rows() {
+    let p = plant(0.4);
+    let mut vs = settings();
+    vs.samples = 30;
+    vs.sensitivity.samples = 12;
+    let designs: [&dyn TestSystem; 1] = [&p];
+    let idx: Vec<u64> = (0..vs.samples).collect();
+    let rows = run_samples(&designs, &vs, &idx, &Silent);
+    let from_rows = rows[0][..12]
+        .iter()
+        .filter(|r| r.violation == Some(true))
+        .count() as u64;
+    let again = run_samples(&designs, &vs, &idx[..12], &Silent)[0]
+        .iter()
+        .filter(|r| r.violation == Some(true))
+        .count() as u64;
+    assert!(
+        from_rows > 0,
+        "the overclaimed plant violates on some of the 12"
+    );
+    assert_eq!(from_rows, again);
+    let rep = finish(&designs, &vs, &nominal(), rows, &Silent);
+    let sens = rep[0].sensitivity.as_ref().unwrap();
+    let at = sens.rows.iter().find(|r| r.ts == 1e-3).unwrap();
+    assert_eq!(
+        (at.mc_samples, at.mc_violations),
+        (Some(12), Some(from_rows))
+    );
+    assert_eq!(at.substeps, 4);
+}
