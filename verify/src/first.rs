@@ -8,13 +8,11 @@
 //! not depend on the thread count, so neither does where a run stops.
 
 use crate::lanes::Exec;
-use crate::mc::{
-    Progress, RowsKept, VerifySettings, run_samples_with, sample_probe, validate_candidates,
-};
+use crate::mc::{Progress, VerifySettings, run_samples_with, sample_probe, validate_candidates};
 use crate::report::*;
 use crate::system::TestSystem;
 use crate::verdict::{
-    finish_design, gain_bound, nominal_starts, summarise, summarise_dissipation, worst_by,
+    design_report, finish_design, gain_bound, nominal_starts, summarise, summarise_dissipation,
 };
 use rayon::prelude::*;
 
@@ -130,10 +128,10 @@ fn stopped(
     sys: &dyn TestSystem,
     vs: &VerifySettings,
     nominal: &Probe,
-    mut rows: Vec<Row>,
+    rows: Vec<Row>,
     candidates: Vec<Candidate>,
 ) -> DesignReport {
-    let (ts, substeps) = sys.sampling();
+    let ts = sys.sampling().0;
     let mut mc = summarise(&rows, vs, true);
     mc.violation_rate_upper = None;
     let dissipation = summarise_dissipation(&rows);
@@ -151,25 +149,15 @@ fn stopped(
         class: vs.distribution.describe(ts),
         stopped_early: true,
     };
-    if vs.rows == RowsKept::Worst {
-        let mut keep = worst_by(&rows, vs.worst_rows, |r| r.gamma_eff);
-        keep.sort();
-        rows = keep.into_iter().map(|i| rows[i].clone()).collect();
-    }
-    DesignReport {
-        controller: sys.controller(),
-        gamma: sys.gamma(),
-        eps0: sys.eps0(),
-        ts,
-        substeps,
+    design_report(
+        sys,
+        vs,
         rows,
-        monte_carlo: Some(mc),
-        dissipation,
-        search: None,
+        (mc, dissipation),
+        None,
         candidates,
-        gain_lower_bound: Some(lower_bound),
-        sensitivity: None,
-        margins: None,
-        verdict: Some(verdict),
-    }
+        lower_bound,
+        (None, None),
+        verdict,
+    )
 }

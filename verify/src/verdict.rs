@@ -212,7 +212,7 @@ pub(crate) fn finish_design(
     sys: &dyn TestSystem,
     vs: &VerifySettings,
     nominal: &Probe,
-    mut rows: Vec<Row>,
+    rows: Vec<Row>,
     progress: &dyn Progress,
     exec: &Exec,
 ) -> DesignReport {
@@ -321,14 +321,42 @@ pub(crate) fn finish_design(
         },
     };
 
+    design_report(
+        sys,
+        vs,
+        rows,
+        (mc, dissipation),
+        search,
+        candidates,
+        lower_bound,
+        (sensitivity, margins),
+        verdict,
+    )
+}
+
+/// One design's report from its parts, with the rows `verify.rows` keeps (`worst`: the
+/// `worst_rows` largest `gamma_eff`, in index order).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn design_report(
+    sys: &dyn TestSystem,
+    vs: &VerifySettings,
+    mut rows: Vec<Row>,
+    (mc, dissipation): (McSummary, Option<DissipationSummary>),
+    search: Option<SearchReport>,
+    candidates: Vec<Candidate>,
+    lower_bound: GainBound,
+    (sensitivity, margins): (Option<SensitivityReport>, Option<MarginsReport>),
+    verdict: Verdict,
+) -> DesignReport {
     if vs.rows == RowsKept::Worst {
         let mut keep = worst_by(&rows, vs.worst_rows, |r| r.gamma_eff);
         keep.sort();
         rows = keep.into_iter().map(|i| rows[i].clone()).collect();
     }
+    let (ts, substeps) = sys.sampling();
     DesignReport {
         controller: sys.controller(),
-        gamma,
+        gamma: sys.gamma(),
         eps0: sys.eps0(),
         ts,
         substeps,
