@@ -430,10 +430,14 @@ pub fn verdict_table(r: &Report, replays: &[WitnessRun]) -> Block {
         .map(|d| {
             let v = d.verdict.as_ref();
             let mc = d.monte_carlo.as_ref();
-            let (status, class) = match v.map(|v| v.status) {
-                Some(Status::Falsified) => ("falsified", "fail"),
-                Some(Status::NotFalsified) => ("not falsified", "pass"),
-                Some(Status::ComparisonOnly) => ("comparison only (no γ)", ""),
+            let (status, class) = match v.map(|v| (v.status, v.stopped_early)) {
+                Some((Status::Falsified, true)) => (
+                    "falsified (stopped at the first validated violation)",
+                    "fail",
+                ),
+                Some((Status::Falsified, false)) => ("falsified", "fail"),
+                Some((Status::NotFalsified, _)) => ("not falsified", "pass"),
+                Some((Status::ComparisonOnly, _)) => ("comparison only (no γ)", ""),
                 None => ("no verdict (shard)", ""),
             };
             let q = mc.map(|m| &m.gamma_eff);
