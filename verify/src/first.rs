@@ -16,8 +16,8 @@ use crate::verdict::{
 };
 use rayon::prelude::*;
 
-/// Samples per round: a multiple of the Monte-Carlo tasks' 32, so that a round keeps both
-/// threads busy with a whole number of tasks.
+/// Samples per round: two of the Monte-Carlo phase's tasks of 32, few enough to stop soon
+/// after a violation, enough to keep two threads busy.
 pub const ROUND: u64 = 64;
 
 /// Verify every design until its first validated violation (a design without `γ`, which
