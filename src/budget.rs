@@ -545,17 +545,26 @@ pub fn verification(
     };
     b.runs(&nominal, 2.0 * designs, joints, chain)?;
     // Sensitivity: the probes at every listed ts (and the samples there), and the
-    // bisection in [ts_min, ts_max], counted at its smallest ts.
+    // bisection in [ts_min, ts_max], counted at the dearer of its ends; each re-run with
+    // the substeps it takes there (`TestSystem::substeps_at`).
     if gamma_designs > 0.0 {
         let t = &v.sensitivity;
         let probes = 1.0 + levels + t.probes.min(samples as usize) as f64;
+        let quantum = rled_verify::system::delay_quantum(
+            sim.measurement.delay_steps(sim.ts, sim.substeps),
+            sim.substeps,
+        );
+        let sub_at =
+            |ts: f64| rled_verify::system::rerun_substeps((sim.ts, sim.substeps), quantum, ts);
         let at = |b: &mut Budget, ts: f64, field: &str, count: f64| {
             let r = RunShape {
                 ts: (ts, field),
+                substeps: (sub_at(ts), "simulation.substeps"),
                 ..run.clone()
             };
             let f = RunShape {
                 ts: (ts, field),
+                substeps: (2 * sub_at(ts), "simulation.substeps"),
                 ..fine.clone()
             };
             b.runs(&r, gamma_designs * count, joints, chain)?;
@@ -571,7 +580,12 @@ pub fn verification(
             "bisection runs per design",
             steps * probes,
         )?;
-        at(b, t.ts_min, "verify.sensitivity.ts_min", steps * probes)?;
+        let stages = |ts: f64| sub_at(ts) as f64 / ts;
+        if stages(t.ts_min) >= stages(t.ts_max) {
+            at(b, t.ts_min, "verify.sensitivity.ts_min", steps * probes)?;
+        } else {
+            at(b, t.ts_max, "verify.sensitivity.ts_max", steps * probes)?;
+        }
         // Margins: per axis both ends and a bisection to its grid, each probe once (a
         // violation again with twice the substeps, counted as if all violated); the
         // motors' deviation at its 16 corners.

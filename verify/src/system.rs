@@ -74,6 +74,31 @@ pub struct EvalInput<'a> {
     pub overrides: LoopOverride,
 }
 
+/// The substeps of a re-run at `ts` of a design sampled at `ts0` with `sub0` substeps
+/// ([`TestSystem::substeps_at`]): the fewest, a multiple of `quantum`, whose step is no
+/// longer than `ts0 / sub0`; `sub0` at `ts0`.
+pub fn rerun_substeps((ts0, sub0): (f64, usize), quantum: usize, ts: f64) -> usize {
+    if ts == ts0 {
+        return sub0;
+    }
+    // The tolerance keeps a ratio like 10 · (5e-4 / 1e-3) at 5 (not 5 + 1 ulp → 6).
+    let need = (sub0 as f64 * (ts / ts0) * (1.0 - 1e-9)).ceil().max(1.0);
+    let q = quantum.max(1);
+    (need as usize).div_ceil(q) * q
+}
+
+/// A computation delay of `d` of a period's `n` RK4 steps is the fraction `d / n` of the
+/// period, whole steps on grids of a multiple of `n / gcd(d, n)` substeps (1 without delay).
+pub fn delay_quantum(d: usize, n: usize) -> usize {
+    let gcd = |mut a: usize, mut b: usize| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    if d == 0 || n == 0 { 1 } else { n / gcd(d, n) }
+}
+
 /// A design under test: one controller with one `γ` (or none) in closed loop.
 pub trait TestSystem: Sync + std::fmt::Debug {
     /// `rb`, `rbl`, `ral`, or a test plant's name.
@@ -94,13 +119,7 @@ pub trait TestSystem: Sync + std::fmt::Debug {
     /// [`TestSystem::substep_quantum`]. At the design's `ts`, its substeps.
     fn substeps_at(&self, ts: f64) -> usize {
         let (ts0, sub0) = self.sampling();
-        if ts == ts0 {
-            return sub0;
-        }
-        // The tolerance keeps a ratio like 2 · (5e-4 / 1e-3) at 1 (not 2 + 1 ulp → 3).
-        let need = (sub0 as f64 * (ts / ts0) * (1.0 - 1e-9)).ceil().max(1.0);
-        let q = self.substep_quantum().max(1);
-        (need as usize).div_ceil(q) * q
+        rerun_substeps((ts0, sub0), self.substep_quantum(), ts)
     }
     /// The substeps of a re-run at another `ts` are a multiple of this (a computation
     /// delay that is a whole number of RK4 steps keeps its fraction of the period only on
@@ -240,17 +259,8 @@ where
         (self.settings.ts, self.settings.substeps)
     }
     fn substep_quantum(&self) -> usize {
-        // A delay of d of the design's n steps is the fraction d / n of the period: whole
-        // steps on grids of a multiple of n / gcd(d, n) substeps.
         let (ts, n) = self.sampling();
-        let d = self.settings.measurement.delay_steps(ts, n);
-        let gcd = |mut a: usize, mut b: usize| {
-            while b != 0 {
-                (a, b) = (b, a % b);
-            }
-            a
-        };
-        if d == 0 { 1 } else { n / gcd(d, n) }
+        delay_quantum(self.settings.measurement.delay_steps(ts, n), n)
     }
     fn evaluate(&self, input: &EvalInput<'_>) -> Eval {
         let EvalInput {
