@@ -114,8 +114,8 @@ pub trait TestSystem: Sync + std::fmt::Debug {
     /// The RK4 substeps of a re-run at another sampling period `ts` (the sensitivity
     /// sweep): the fewest whose step `ts / substeps` is no longer than the design's own,
     /// so that every re-run integrates at least as finely as the design's runs and a
-    /// faster sampling does not also refine the integration (at 0.1 ms against 1 ms, 1
-    /// substep of 0.1 ms instead of 4 of 25 µs), and a multiple of
+    /// faster sampling does not also refine the integration (against 1 ms with 10
+    /// substeps, 1 substep of 0.1 ms at 0.1 ms instead of 10 of 10 µs), and a multiple of
     /// [`TestSystem::substep_quantum`]. At the design's `ts`, its substeps.
     fn substeps_at(&self, ts: f64) -> usize {
         let (ts0, sub0) = self.sampling();
