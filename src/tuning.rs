@@ -530,6 +530,15 @@ impl TuneRun {
             .iter()
             .all(|d| d.tuning.ending == Ending::NotFalsified)
     }
+
+    /// Whether the frontier has a γ at every sampling period (met by the given or the
+    /// tuned gains); an empty frontier list (no `--frontier`) has nothing missing.
+    pub fn frontier_complete(&self) -> bool {
+        self.report
+            .frontier
+            .iter()
+            .all(|f| f.start_gamma.is_some() || f.tuned_gamma.is_some())
+    }
 }
 
 /// Run a plan: tune each design in turn (for a frontier, per sampling period and

@@ -147,7 +147,14 @@ fn run_on_pool(args: &TuneArgs, mut budget: crate::budget::Budget) -> crate::Res
             println!("wrote {}/tune.json and the tuned scenarios", dir.display());
         }
     }
-    Ok(if run.all_found() || plan.frontier {
+    // A frontier scans γ upwards, so the designs below its γ are expected to fail: it
+    // fails only where no γ of the list is met at some sampling period.
+    let met = if plan.frontier {
+        run.frontier_complete()
+    } else {
+        run.all_found()
+    };
+    Ok(if met {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)

@@ -215,14 +215,16 @@ fn frontier_scans_gamma_upwards_and_stops_at_the_first_met() {
         "--out",
         s(&out),
     ]);
+    let t = without_timings(&out.join("tune.json"));
+    let row = &t["frontier"][0];
+    // Exit 1 only where the frontier has no γ met at some ts (issue 35 item 12).
+    let complete = !row["start_gamma"].is_null() || !row["tuned_gamma"].is_null();
     assert_eq!(
         o.status.code(),
-        Some(0),
+        Some(if complete { 0 } else { 1 }),
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    let t = without_timings(&out.join("tune.json"));
-    let row = &t["frontier"][0];
     let floats = |v: &serde_json::Value| -> Vec<f64> {
         v.as_array()
             .unwrap()
